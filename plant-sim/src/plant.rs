@@ -1,0 +1,308 @@
+//! The plant as the loop sees it: a model, its sensors, the drift schedule, the fault latch.
+//!
+//! One cycle k: [`Plant::sample`] reads the transducers at t = kT, then [`Plant::step`]
+//! applies the drive over [kT, (k+1)T] (zero-order hold). Neither allocates.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{ConfigError, check_range};
+use crate::hydraulic::{HydraulicModel, HydraulicParams, HydraulicState};
+use crate::schedule::{DriftEvent, DriftParam, Segment, resolve};
+use crate::sensors::{Measurements, SensorConfig, Sensors};
+use crate::tf::{TfConfig, TfModel, TfState};
+use crate::truth::Resonances;
+
+/// Loop rates the plant accepts, Hz.
+pub const RATE_RANGE_HZ: (f64, f64) = (10.0, 1.0e6);
+
+/// Which model stands for the table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelKind {
+    /// The paper's eq 35 transfer function, unit DC gain (the simulation of section 5.1).
+    PaperEq35,
+    /// The transfer function of `[plant.tf]`.
+    Tf,
+    /// The nonlinear hydraulic model of section 2 with `[plant.hydraulic]`.
+    Hydraulic,
+}
+
+/// The `[plant]` table of the run configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantConfig {
+    /// The model.
+    pub model: ModelKind,
+    /// Parameters of the hydraulic model.
+    pub hydraulic: HydraulicParams,
+    /// The transfer function for `model = "tf"`.
+    pub tf: TfConfig,
+    /// Transfer-function models: table displacement per unit drive at DC, m. A drive of ±1
+    /// is full valve command; 0.1 m is the table's half stroke.
+    pub tf_drive_gain_m: f64,
+    /// Longest RK4 sub-step of the hydraulic model, s.
+    pub max_substep_s: f64,
+    /// Transducers.
+    pub sensors: SensorConfig,
+    /// How often the drift schedule is evaluated (a ramp is a staircase of this period), s.
+    pub schedule_update_s: f64,
+    /// Parameter drift events.
+    pub schedule: Vec<DriftEvent>,
+}
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        Self {
+            model: ModelKind::PaperEq35,
+            hydraulic: HydraulicParams::default(),
+            tf: TfConfig::paper_eq35(),
+            tf_drive_gain_m: 0.1,
+            max_substep_s: 1e-4,
+            sensors: SensorConfig::default(),
+            schedule_update_s: 1e-3,
+            schedule: Vec::new(),
+        }
+    }
+}
+
+/// Why the plant closed its valve. Latched until [`Plant::clear_fault`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Fault {
+    /// A NaN or infinite drive arrived.
+    DriveNotFinite,
+    /// A drive outside [-1, 1] arrived.
+    DriveOutOfRange,
+    /// The model state became non-finite; it was reset to rest.
+    StateNotFinite,
+}
+
+// The TF variant carries its padded matrices inline (no pointer chase per cycle); a plant
+// is built once and never moved in the loop, so the size difference costs nothing.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+enum Model {
+    Hydraulic {
+        model: HydraulicModel,
+        x: HydraulicState,
+        substeps: u32,
+    },
+    Tf {
+        model: TfModel,
+        x: TfState,
+        gain_m: f64,
+    },
+}
+
+/// A running plant.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    model: Model,
+    sensors: Sensors,
+    segments: Vec<Segment>,
+    schedule_every: u64,
+    period_s: f64,
+    cycle: u64,
+    held_drive: f64,
+    fault: Option<Fault>,
+    resonances: Resonances,
+}
+
+impl Plant {
+    /// A plant at rest, running at `rate_hz`. Every field is checked; the error names it.
+    pub fn new(cfg: &PlantConfig, rate_hz: f64) -> Result<Self, ConfigError> {
+        let rate_hz = check_range("rate_hz", rate_hz, RATE_RANGE_HZ.0, RATE_RANGE_HZ.1)?;
+        let period_s = 1.0 / rate_hz;
+        check_range("plant.max_substep_s", cfg.max_substep_s, 1e-7, 1e-2)?;
+        check_range("plant.tf_drive_gain_m", cfg.tf_drive_gain_m, 1e-6, 10.0)?;
+        check_range("plant.schedule_update_s", cfg.schedule_update_s, 0.0, 10.0)?;
+        let model = match cfg.model {
+            ModelKind::Hydraulic => Model::Hydraulic {
+                model: HydraulicModel::new(cfg.hydraulic.clone())?,
+                x: HydraulicState::zeros(),
+                substeps: (period_s / cfg.max_substep_s).ceil().max(1.0) as u32,
+            },
+            ModelKind::PaperEq35 | ModelKind::Tf => {
+                let tf = if cfg.model == ModelKind::PaperEq35 {
+                    TfConfig::paper_eq35()
+                } else {
+                    cfg.tf.clone()
+                };
+                Model::Tf {
+                    model: TfModel::new(&tf, period_s, "plant.tf")?,
+                    x: TfState::zeros(),
+                    gain_m: cfg.tf_drive_gain_m,
+                }
+            }
+        };
+        let segments = resolve(&cfg.schedule, |param, index| match (&model, param) {
+            (Model::Hydraulic { model, .. }, DriftParam::SpecimenStiffness) => {
+                Some(model.params().k_n_m)
+            }
+            (Model::Hydraulic { model, .. }, DriftParam::SpecimenMass) => {
+                Some(model.params().specimen_mass_kg)
+            }
+            (Model::Tf { model, .. }, DriftParam::PoleFrequency) => model.pole_frequency(index),
+            _ => None,
+        })?;
+        let mut plant = Self {
+            model,
+            sensors: Sensors::new(&cfg.sensors)?,
+            segments,
+            schedule_every: ((cfg.schedule_update_s * rate_hz).round() as u64).max(1),
+            period_s,
+            cycle: 0,
+            held_drive: 0.0,
+            fault: None,
+            resonances: Resonances::default(),
+        };
+        plant.update_resonances();
+        plant.apply_schedule();
+        Ok(plant)
+    }
+
+    /// Loop period T, s.
+    pub fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    /// Cycles stepped so far (the index k of the next sample).
+    pub fn cycle(&self) -> u64 {
+        self.cycle
+    }
+
+    /// The latched fault, if any.
+    pub fn fault(&self) -> Option<Fault> {
+        self.fault
+    }
+
+    /// Clears the fault latch; the valve follows the drive again.
+    pub fn clear_fault(&mut self) {
+        self.fault = None;
+    }
+
+    /// Ground truth: the plant's resonances at this instant (natural frequencies, Hz).
+    pub fn resonances(&self) -> &Resonances {
+        &self.resonances
+    }
+
+    /// The exact physical quantities at t = kT (no noise, no quantisation).
+    pub fn exact(&self) -> Measurements {
+        match &self.model {
+            Model::Hydraulic { model, x, .. } => {
+                let (a_p, a_s) = model.accelerations(x);
+                Measurements {
+                    displacement_m: x[3],
+                    velocity_m_s: x[4],
+                    acceleration_m_s2: a_p,
+                    specimen_acceleration_m_s2: a_s,
+                    load_pressure_pa: x[2],
+                    spool_a: x[0],
+                }
+            }
+            Model::Tf { model, x, gain_m } => {
+                let (d, v, a) = model.outputs(x, self.held_drive);
+                Measurements {
+                    displacement_m: d * gain_m,
+                    velocity_m_s: v * gain_m,
+                    acceleration_m_s2: a * gain_m,
+                    ..Measurements::default()
+                }
+            }
+        }
+    }
+
+    /// Reads the transducers at t = kT (noise and ADC applied). Transfer-function models
+    /// have no specimen, pressure or spool transducer: those read 0.
+    pub fn sample(&mut self) -> Measurements {
+        let exact = self.exact();
+        let channels = match self.model {
+            Model::Hydraulic { .. } => 6,
+            Model::Tf { .. } => 3,
+        };
+        self.sensors.measure(&exact, channels)
+    }
+
+    /// Applies `drive` (normalised valve command in [-1, 1]) over one period and advances
+    /// to cycle k + 1. A NaN or out-of-range drive closes the valve and latches a fault.
+    pub fn step(&mut self, drive: f64) {
+        if !drive.is_finite() {
+            self.fault = Some(Fault::DriveNotFinite);
+        } else if drive.abs() > 1.0 {
+            self.fault = Some(Fault::DriveOutOfRange);
+        }
+        let u = if self.fault.is_some() { 0.0 } else { drive };
+        self.held_drive = u;
+        let finite = match &mut self.model {
+            Model::Hydraulic { model, x, substeps } => {
+                model.advance(
+                    x,
+                    u * model.params().rated_current_a,
+                    self.period_s,
+                    *substeps,
+                );
+                let ok = x.iter().all(|v| v.is_finite());
+                if !ok {
+                    *x = HydraulicState::zeros();
+                }
+                ok
+            }
+            Model::Tf { model, x, .. } => {
+                model.step(x, u);
+                let ok = x.iter().all(|v| v.is_finite());
+                if !ok {
+                    *x = TfState::zeros();
+                }
+                ok
+            }
+        };
+        if !finite {
+            self.fault = Some(Fault::StateNotFinite);
+            self.held_drive = 0.0;
+        }
+        self.cycle += 1;
+        if self.cycle.is_multiple_of(self.schedule_every) && !self.segments.is_empty() {
+            self.apply_schedule();
+        }
+    }
+
+    fn apply_schedule(&mut self) {
+        let t_s = self.cycle as f64 * self.period_s;
+        let mut changed = false;
+        for seg in self.segments.iter_mut() {
+            let Some(v) = seg.value_at(t_s) else { continue };
+            changed = true;
+            match (&mut self.model, seg.param) {
+                (Model::Hydraulic { model, .. }, DriftParam::SpecimenStiffness) => {
+                    model.set_specimen_stiffness(v)
+                }
+                (Model::Hydraulic { model, .. }, DriftParam::SpecimenMass) => {
+                    model.set_specimen_mass(v)
+                }
+                (Model::Tf { model, x, .. }, DriftParam::PoleFrequency) => {
+                    model.set_pole_frequency(seg.index, v, x, self.held_drive);
+                }
+                _ => {}
+            }
+        }
+        if changed {
+            self.update_resonances();
+        }
+    }
+
+    fn update_resonances(&mut self) {
+        self.resonances = match &self.model {
+            Model::Hydraulic { model, .. } => hydraulic_resonances(model),
+            Model::Tf { model, .. } => *model.resonances(),
+        };
+    }
+}
+
+/// Lightly damped modes of the hydraulic model linearised at rest (statically sized Schur
+/// decomposition: no heap).
+fn hydraulic_resonances(model: &HydraulicModel) -> Resonances {
+    let (a, _) = model.linearise(&HydraulicState::zeros(), 0.0);
+    match nalgebra::linalg::Schur::try_new(a, f64::EPSILON, 10_000) {
+        Some(s) => Resonances::from_eigenvalues(&s.complex_eigenvalues()),
+        None => Resonances::default(),
+    }
+}

@@ -1,0 +1,1 @@
+//! shaketable message types shared by every process (filled in by the pipeline issue, #4).

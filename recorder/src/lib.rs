@@ -1,0 +1,1 @@
+//! MCAP recorder and replay of the shaketable pipeline (lands with issue #5).
