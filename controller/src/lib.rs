@@ -1,1 +1,22 @@
-//! TVC controller and notch cascade of the shaketable pipeline (the algorithm lands with issue #3).
+//! The TVC controller of the shaking table with the adaptive notch cascade.
+//!
+//! | module | paper |
+//! |---|---|
+//! | [`reference`] | reference accelerations (sine, sweep, multi-sine, El Centro, file) |
+//! | [`input_filter`] | eq 1 |
+//! | [`tvc`] | eqs 2–3, velocity blend |
+//! | [`biquad`], [`notch_cascade`] | eqs 21–22, Fig. 6 |
+//! | [`excitation`] | synthesis of eq 23 |
+//! | [`controller`] | one loop cycle, safe stop |
+//!
+//! Plain structs, configuration apart from state, no I/O and no allocation per cycle.
+
+pub mod biquad;
+pub mod controller;
+pub mod excitation;
+pub mod input_filter;
+pub mod notch_cascade;
+pub mod reference;
+pub mod tvc;
+
+pub use controller::{ControlOutput, Controller, ControllerConfig, ControllerConfigError, Feedback};

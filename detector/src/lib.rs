@@ -1,1 +1,13 @@
-//! LMS resonance detector and notch design of the shaketable pipeline (the algorithm lands with issue #3).
+//! The resonance detector: excitation plan (eq 23), FIR/LMS frequency estimator (eqs 24–32),
+//! the sin/cos LMS adaptive notch (eqs 13–20) as a second estimator, notch design
+//! (eqs 33–34), multi-mode tracking.
+//!
+//! Plain structs, configuration apart from state, no I/O and no allocation per cycle.
+
+pub mod anf;
+pub mod design;
+pub mod detector;
+pub mod fir_lms;
+pub mod tracker;
+
+pub use detector::{Detector, DetectorConfig, DetectorConfigError, DetectorInput, DetectorOutput};

@@ -185,6 +185,52 @@ impl Plant {
         &self.resonances
     }
 
+    /// Table motion per unit drive, (jω)ⁿ X_p(jω)/U(jω) (n = 0 displacement, 1 velocity,
+    /// 2 acceleration), of the model linearised at rest (uses the heap: for reports and
+    /// ground truth, not for the loop).
+    pub fn motion_response(&self, f_hz: f64, derivative: i32) -> nalgebra::Complex<f64> {
+        let s = nalgebra::Complex::new(0.0, core::f64::consts::TAU * f_hz);
+        let g = match &self.model {
+            Model::Hydraulic { model, .. } => {
+                let (a, b) = model.linearise(&HydraulicState::zeros(), 0.0);
+                let rated = model.params().rated_current_a;
+                crate::tf::solve_response(7, s, |i, j| a[(i, j)], |i| b[i] * rated, |i| {
+                    if i == crate::hydraulic::IX_XP { 1.0 } else { 0.0 }
+                })
+            }
+            Model::Tf { model, gain_m, .. } => model.continuous_response(f_hz) * *gain_m,
+        };
+        g * s.powi(derivative)
+    }
+
+    /// Ground truth for a detector: the frequency of the peak of |(jω)ⁿ X_p/U| near each
+    /// resonance, Hz (a notch must sit on the response peak, which the zeros and the other
+    /// modes move away from the natural frequency: eq 35's displacement response peaks at
+    /// 38.9 and 66.3 Hz, not 39 and 65). Scans ±20 % around each mode at 0.05 Hz, then
+    /// refines by golden section (heap; not for the loop).
+    pub fn resonance_peaks_hz(&self, derivative: i32) -> Vec<f64> {
+        let modes = self.resonances.as_slice();
+        let mag = |f: f64| self.motion_response(f, derivative).norm();
+        modes
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                let lo_n = if i > 0 { 0.5 * (m.f_hz + modes[i - 1].f_hz) } else { 0.0 };
+                let hi_n = modes.get(i + 1).map_or(f64::INFINITY, |n| 0.5 * (m.f_hz + n.f_hz));
+                let (lo, hi) = ((0.8 * m.f_hz).max(lo_n), (1.2 * m.f_hz).min(hi_n));
+                let steps = ((hi - lo) / 0.05).ceil() as usize;
+                let best = (0..=steps)
+                    .map(|k| lo + (hi - lo) * k as f64 / steps as f64)
+                    .fold((m.f_hz, 0.0), |b, f| {
+                        let v = mag(f);
+                        if v > b.1 { (f, v) } else { b }
+                    })
+                    .0;
+                golden_max(&mag, best - 0.05, best + 0.05)
+            })
+            .collect()
+    }
+
     /// The exact physical quantities at t = kT (no noise, no quantisation).
     pub fn exact(&self) -> Measurements {
         match &self.model {
@@ -295,6 +341,22 @@ impl Plant {
             Model::Tf { model, .. } => *model.resonances(),
         };
     }
+}
+
+/// Maximiser of a unimodal `f` on [a, b] by golden-section search (to 1e-6 Hz).
+fn golden_max(f: &impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
+    let r = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut c, mut d) = (b - r * (b - a), a + r * (b - a));
+    while b - a > 1e-6 {
+        if f(c) > f(d) {
+            b = d;
+        } else {
+            a = c;
+        }
+        c = b - r * (b - a);
+        d = a + r * (b - a);
+    }
+    0.5 * (a + b)
 }
 
 /// Lightly damped modes of the hydraulic model linearised at rest (statically sized Schur

@@ -5,8 +5,11 @@ use nalgebra::{Complex, DefaultAllocator, Dim, OVector, allocator::Allocator};
 /// Most resonances reported at once.
 pub const MAX_RESONANCES: usize = 4;
 
-/// Modes with damping ratio below this count as resonances (the valve's ζ = 0.7 does not).
-pub const RESONANCE_MAX_ZETA: f64 = 0.3;
+/// Modes with damping ratio below this count as resonances (Q = 1/2ζ > 3.3). The valve's
+/// ζ = 0.7 does not, nor the default hydraulic specimen mode (28 Hz, ζ = 0.16 with Table 2's
+/// B): in the table's velocity response it rises only 2 dB above its floor, nothing a notch
+/// should cut.
+pub const RESONANCE_MAX_ZETA: f64 = 0.15;
 
 /// One lightly damped mode: undamped natural frequency |λ|/2π and damping ratio −Re λ/|λ|.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]

@@ -1,7 +1,11 @@
 //! The run configuration: one TOML file, every table optional, unknown keys rejected.
 
 use anyhow::Context;
-use plant_sim::PlantConfig;
+use controller::ControllerConfig;
+use controller::tvc::TvcConfig;
+use detector::DetectorConfig;
+use detector::tracker::ModeConfig;
+use plant_sim::{ModelKind, PlantConfig};
 use serde::{Deserialize, Serialize};
 
 /// The whole run configuration (`shaketable config --print-default` shows every key).
@@ -10,20 +14,63 @@ use serde::{Deserialize, Serialize};
 pub struct RunConfig {
     /// Loop rate, Hz: the plant samples and the controller computes once per period.
     pub rate_hz: f64,
+    /// Run length, s.
+    pub duration_s: f64,
+    /// Tracking-error statistics start here, s (the start-up transient and the first
+    /// detector blocks are not a steady state).
+    pub report_after_s: f64,
     /// The plant emulator.
     pub plant: PlantConfig,
+    /// The TVC controller and notch cascade.
+    pub controller: ControllerConfig,
+    /// The resonance detector.
+    pub detector: DetectorConfig,
 }
 
 impl Default for RunConfig {
     fn default() -> Self {
         Self {
             rate_hz: 10_000.0,
+            duration_s: 5.0,
+            report_after_s: 2.0,
             plant: PlantConfig::default(),
+            controller: ControllerConfig::default(),
+            detector: DetectorConfig::default(),
         }
     }
 }
 
+/// Names of the built-in presets.
+pub const PRESETS: [&str; 2] = ["paper-eq35", "hydraulic"];
+
 impl RunConfig {
+    /// A built-in preset: `paper-eq35` (the default) or `hydraulic`.
+    pub fn preset(name: &str) -> anyhow::Result<Self> {
+        match name {
+            "paper-eq35" => Ok(Self::default()),
+            "hydraulic" => Ok(Self::hydraulic()),
+            other => anyhow::bail!("unknown preset {other:?}; known: {PRESETS:?}"),
+        }
+    }
+
+    /// The hydraulic plant of section 2 with its TVC tuning and a detector on its one real
+    /// resonance (the oil-column mode, true peak 84.1 Hz; expected given roughly as 80 Hz).
+    /// The specimen mode (28 Hz, ζ 0.16) is too damped to be a resonance worth a notch.
+    pub fn hydraulic() -> Self {
+        let mut c = Self::default();
+        c.plant.model = ModelKind::Hydraulic;
+        c.controller.tvc = TvcConfig::for_hydraulic();
+        c.detector.modes = vec![ModeConfig {
+            expected_hz: 80.0,
+            search_hz: 12.0,
+            spacing_hz: Some(4.0),
+        }];
+        c.detector.initial_amplitude = 5e-4;
+        c.detector.settle_s = 0.15;
+        c.detector.input_weighting = detector::detector::InputWeighting::Velocity;
+        c
+    }
+
     /// Reads and parses `path`; errors name the file and the key.
     pub fn load(path: &std::path::Path) -> anyhow::Result<Self> {
         let text = std::fs::read_to_string(path)
@@ -36,8 +83,18 @@ impl RunConfig {
         Ok(toml::from_str(text)?)
     }
 
-    /// The default configuration as TOML.
-    pub fn default_toml() -> String {
-        toml::to_string_pretty(&Self::default()).unwrap_or_default()
+    /// The configuration as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// The derivative order of the plant response whose peaks the detector tracks.
+    pub fn truth_derivative(&self) -> i32 {
+        2 - self.detector.input_weighting.integrations()
+    }
+
+    /// Number of loop cycles of the run.
+    pub fn cycles(&self) -> u64 {
+        (self.duration_s * self.rate_hz).round().max(0.0) as u64
     }
 }

@@ -1,73 +1,130 @@
 //! `shaketable`: the one command a lab engineer types.
 
-mod config;
-
 use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use config::RunConfig;
-use plant_sim::Plant;
+use shaketable::config::RunConfig;
+use shaketable::sim::Simulation;
 
 #[derive(Debug, Parser)]
-#[command(
-    version,
-    about = "Resonance suppression for hydraulic servo shaking tables"
-)]
+#[command(version, about = "Resonance suppression for hydraulic servo shaking tables")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
 }
 
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// Run configuration (TOML); the embedded default when absent.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Start from a built-in preset instead: paper-eq35 or hydraulic.
+    #[arg(long, conflicts_with = "config")]
+    preset: Option<String>,
+    /// Run length, s (overrides the config).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Run length in cycles (overrides --duration).
+    #[arg(long)]
+    cycles: Option<u64>,
+    /// Loop rate, Hz (overrides the config).
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Run without the adaptive notches (the comparison case).
+    #[arg(long)]
+    no_notches: bool,
+    /// Write the summary as JSON to this file.
+    #[arg(long)]
+    summary_json: Option<PathBuf>,
+}
+
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Run the default bench (or the given config).
-    Run {
-        /// Run configuration (TOML); the embedded default when absent.
-        #[arg(long)]
-        config: Option<PathBuf>,
-    },
+    /// Run the default bench (for now: the in-process reference simulation).
+    Run(RunArgs),
+    /// Run the config in one process through the libraries: the reference simulation.
+    Sim(RunArgs),
     /// Describe the plant of a config: model, rate, true resonances.
-    Plant {
-        /// Run configuration (TOML); the embedded default when absent.
-        #[arg(long)]
-        config: Option<PathBuf>,
-    },
+    Plant(RunArgs),
     /// Configuration helpers.
     Config {
         /// Print the default configuration, every key with its default value.
         #[arg(long)]
         print_default: bool,
+        /// With --print-default: print this preset instead (paper-eq35, hydraulic).
+        #[arg(long)]
+        preset: Option<String>,
         /// Check a configuration file and report the first bad key.
         #[arg(long)]
         check: Option<PathBuf>,
     },
 }
 
-fn load(path: Option<&PathBuf>) -> anyhow::Result<RunConfig> {
-    match path {
-        Some(p) => RunConfig::load(p),
-        None => Ok(RunConfig::default()),
+fn load(args: &RunArgs) -> anyhow::Result<RunConfig> {
+    let mut cfg = match (&args.config, &args.preset) {
+        (Some(p), _) => RunConfig::load(p)?,
+        (None, Some(name)) => RunConfig::preset(name)?,
+        (None, None) => RunConfig::default(),
+    };
+    if let Some(r) = args.rate {
+        cfg.rate_hz = r;
     }
+    if let Some(d) = args.duration {
+        cfg.duration_s = d;
+    }
+    if let Some(c) = args.cycles {
+        cfg.duration_s = c as f64 / cfg.rate_hz;
+    }
+    if args.no_notches {
+        cfg.controller.notches_enabled = false;
+    }
+    Ok(cfg)
 }
 
-fn describe_plant(cfg: &RunConfig) -> anyhow::Result<()> {
-    let plant = Plant::new(&cfg.plant, cfg.rate_hz).context("invalid plant configuration")?;
+fn simulate(args: &RunArgs) -> anyhow::Result<()> {
+    let cfg = load(args)?;
+    let mut sim = Simulation::new(&cfg)?;
+    let cycles = args.cycles.unwrap_or_else(|| cfg.cycles());
+    tracing::info!(cycles, rate_hz = cfg.rate_hz, "reference simulation");
+    sim.run(cycles, |_| {});
+    let summary = sim.summary();
+    println!("{}", summary.render());
+    if let Some(path) = &args.summary_json {
+        let json = serde_json::to_string_pretty(&summary)?;
+        std::fs::write(path, json).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
+fn describe_plant(args: &RunArgs) -> anyhow::Result<()> {
+    let cfg = load(args)?;
+    let plant = plant_sim::Plant::new(&cfg.plant, cfg.rate_hz).context("invalid plant configuration")?;
     println!("plant model   : {:?}", cfg.plant.model);
-    println!(
-        "loop rate     : {} Hz (period {:.1} us)",
-        cfg.rate_hz,
-        plant.period_s() * 1e6
-    );
-    println!("resonances    :");
-    for r in plant.resonances().as_slice() {
-        println!("  {:8.3} Hz   zeta {:.4}", r.f_hz, r.zeta);
+    println!("loop rate     : {} Hz (period {:.1} us)", cfg.rate_hz, plant.period_s() * 1e6);
+    println!("resonances    : natural frequency, damping, response peaks of displacement / velocity / acceleration per drive");
+    let peaks: Vec<Vec<f64>> = (0..3).map(|n| plant.resonance_peaks_hz(n)).collect();
+    for (i, r) in plant.resonances().as_slice().iter().enumerate() {
+        println!(
+            "  {:8.3} Hz   zeta {:.4}   peaks {:8.3} / {:8.3} / {:8.3} Hz",
+            r.f_hz, r.zeta, peaks[0][i], peaks[1][i], peaks[2][i]
+        );
     }
     println!("drift events  : {}", cfg.plant.schedule.len());
     Ok(())
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
+    match real_main() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn real_main() -> anyhow::Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -76,25 +133,27 @@ fn main() -> anyhow::Result<()> {
         .with_writer(std::io::stderr)
         .init();
     match Cli::parse().command {
-        Command::Run { config } => {
-            let cfg = load(config.as_ref())?;
-            describe_plant(&cfg)?;
-            println!();
-            println!("Only the plant emulator exists so far: the controller, detector and the");
-            println!("multi-process bench are not built yet, so nothing was run.");
-            Ok(())
+        Command::Run(args) => {
+            eprintln!("note: the multi-process bench (issue #4) is not built yet; running the in-process reference simulation");
+            simulate(&args)
         }
-        Command::Plant { config } => describe_plant(&load(config.as_ref())?),
+        Command::Sim(args) => simulate(&args),
+        Command::Plant(args) => describe_plant(&args),
         Command::Config {
             print_default,
+            preset,
             check,
         } => {
             if print_default {
-                print!("{}", RunConfig::default_toml());
+                let cfg = match preset {
+                    Some(p) => RunConfig::preset(&p)?,
+                    None => RunConfig::default(),
+                };
+                print!("{}", cfg.to_toml());
             }
             if let Some(path) = check {
                 let cfg = RunConfig::load(&path)?;
-                Plant::new(&cfg.plant, cfg.rate_hz).context("invalid plant configuration")?;
+                Simulation::new(&cfg)?;
                 println!("{}: ok", path.display());
             }
             Ok(())

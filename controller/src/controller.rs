@@ -1,0 +1,233 @@
+//! The controller of one loop cycle: reference → input filter (eq 1) → TVC (eqs 2–3) →
+//! notch cascade (eqs 21–22) → + excitation (eq 23) → drive limit → valve.
+//!
+//! The excitation is added after the notches, at the valve, so the detector always sees the
+//! plant's resonance, also when a notch sits on it.
+
+use protocol::{ExcitationPlan, NotchSet};
+use serde::{Deserialize, Serialize};
+
+use crate::excitation::ExcitationSynth;
+use crate::input_filter::{InputFilter, InputFilterConfig, Reference3};
+use crate::notch_cascade::{NotchCascade, Rejection};
+use crate::reference::{Reference, ReferenceKind};
+use crate::tvc::{TvcConfig, VelocityBlend, tvc_output};
+
+/// A configuration the controller cannot run with; names the field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {reason}")]
+pub struct ControllerConfigError {
+    /// Dotted path of the field.
+    pub field: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+fn check(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), ControllerConfigError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(ControllerConfigError {
+            field: field.into(),
+            reason: format!("{v} must be finite and in [{lo:e}, {hi:e}]"),
+        })
+    }
+}
+
+/// `[controller]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// The reference acceleration.
+    pub reference: ReferenceKind,
+    /// Time the reference starts, s.
+    pub reference_start_s: f64,
+    /// Raised-cosine fade-in of the reference, s.
+    pub reference_fade_s: f64,
+    /// Eq 1.
+    pub input_filter: InputFilterConfig,
+    /// Eqs 2–3.
+    pub tvc: TvcConfig,
+    /// Apply the detector's notch sets (false: the loop without adaptive notches).
+    pub notches_enabled: bool,
+    /// A section is accepted only with every pole radius ≤ 1 − this margin.
+    pub notch_pole_margin: f64,
+    /// Advance the feedforward by the notch cascade's low-frequency delay.
+    pub compensate_notch_delay: bool,
+    /// Drive limit, normalised valve command (≤ 1).
+    pub drive_limit: f64,
+    /// A measured |acceleration| above this, m/s², is out of range: safe stop.
+    pub max_acceleration_m_s2: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            reference: ReferenceKind::default(),
+            reference_start_s: 0.0,
+            reference_fade_s: 0.1,
+            input_filter: InputFilterConfig::default(),
+            tvc: TvcConfig::default(),
+            notches_enabled: true,
+            notch_pole_margin: 1e-3,
+            compensate_notch_delay: true,
+            drive_limit: 1.0,
+            max_acceleration_m_s2: 200.0,
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// Checks every numeric field.
+    pub fn validate(&self) -> Result<(), ControllerConfigError> {
+        let f = &self.input_filter;
+        check("controller.input_filter.omega0_hz", f.omega0_hz, 1e-4, 100.0)?;
+        check("controller.input_filter.zeta0", f.zeta0, 1e-3, 10.0)?;
+        check("controller.input_filter.ku", f.ku, -1e6, 1e6)?;
+        let g = &self.tvc;
+        for (n, v) in [("kdr", g.kdr), ("kvr", g.kvr), ("kar", g.kar), ("kdf", g.kdf), ("kvf", g.kvf), ("kaf", g.kaf)] {
+            check(&format!("controller.tvc.{n}"), v, -1e9, 1e9)?;
+        }
+        check("controller.tvc.velocity_crossover_hz", g.velocity_crossover_hz, 1e-3, 1e4)?;
+        check("controller.notch_pole_margin", self.notch_pole_margin, 0.0, 0.5)?;
+        check("controller.drive_limit", self.drive_limit, 0.0, 1.0)?;
+        check("controller.max_acceleration_m_s2", self.max_acceleration_m_s2, 0.0, 1e6)?;
+        check("controller.reference_start_s", self.reference_start_s, 0.0, 1e7)?;
+        check("controller.reference_fade_s", self.reference_fade_s, 0.0, 1e4)?;
+        Ok(())
+    }
+}
+
+/// What the controller reads each cycle.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Feedback {
+    /// Table displacement d_f, m.
+    pub displacement_m: f64,
+    /// Table acceleration a_f, m/s².
+    pub acceleration_m_s2: f64,
+}
+
+/// What the controller produces each cycle.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ControlOutput {
+    /// The drive sent to the valve, normalised, within ± drive limit.
+    pub drive: f64,
+    /// The reference signals of eq 1 at this cycle.
+    pub reference: Reference3,
+    /// Raw reference r(k) before the input filter, m/s².
+    pub r_m_s2: f64,
+    /// Tracking error a_r − a_f, m/s².
+    pub tracking_error_m_s2: f64,
+    /// Excitation added at the valve, drive units.
+    pub excitation: f64,
+    /// TVC output before the notches, drive units.
+    pub tvc: f64,
+    /// True while the controller is in its safe state (drive 0).
+    pub safe_stop: bool,
+}
+
+/// The controller and its state.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    cfg: ControllerConfig,
+    period_s: f64,
+    reference: Reference,
+    input_filter: InputFilter,
+    velocity: VelocityBlend,
+    notches: NotchCascade,
+    excitation: ExcitationSynth,
+    safe_stop: bool,
+}
+
+impl Controller {
+    /// A controller at `period_s`; `history` holds a `file` reference's samples.
+    pub fn new(cfg: &ControllerConfig, period_s: f64, history: Option<Vec<f64>>) -> Result<Self, ControllerConfigError> {
+        cfg.validate()?;
+        let reference = Reference::new(&cfg.reference, cfg.reference_start_s, cfg.reference_fade_s, history).map_err(|reason| ControllerConfigError {
+            field: "controller.reference".into(),
+            reason,
+        })?;
+        Ok(Self {
+            period_s,
+            reference,
+            input_filter: InputFilter::new(&cfg.input_filter, period_s),
+            velocity: VelocityBlend::new(cfg.tvc.velocity_crossover_hz, period_s),
+            notches: NotchCascade::new(cfg.notch_pole_margin),
+            excitation: ExcitationSynth::new(period_s),
+            safe_stop: false,
+            cfg: cfg.clone(),
+        })
+    }
+
+    /// The reference generator (for its duration and sweep frequency).
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// The notch cascade (applied/rejected counts, active set).
+    pub fn notches(&self) -> &NotchCascade {
+        &self.notches
+    }
+
+    /// Offers a coefficient set from the detector; ignored when notches are disabled.
+    pub fn propose_notches(&mut self, set: &NotchSet) -> Result<(), Rejection> {
+        if self.cfg.notches_enabled {
+            self.notches.propose(set)
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Offers an excitation plan from the detector.
+    pub fn propose_excitation(&mut self, plan: &ExcitationPlan) {
+        self.excitation.propose(plan);
+    }
+
+    /// Whether the safe stop is latched.
+    pub fn safe_stop(&self) -> bool {
+        self.safe_stop
+    }
+
+    /// One cycle k with the feedback sampled at kT. No allocation, no I/O.
+    #[inline]
+    pub fn step(&mut self, cycle: u64, fb: &Feedback) -> ControlOutput {
+        let r = self.reference.value(cycle as f64 * self.period_s);
+        let reference = self.input_filter.step(r);
+        let bad = !fb.displacement_m.is_finite()
+            || !fb.acceleration_m_s2.is_finite()
+            || fb.acceleration_m_s2.abs() > self.cfg.max_acceleration_m_s2;
+        if bad {
+            self.safe_stop = true;
+        }
+        self.notches.begin_cycle(cycle);
+        let excitation = self.excitation.next(cycle);
+        let tracking_error_m_s2 = reference.a_m_s2 - fb.acceleration_m_s2;
+        if self.safe_stop {
+            return ControlOutput {
+                reference,
+                r_m_s2: r,
+                tracking_error_m_s2,
+                safe_stop: true,
+                ..ControlOutput::default()
+            };
+        }
+        let v = self.velocity.update(fb.displacement_m, fb.acceleration_m_s2);
+        let advance_s = if self.cfg.compensate_notch_delay {
+            self.notches.dc_delay_samples() * self.period_s
+        } else {
+            0.0
+        };
+        let tvc = tvc_output(&self.cfg.tvc, &reference, advance_s, fb.displacement_m, v, fb.acceleration_m_s2);
+        let limit = self.cfg.drive_limit;
+        let drive = (self.notches.process(tvc) + excitation).clamp(-limit, limit);
+        ControlOutput {
+            drive,
+            reference,
+            r_m_s2: r,
+            tracking_error_m_s2,
+            excitation,
+            tvc,
+            safe_stop: false,
+        }
+    }
+}

@@ -1,0 +1,215 @@
+//! Reference accelerations: sine, linear or logarithmic sweep, multi-sine, and a recorded
+//! time history resampled to the loop rate (the El Centro 1940 N–S record ships built in).
+//! Every reference is an acceleration in m/s², faded in over `fade_s` from `start_s`.
+
+use serde::{Deserialize, Serialize};
+
+/// Standard gravity, m/s² (the El Centro record is in g).
+pub const G_M_S2: f64 = 9.80665;
+
+/// The El Centro 1940 N–S record (1,559 samples at 0.02 s, in g); see `data/README.md`.
+pub const ELCENTRO_G: &str = include_str!("../../data/elcentro_1940_ns_g.txt");
+/// Sample interval of [`ELCENTRO_G`], s.
+pub const ELCENTRO_DT_S: f64 = 0.02;
+
+/// One sine of a multi-sine.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SineComponent {
+    /// Amplitude, m/s².
+    pub amplitude_m_s2: f64,
+    /// Frequency, Hz.
+    pub f_hz: f64,
+    /// Phase, rad.
+    #[serde(default)]
+    pub phase_rad: f64,
+}
+
+/// The signal shape.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// `[controller.reference]`, with `kind = "..."` naming the shape.
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ReferenceKind {
+    /// No motion asked for (identification, drift tracking with excitation only).
+    None,
+    /// a sin(2π f t).
+    Sine {
+        /// Amplitude, m/s².
+        amplitude_m_s2: f64,
+        /// Frequency, Hz.
+        f_hz: f64,
+    },
+    /// Constant-amplitude sweep from `f0_hz` to `f1_hz` over `duration_s`, then silence.
+    Sweep {
+        /// Amplitude, m/s².
+        amplitude_m_s2: f64,
+        /// Start frequency, Hz.
+        f0_hz: f64,
+        /// End frequency, Hz.
+        f1_hz: f64,
+        /// Sweep duration, s.
+        duration_s: f64,
+        /// Logarithmic (constant time per octave) instead of linear.
+        #[serde(default)]
+        log: bool,
+    },
+    /// A sum of sines.
+    MultiSine {
+        /// The components.
+        components: Vec<SineComponent>,
+    },
+    /// The built-in El Centro 1940 N–S record, scaled: `pga_g` is the peak it is scaled to.
+    Elcentro {
+        /// Peak ground acceleration to scale to, g (the record's own is 0.319 g).
+        pga_g: f64,
+    },
+    /// A recorded time history, one value per line in `unit_m_s2` units, at `dt_s`.
+    /// The file is read when the run is configured, never in the loop.
+    File {
+        /// Path of the text file.
+        path: String,
+        /// Sample interval of the file, s.
+        dt_s: f64,
+        /// Multiplier to m/s² (9.80665 for a record in g).
+        #[serde(default = "one")]
+        scale: f64,
+    },
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl Default for ReferenceKind {
+    fn default() -> Self {
+        Self::Sine {
+            amplitude_m_s2: 3.0,
+            f_hz: 40.0,
+        }
+    }
+}
+
+/// Parses a time history: one number per line, blank lines ignored; errors name the line.
+pub fn parse_time_history(text: &str) -> Result<Vec<f64>, String> {
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            let v: f64 = l
+                .trim()
+                .parse()
+                .map_err(|e| format!("line {}: {e}: {:?}", i + 1, l.trim()))?;
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(format!("line {}: not finite", i + 1))
+            }
+        })
+        .collect()
+}
+
+/// A ready-to-run reference (samples already loaded, scaled to m/s²).
+#[derive(Debug, Clone)]
+pub struct Reference {
+    shape: Shape,
+    start_s: f64,
+    fade_s: f64,
+}
+
+#[derive(Debug, Clone)]
+enum Shape {
+    None,
+    Sine { a: f64, w: f64 },
+    Sweep { a: f64, f0: f64, f1: f64, dur: f64, log: bool },
+    Multi(Vec<SineComponent>),
+    History { samples: Vec<f64>, dt: f64 },
+}
+
+impl Reference {
+    /// Builds the reference starting at `start_s`, faded in over `fade_s`; `history` holds
+    /// the samples of a `file` reference (in file units).
+    pub fn new(kind: &ReferenceKind, start_s: f64, fade_s: f64, history: Option<Vec<f64>>) -> Result<Self, String> {
+        let shape = match kind {
+            ReferenceKind::None => Shape::None,
+            ReferenceKind::Sine { amplitude_m_s2, f_hz } => Shape::Sine {
+                a: *amplitude_m_s2,
+                w: core::f64::consts::TAU * f_hz,
+            },
+            ReferenceKind::Sweep { amplitude_m_s2, f0_hz, f1_hz, duration_s, log } => {
+                if *log && (*f0_hz <= 0.0 || *f1_hz <= 0.0) {
+                    return Err("controller.reference: log sweep needs f0_hz, f1_hz > 0".into());
+                }
+                Shape::Sweep { a: *amplitude_m_s2, f0: *f0_hz, f1: *f1_hz, dur: *duration_s, log: *log }
+            }
+            ReferenceKind::MultiSine { components } => Shape::Multi(components.clone()),
+            ReferenceKind::Elcentro { pga_g } => {
+                let raw = parse_time_history(ELCENTRO_G)?;
+                let peak = raw.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let k = pga_g / peak * G_M_S2;
+                Shape::History { samples: raw.iter().map(|v| v * k).collect(), dt: ELCENTRO_DT_S }
+            }
+            ReferenceKind::File { dt_s, scale, .. } => {
+                let raw = history.ok_or("controller.reference.path: samples were not loaded")?;
+                Shape::History { samples: raw.iter().map(|v| v * scale).collect(), dt: *dt_s }
+            }
+        };
+        Ok(Self { shape, start_s, fade_s })
+    }
+
+    /// Duration of a finite reference (sweep, time history) from its start, s.
+    pub fn duration_s(&self) -> Option<f64> {
+        match &self.shape {
+            Shape::Sweep { dur, .. } => Some(*dur),
+            Shape::History { samples, dt } => Some(samples.len() as f64 * dt),
+            _ => None,
+        }
+    }
+
+    /// Instantaneous frequency of a sweep at `t_s` (for frequency-response estimates).
+    pub fn sweep_frequency_hz(&self, t_s: f64) -> Option<f64> {
+        let Shape::Sweep { f0, f1, dur, log, .. } = self.shape else { return None };
+        let t = (t_s - self.start_s).clamp(0.0, dur);
+        Some(if log { f0 * (f1 / f0).powf(t / dur) } else { f0 + (f1 - f0) * t / dur })
+    }
+
+    /// r(t), m/s².
+    #[inline]
+    pub fn value(&self, t_s: f64) -> f64 {
+        let t = t_s - self.start_s;
+        if t < 0.0 {
+            return 0.0;
+        }
+        let raw = match &self.shape {
+            Shape::None => 0.0,
+            Shape::Sine { a, w } => a * (w * t).sin(),
+            Shape::Sweep { a, f0, f1, dur, log } => {
+                if t > *dur {
+                    0.0
+                } else if *log {
+                    let k = (f1 / f0).ln() / dur;
+                    a * (core::f64::consts::TAU * f0 * ((k * t).exp() - 1.0) / k).sin()
+                } else {
+                    a * (core::f64::consts::TAU * (f0 * t + 0.5 * (f1 - f0) / dur * t * t)).sin()
+                }
+            }
+            Shape::Multi(c) => c
+                .iter()
+                .map(|s| s.amplitude_m_s2 * (core::f64::consts::TAU * s.f_hz * t + s.phase_rad).sin())
+                .sum(),
+            Shape::History { samples, dt } => {
+                let x = t / dt;
+                let i = x.floor() as usize;
+                match (samples.get(i), samples.get(i + 1)) {
+                    (Some(a), Some(b)) => a + (b - a) * (x - i as f64),
+                    (Some(a), None) => *a * (1.0 - (x - i as f64)).max(0.0),
+                    _ => 0.0,
+                }
+            }
+        };
+        if t < self.fade_s {
+            raw * 0.5 * (1.0 - (core::f64::consts::PI * t / self.fade_s).cos())
+        } else {
+            raw
+        }
+    }
+}

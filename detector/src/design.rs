@@ -1,0 +1,69 @@
+//! Notch design from the estimate (eqs 33–34) and the filters the detector uses itself.
+
+use protocol::BiquadCoeffs;
+use serde::{Deserialize, Serialize};
+
+/// Width and depth of the notches (eq 22's ξ and a).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NotchDesign {
+    /// ξ, width: the −3 dB band is about 2ξ f_c wide for a deep notch. The default 0.08
+    /// keeps |H| within 0.1 dB of 1 at half and at twice the centre frequency.
+    pub xi: f64,
+    /// a, depth: |H| at the centre (0 < a < 1; 0.02 is −34 dB).
+    pub notch_depth: f64,
+}
+
+impl Default for NotchDesign {
+    fn default() -> Self {
+        Self {
+            xi: 0.08,
+            notch_depth: 0.02,
+        }
+    }
+}
+
+/// Eq 33: Ω_c² = (1 − λ*)/(1 + λ*).
+pub fn omega_c_from_lambda(lambda: f64) -> f64 {
+    ((1.0 - lambda) / (1.0 + lambda)).sqrt()
+}
+
+/// Eq 22: the notch of width ξ and depth a at prewarped centre Ω_c = tan(ω_c T/2).
+pub fn notch_eq22(omega_c: f64, xi: f64, a: f64) -> BiquadCoeffs {
+    let o2 = omega_c * omega_c;
+    let den = 1.0 + 2.0 * xi * omega_c + o2;
+    BiquadCoeffs {
+        alpha2: (1.0 + 2.0 * xi * a * omega_c + o2) / den,
+        alpha1: 2.0 * (o2 - 1.0) / den,
+        alpha0: (1.0 - 2.0 * xi * a * omega_c + o2) / den,
+        beta1: 2.0 * (o2 - 1.0) / den,
+        beta0: (1.0 - 2.0 * xi * omega_c + o2) / den,
+    }
+}
+
+/// Eq 34: the notch coefficients straight from λ*, width ξ and depth a.
+pub fn notch_eq34(lambda: f64, xi: f64, a: f64) -> BiquadCoeffs {
+    let r = (1.0 - lambda * lambda).max(0.0).sqrt();
+    let den = 1.0 + xi * r;
+    BiquadCoeffs {
+        alpha2: (1.0 + xi * a * r) / den,
+        alpha1: -2.0 * lambda / den,
+        alpha0: (1.0 - xi * a * r) / den,
+        beta1: -2.0 * lambda / den,
+        beta0: (1.0 - xi * r) / den,
+    }
+}
+
+/// A band-pass biquad (constant 0 dB peak) centred at `f_hz` with quality `q` (RBJ cookbook).
+pub fn bandpass(f_hz: f64, q: f64, period_s: f64) -> BiquadCoeffs {
+    let w = core::f64::consts::TAU * f_hz * period_s;
+    let alpha = w.sin() / (2.0 * q);
+    let a0 = 1.0 + alpha;
+    BiquadCoeffs {
+        alpha2: alpha / a0,
+        alpha1: 0.0,
+        alpha0: -alpha / a0,
+        beta1: -2.0 * w.cos() / a0,
+        beta0: (1.0 - alpha) / a0,
+    }
+}

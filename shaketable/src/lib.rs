@@ -1,0 +1,5 @@
+//! The shaketable application: run configuration, the reference simulation, summaries.
+
+pub mod config;
+pub mod sim;
+pub mod summary;

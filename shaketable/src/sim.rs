@@ -1,0 +1,158 @@
+//! The reference simulation: plant, controller and detector wired together in one thread,
+//! no IPC. Every multi-process lockstep run must equal it bit for bit.
+//!
+//! Cycle k: the plant samples at kT → the controller computes drive(k) → the detector takes
+//! the cycle's sample and may emit a notch set or excitation plan for cycle k + 1 → the plant
+//! integrates drive(k) over [kT, (k+1)T].
+
+use anyhow::Context;
+use controller::{ControlOutput, Controller, Feedback};
+use detector::{Detector, DetectorInput};
+use plant_sim::{Measurements, Plant};
+
+use crate::config::RunConfig;
+use crate::summary::{DriveDigest, ErrorStats, Summary};
+
+/// What one cycle produced, for observers (tests, recorders).
+#[derive(Debug, Clone, Copy)]
+pub struct CycleRecord {
+    /// Cycle index k.
+    pub cycle: u64,
+    /// The plant's measurements at kT.
+    pub measurements: Measurements,
+    /// The controller's output.
+    pub output: ControlOutput,
+}
+
+/// The three libraries wired together.
+#[derive(Debug)]
+pub struct Simulation {
+    cfg: RunConfig,
+    plant: Plant,
+    controller: Controller,
+    detector: Detector,
+    cycle: u64,
+    digest: DriveDigest,
+    errors: ErrorStats,
+    report_from: u64,
+}
+
+/// Reads a `file` reference's samples, if the config has one (never in the loop).
+pub fn load_history(cfg: &RunConfig) -> anyhow::Result<Option<Vec<f64>>> {
+    match &cfg.controller.reference {
+        controller::reference::ReferenceKind::File { path, .. } => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("controller.reference.path: cannot read {path}"))?;
+            let v = controller::reference::parse_time_history(&text)
+                .map_err(|e| anyhow::anyhow!("controller.reference.path: {path}: {e}"))?;
+            Ok(Some(v))
+        }
+        _ => Ok(None),
+    }
+}
+
+impl Simulation {
+    /// Builds every part from `cfg`; errors name the bad field.
+    pub fn new(cfg: &RunConfig) -> anyhow::Result<Self> {
+        let plant = Plant::new(&cfg.plant, cfg.rate_hz)?;
+        let history = load_history(cfg)?;
+        let mut controller = Controller::new(&cfg.controller, plant.period_s(), history)?;
+        let detector = Detector::new(&cfg.detector, cfg.rate_hz)?;
+        controller.propose_excitation(&detector.initial_plan());
+        Ok(Self {
+            plant,
+            controller,
+            detector,
+            cycle: 0,
+            digest: DriveDigest::default(),
+            errors: ErrorStats::default(),
+            report_from: (cfg.report_after_s * cfg.rate_hz).round() as u64,
+            cfg: cfg.clone(),
+        })
+    }
+
+    /// The plant (ground truth).
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The controller (notch counts).
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// The detector (estimates).
+    pub fn detector(&self) -> &Detector {
+        &self.detector
+    }
+
+    /// One loop cycle.
+    #[inline]
+    pub fn step(&mut self) -> CycleRecord {
+        let k = self.cycle;
+        let m = self.plant.sample();
+        let out = self.controller.step(
+            k,
+            &Feedback {
+                displacement_m: m.displacement_m,
+                acceleration_m_s2: m.acceleration_m_s2,
+            },
+        );
+        let det = self.detector.step(
+            k,
+            &DetectorInput {
+                acceleration_m_s2: m.acceleration_m_s2,
+                reference_m_s2: out.reference.a_m_s2,
+                drive: out.drive,
+            },
+        );
+        if let Some(set) = det.notch_set {
+            // A rejected set is counted by the cascade; the loop goes on with the last good one.
+            let _ = self.controller.propose_notches(&set);
+        }
+        if let Some(plan) = det.plan {
+            self.controller.propose_excitation(&plan);
+        }
+        self.plant.step(out.drive);
+        self.digest.push(out.drive);
+        if k >= self.report_from {
+            self.errors.push(out.tracking_error_m_s2);
+        }
+        self.cycle += 1;
+        CycleRecord {
+            cycle: k,
+            measurements: m,
+            output: out,
+        }
+    }
+
+    /// Runs `cycles` cycles, handing every record to `observe`.
+    pub fn run(&mut self, cycles: u64, mut observe: impl FnMut(&CycleRecord)) {
+        for _ in 0..cycles {
+            let r = self.step();
+            observe(&r);
+        }
+    }
+
+    /// The summary of the run so far.
+    pub fn summary(&self) -> Summary {
+        Summary {
+            mode: "sim".into(),
+            rate_hz: self.cfg.rate_hz,
+            cycles: self.cycle,
+            plant_model: format!("{:?}", self.cfg.plant.model),
+            resonances_true_hz: self.plant.resonance_peaks_hz(self.cfg.truth_derivative()),
+            resonances_natural_hz: self.plant.resonances().as_slice().iter().map(|r| r.f_hz).collect(),
+            resonances_estimated_hz: self.detector.estimates_hz().collect(),
+            notches_enabled: self.cfg.controller.notches_enabled,
+            notch_sets_applied: self.controller.notches().applied(),
+            notch_sets_rejected: self.controller.notches().rejected(),
+            tracking_error_max_m_s2: self.errors.max_abs(),
+            tracking_error_rms_m_s2: self.errors.rms(),
+            deadline_misses: 0,
+            safe_stop: self.controller.safe_stop(),
+            plant_fault: self.plant.fault().map(|f| format!("{f:?}")),
+            drive_digest: self.digest.hex(),
+        }
+    }
+}
