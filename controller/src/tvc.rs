@@ -46,17 +46,20 @@ impl Default for TvcConfig {
 }
 
 impl TvcConfig {
-    /// For the default hydraulic plant: a displacement loop K_df = K_dr = 100 /m
-    /// (crossover ≈ K_df · K_q I_rated / A / 2π ≈ 1.7 Hz, far below the 28 Hz mode, so the
-    /// loop hardly moves the modes) and the velocity feedforward K_vr = A / (K_q I_rated)
-    /// = 9.5 s/m that cancels the actuator's integrator. Stable without notches
-    /// (|1 + L| ≥ 0.85 on the linearised loop) and it shows both modes.
+    /// For the default hydraulic plant (K_q = 2e-3 m³/s/A, A = 1.9e-3 m², rated current
+    /// 0.3 A, valve 150 Hz, ζ 0.7):
+    /// - K_vr = A / (K_q I_rated) = 3.17 s/m cancels the actuator's integrator;
+    /// - K_ar = K_vr · 2ζ_sv/ω_sv = 4.7e-3 s²/m cancels the valve's first-order lag;
+    /// - K_dr = K_df = 40 /m closes a displacement loop with crossover
+    ///   K_df · K_q I_rated / A / 2π ≈ 2 Hz, far below the 84 Hz mode, so the loop hardly
+    ///   moves the modes. Stable without notches; it shows the resonance.
     pub fn for_hydraulic() -> Self {
+        let kvr = 1.9e-3 / (2e-3 * 0.3);
         Self {
-            kdr: 100.0,
-            kvr: 1.9e-3 / (2e-3 * 0.1),
-            kar: 0.0,
-            kdf: 100.0,
+            kdr: 40.0,
+            kvr,
+            kar: kvr * 2.0 * 0.7 / (core::f64::consts::TAU * 150.0),
+            kdf: 40.0,
             kvf: 0.0,
             kaf: 0.0,
             velocity_crossover_hz: 5.0,

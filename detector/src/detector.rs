@@ -367,6 +367,10 @@ impl Detector {
         }
         let signal = self.weight_signal.apply(raw);
         let reference = self.weight_reference.apply(input.reference_m_s2);
+        if cycle >= self.excite_until_cycle {
+            // No tones, nothing to measure: the estimates and the notches hold.
+            return DetectorOutput::default();
+        }
         let mut ended = 0u32;
         for (i, t) in self.trackers.iter_mut().enumerate() {
             if t.step(signal, reference, input.drive) {

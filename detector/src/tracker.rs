@@ -123,7 +123,7 @@ impl Tracker {
             centre_hz: mode.expected_hz,
             estimate_hz: mode.expected_hz,
             amplitude: amplitude0,
-            lms: FirLms::new(lambda0, s.mu, s.normalised, 0.25 / (spacing_hz * s.period_s), (lo, hi)),
+            lms: FirLms::new(lambda0, s.mu, s.normalised, 4.0 / (spacing_hz * s.period_s), (lo, hi)),
             block: BlockLambda::default(),
             bp: bandpass(mode.expected_hz, s.bandpass_q, s.period_s),
             bp_in: [Df1State::default(); 2],
@@ -295,7 +295,7 @@ impl Tracker {
         self.estimate_hz = self.next_estimate(tones).clamp(lo, hi);
         let offset = self.estimate_hz - self.centre_hz;
         // With a single tone position the fit is not possible yet: move at least δ/2.
-        let moved = self.point_count < 4 || offset.abs() > 0.25 * self.spacing_hz;
+        let moved = self.point_count < 4 || offset.abs() > 0.1 * self.spacing_hz;
         if moved {
             let min_step = if self.point_count < 4 { 0.25 * self.spacing_hz } else { 0.0 };
             let step = offset.signum() * offset.abs().max(min_step).min(self.spacing_hz);

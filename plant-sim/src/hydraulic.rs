@@ -81,7 +81,8 @@ pub struct HydraulicParams {
     /// Servo-valve damping ζ_sv. Not in the paper; 0.7 is typical.
     pub valve_damping: f64,
     /// Rated valve current, A: a drive of ±1 is ± this current, and the spool stops at it.
-    /// Not in the paper; 0.1 A gives a no-load table speed K_q·I/A of 0.105 m/s.
+    /// Not in the paper; 0.3 A gives a no-load table speed K_q·I/A of 0.32 m/s, enough for
+    /// the paper's 3 m/s² sine at 3 Hz (0.16 m/s).
     pub rated_current_a: f64,
 }
 
@@ -101,7 +102,7 @@ impl Default for HydraulicParams {
             supply_pressure_pa: 21e6,
             valve_natural_freq_hz: 150.0,
             valve_damping: 0.7,
-            rated_current_a: 0.1,
+            rated_current_a: 0.3,
         }
     }
 }

@@ -103,6 +103,8 @@ pub struct Plant {
     period_s: f64,
     cycle: u64,
     held_drive: f64,
+    /// TF models: the (unscaled) output velocity at the previous sample.
+    last_velocity: f64,
     fault: Option<Fault>,
     resonances: Resonances,
 }
@@ -152,6 +154,7 @@ impl Plant {
             period_s,
             cycle: 0,
             held_drive: 0.0,
+            last_velocity: 0.0,
             fault: None,
             resonances: Resonances::default(),
         };
@@ -247,10 +250,15 @@ impl Plant {
             }
             Model::Tf { model, x, gain_m } => {
                 let (d, v, a) = model.outputs(x, self.held_drive);
+                // A relative-degree-2 G(s) (eq 35) turns every step of the held drive into a
+                // step of acceleration; a real accelerometer's anti-alias filter does not pass
+                // that. The transducer therefore reads the mean acceleration over the last
+                // period, (v_k − v_{k−1})/T (an integrating converter), from cycle 1 on.
+                let mean_a = if self.cycle == 0 { a } else { (v - self.last_velocity) / self.period_s };
                 Measurements {
                     displacement_m: d * gain_m,
                     velocity_m_s: v * gain_m,
-                    acceleration_m_s2: a * gain_m,
+                    acceleration_m_s2: mean_a * gain_m,
                     ..Measurements::default()
                 }
             }
@@ -278,6 +286,9 @@ impl Plant {
         }
         let u = if self.fault.is_some() { 0.0 } else { drive };
         self.held_drive = u;
+        if let Model::Tf { model, x, .. } = &self.model {
+            self.last_velocity = model.outputs(x, u).1;
+        }
         let finite = match &mut self.model {
             Model::Hydraulic { model, x, substeps } => {
                 model.advance(

@@ -17,7 +17,8 @@ fn main() -> anyhow::Result<()> {
         sim.run(block, |_| {});
         let est: Vec<String> = sim.detector().estimates_hz().map(|f| format!("{f:.3}")).collect();
         let amp: Vec<String> = sim.detector().trackers().iter().map(|t| format!("{:.2e}", t.amplitude())).collect();
-        println!("t={:5.2}s est {:?} amp {:?}", (b + 1) as f64 * block as f64 / cfg.rate_hz, est, amp);
+        let truth: Vec<String> = sim.plant().resonance_peaks_hz(cfg.truth_derivative()).iter().map(|f| format!("{f:.3}")).collect();
+        println!("t={:5.2}s est {:?} truth {:?} amp {:?}", (b + 1) as f64 * block as f64 / cfg.rate_hz, est, truth, amp);
     }
     Ok(())
 }
