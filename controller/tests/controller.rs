@@ -1,0 +1,167 @@
+//! The controller's parts against closed forms.
+
+use controller::biquad::Df1State;
+use controller::input_filter::{InputFilter, InputFilterConfig};
+use controller::notch_cascade::{NotchCascade, Rejection};
+use controller::reference::{G_M_S2, Reference, ReferenceKind};
+use controller::{Controller, ControllerConfig, Feedback};
+use protocol::{BiquadCoeffs, NotchSet};
+use shaketable_controller as controller;
+use std::f64::consts::TAU;
+
+const T: f64 = 1e-4;
+
+/// Eq 22 written out here (the controller only runs coefficients, it does not design them).
+fn notch(f_hz: f64, xi: f64, a: f64) -> BiquadCoeffs {
+    let o = (std::f64::consts::PI * f_hz * T).tan();
+    let d = 1.0 + 2.0 * xi * o + o * o;
+    BiquadCoeffs {
+        alpha2: (1.0 + 2.0 * xi * a * o + o * o) / d,
+        alpha1: 2.0 * (o * o - 1.0) / d,
+        alpha0: (1.0 - 2.0 * xi * a * o + o * o) / d,
+        beta1: 2.0 * (o * o - 1.0) / d,
+        beta0: (1.0 - 2.0 * xi * o + o * o) / d,
+    }
+}
+
+fn set(centres: &[f64], effective_cycle: u64) -> NotchSet {
+    let mut s = NotchSet {
+        effective_cycle,
+        count: centres.len() as u32,
+        ..NotchSet::default()
+    };
+    for (i, f) in centres.iter().enumerate() {
+        s.sections[i] = notch(*f, 0.08, 0.02);
+    }
+    s
+}
+
+#[test]
+fn switching_sets_under_a_steady_sine_steps_less_than_1_percent() {
+    // 10 Hz sine, amplitude 1, through the cascade; every 0.1 s a new set as the detector
+    // sends them while a resonance drifts (0.5 Hz steps, 39 -> 48 Hz and 66 -> 70.5 Hz).
+    // The output may not jump by more than 1 % of the amplitude beyond its normal change.
+    // (Adding a whole section is another matter: a notch at 66 Hz has 0.024 rad of phase at
+    // 10 Hz, so its steady state differs by 2.4 %; that is the new filter, not a transient.)
+    let mut c = NotchCascade::new(1e-3);
+    let sets: Vec<NotchSet> =
+        (0..19).map(|i| set(&[39.0 + 0.5 * i as f64, 66.0 + 0.25 * i as f64], 0)).collect();
+    let w = TAU * 10.0 * T;
+    let mut last = None::<f64>;
+    let mut worst_excess: f64 = 0.0;
+    for k in 0..20_000u64 {
+        if k % 1000 == 500 {
+            c.propose(&NotchSet { effective_cycle: k, ..sets[(k / 1000) as usize % sets.len()] }).unwrap();
+        }
+        c.begin_cycle(k);
+        let y = c.process((w * k as f64).sin());
+        if let Some(l) = last {
+            // A 10 Hz unit sine changes by at most w per sample.
+            worst_excess = worst_excess.max((y - l).abs() - w);
+        }
+        if k > 2000 {
+            last = Some(y);
+        } else {
+            last = Some(y);
+            worst_excess = 0.0;
+        }
+    }
+    assert!(c.applied() >= 19, "{}", c.applied());
+    assert!(worst_excess < 0.01, "largest step beyond the sine's own: {worst_excess:.5}");
+}
+
+#[test]
+fn unstable_or_nan_sets_are_rejected_counted_and_the_last_good_stays() {
+    let mut c = NotchCascade::new(1e-3);
+    c.propose(&set(&[40.0], 0)).unwrap();
+    c.begin_cycle(0);
+    let good = *c.active();
+    let mut bad = set(&[40.0], 1);
+    bad.sections[0].beta0 = 1.2; // poles outside the unit circle
+    assert_eq!(c.propose(&bad), Err(Rejection::Unstable));
+    let mut nan = set(&[40.0], 1);
+    nan.sections[0].alpha1 = f64::NAN;
+    assert_eq!(c.propose(&nan), Err(Rejection::NotFinite));
+    let mut marginal = set(&[40.0], 1);
+    marginal.sections[0].beta0 = 0.9995; // radius 0.99975 > 1 - 1e-3
+    marginal.sections[0].beta1 = -1.999;
+    assert_eq!(c.propose(&marginal), Err(Rejection::Unstable));
+    c.begin_cycle(5);
+    assert_eq!(c.rejected(), 3);
+    assert_eq!(*c.active(), good);
+}
+
+#[test]
+fn input_filter_matches_eq1_at_steady_state() {
+    // d_r/r = K_u/(s² + v₀s + d₀) and a_r/r = s²·that, evaluated here, with the ZOH's
+    // half-sample delay and sinc of the held input.
+    let cfg = InputFilterConfig::default();
+    let w0 = TAU * cfg.omega0_hz;
+    for f in [0.2, 0.4, 1.0, 3.0, 10.0, 40.0] {
+        let mut filt = InputFilter::new(&cfg, T);
+        let w = TAU * f;
+        let n_settle = (20.0 / (cfg.zeta0 * w0) / T) as usize;
+        let periods = (f * 5.0).ceil().max(1.0);
+        let n = (periods / f / T).round() as usize;
+        let (mut dc, mut ds, mut ac, mut as_, mut norm) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for k in 0..n_settle + n {
+            let t = k as f64 * T;
+            let out = filt.step((w * t).sin());
+            if k >= n_settle {
+                let (s, c) = (w * t).sin_cos();
+                ds += out.d_m * s;
+                dc += out.d_m * c;
+                as_ += out.a_m_s2 * s;
+                ac += out.a_m_s2 * c;
+                norm += s * s;
+            }
+        }
+        let got_d = nalgebra::Complex::new(ds / norm, dc / norm);
+        let got_a = nalgebra::Complex::new(as_ / norm, ac / norm);
+        let s = nalgebra::Complex::new(0.0, w);
+        let g = cfg.ku / (s * s + s * (2.0 * cfg.zeta0 * w0) + w0 * w0);
+        let x = std::f64::consts::PI * f * T;
+        let zoh = nalgebra::Complex::from_polar(x.sin() / x, -x);
+        let exp_d = g * zoh;
+        // a_r is sampled at the start of the hold: no half-sample delay on the r term.
+        let exp_a = nalgebra::Complex::new(cfg.ku, 0.0) - (s * (2.0 * cfg.zeta0 * w0) + w0 * w0) * g * zoh;
+        assert!((got_d - exp_d).norm() < 2e-3 * exp_d.norm(), "{f} Hz d: {got_d} vs {exp_d}");
+        assert!((got_a - exp_a).norm() < 2e-3 * exp_a.norm().max(1e-3), "{f} Hz a: {got_a} vs {exp_a}");
+    }
+}
+
+#[test]
+fn elcentro_is_scaled_to_the_requested_pga_and_keeps_its_shape() {
+    let r = Reference::new(&ReferenceKind::Elcentro { pga_g: 0.5 }, 0.0, 0.0, None).unwrap();
+    // Record peak: -0.31882 g at t = 2.02 s (data/README.md).
+    let peak = r.value(2.02);
+    assert!((peak + 0.5 * G_M_S2).abs() < 1e-9, "{peak}");
+    assert!((r.duration_s().unwrap() - 31.18).abs() < 1e-9);
+    let max = (0..(31.2 / T) as usize).map(|k| r.value(k as f64 * T).abs()).fold(0.0, f64::max);
+    assert!((max - 0.5 * G_M_S2).abs() < 1e-9, "{max}");
+}
+
+#[test]
+fn nan_or_out_of_range_feedback_latches_the_safe_stop() {
+    for bad in [f64::NAN, f64::INFINITY, 1e4] {
+        let mut c = Controller::new(&ControllerConfig::default(), T, None).unwrap();
+        for k in 0..100 {
+            let out = c.step(k, &Feedback::default());
+            assert!(out.drive.is_finite());
+        }
+        let out = c.step(100, &Feedback { displacement_m: 0.0, acceleration_m_s2: bad });
+        assert!(out.safe_stop && out.drive == 0.0);
+        let out = c.step(101, &Feedback::default());
+        assert!(out.safe_stop && out.drive == 0.0, "latched");
+    }
+}
+
+#[test]
+fn df1_state_is_the_signal_history() {
+    // Identity coefficients pass the signal and keep it as state.
+    let mut st = Df1State::default();
+    for x in [1.0, 2.0, 3.0] {
+        assert_eq!(st.process(&BiquadCoeffs::IDENTITY, x), x);
+    }
+    assert_eq!(st.last_output(), 3.0);
+}
