@@ -81,19 +81,56 @@ impl ControllerConfig {
     /// Checks every numeric field.
     pub fn validate(&self) -> Result<(), ControllerConfigError> {
         let f = &self.input_filter;
-        check("controller.input_filter.omega0_hz", f.omega0_hz, 1e-4, 100.0)?;
+        check(
+            "controller.input_filter.omega0_hz",
+            f.omega0_hz,
+            1e-4,
+            100.0,
+        )?;
         check("controller.input_filter.zeta0", f.zeta0, 1e-3, 10.0)?;
         check("controller.input_filter.ku", f.ku, -1e6, 1e6)?;
         let g = &self.tvc;
-        for (n, v) in [("kdr", g.kdr), ("kvr", g.kvr), ("kar", g.kar), ("kdf", g.kdf), ("kvf", g.kvf), ("kaf", g.kaf)] {
+        for (n, v) in [
+            ("kdr", g.kdr),
+            ("kvr", g.kvr),
+            ("kar", g.kar),
+            ("kdf", g.kdf),
+            ("kvf", g.kvf),
+            ("kaf", g.kaf),
+        ] {
             check(&format!("controller.tvc.{n}"), v, -1e9, 1e9)?;
         }
-        check("controller.tvc.velocity_crossover_hz", g.velocity_crossover_hz, 1e-3, 1e4)?;
-        check("controller.notch_pole_margin", self.notch_pole_margin, 0.0, 0.5)?;
+        check(
+            "controller.tvc.velocity_crossover_hz",
+            g.velocity_crossover_hz,
+            1e-3,
+            1e4,
+        )?;
+        check(
+            "controller.notch_pole_margin",
+            self.notch_pole_margin,
+            0.0,
+            0.5,
+        )?;
         check("controller.drive_limit", self.drive_limit, 0.0, 1.0)?;
-        check("controller.max_acceleration_m_s2", self.max_acceleration_m_s2, 0.0, 1e6)?;
-        check("controller.reference_start_s", self.reference_start_s, 0.0, 1e7)?;
-        check("controller.reference_fade_s", self.reference_fade_s, 0.0, 1e4)?;
+        check(
+            "controller.max_acceleration_m_s2",
+            self.max_acceleration_m_s2,
+            0.0,
+            1e6,
+        )?;
+        check(
+            "controller.reference_start_s",
+            self.reference_start_s,
+            0.0,
+            1e7,
+        )?;
+        check(
+            "controller.reference_fade_s",
+            self.reference_fade_s,
+            0.0,
+            1e4,
+        )?;
         Ok(())
     }
 }
@@ -141,9 +178,19 @@ pub struct Controller {
 
 impl Controller {
     /// A controller at `period_s`; `history` holds a `file` reference's samples.
-    pub fn new(cfg: &ControllerConfig, period_s: f64, history: Option<Vec<f64>>) -> Result<Self, ControllerConfigError> {
+    pub fn new(
+        cfg: &ControllerConfig,
+        period_s: f64,
+        history: Option<Vec<f64>>,
+    ) -> Result<Self, ControllerConfigError> {
         cfg.validate()?;
-        let reference = Reference::new(&cfg.reference, cfg.reference_start_s, cfg.reference_fade_s, history).map_err(|reason| ControllerConfigError {
+        let reference = Reference::new(
+            &cfg.reference,
+            cfg.reference_start_s,
+            cfg.reference_fade_s,
+            history,
+        )
+        .map_err(|reason| ControllerConfigError {
             field: "controller.reference".into(),
             reason,
         })?;
@@ -211,13 +258,22 @@ impl Controller {
                 ..ControlOutput::default()
             };
         }
-        let v = self.velocity.update(fb.displacement_m, fb.acceleration_m_s2);
+        let v = self
+            .velocity
+            .update(fb.displacement_m, fb.acceleration_m_s2);
         let advance_s = if self.cfg.compensate_notch_delay {
             self.notches.dc_delay_samples() * self.period_s
         } else {
             0.0
         };
-        let tvc = tvc_output(&self.cfg.tvc, &reference, advance_s, fb.displacement_m, v, fb.acceleration_m_s2);
+        let tvc = tvc_output(
+            &self.cfg.tvc,
+            &reference,
+            advance_s,
+            fb.displacement_m,
+            v,
+            fb.acceleration_m_s2,
+        );
         let limit = self.cfg.drive_limit;
         let drive = (self.notches.process(tvc) + excitation).clamp(-limit, limit);
         ControlOutput {

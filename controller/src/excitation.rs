@@ -44,7 +44,11 @@ impl ExcitationSynth {
             let ok = p.f_hz.is_finite() && p.amplitude.is_finite() && p.phase_rad.is_finite();
             if i >= self.count {
                 // A new slot starts at its own phase.
-                let (s, c) = if ok { p.phase_rad.sin_cos() } else { (0.0, 1.0) };
+                let (s, c) = if ok {
+                    p.phase_rad.sin_cos()
+                } else {
+                    (0.0, 1.0)
+                };
                 self.c[i] = c;
                 self.s[i] = s;
             }

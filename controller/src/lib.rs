@@ -19,4 +19,6 @@ pub mod notch_cascade;
 pub mod reference;
 pub mod tvc;
 
-pub use controller::{ControlOutput, Controller, ControllerConfig, ControllerConfigError, Feedback};
+pub use controller::{
+    ControlOutput, Controller, ControllerConfig, ControllerConfigError, Feedback,
+};

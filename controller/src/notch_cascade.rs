@@ -57,7 +57,8 @@ impl NotchCascade {
             if !c.is_finite() {
                 return Err(Rejection::NotFinite);
             }
-            if !(c.pole_radius() <= 1.0 - self.pole_margin) {
+            let radius = c.pole_radius();
+            if radius.is_nan() || radius > 1.0 - self.pole_margin {
                 return Err(Rejection::Unstable);
             }
         }

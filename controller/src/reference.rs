@@ -119,41 +119,83 @@ pub struct Reference {
 #[derive(Debug, Clone)]
 enum Shape {
     None,
-    Sine { a: f64, w: f64 },
-    Sweep { a: f64, f0: f64, f1: f64, dur: f64, log: bool },
+    Sine {
+        a: f64,
+        w: f64,
+    },
+    Sweep {
+        a: f64,
+        f0: f64,
+        f1: f64,
+        dur: f64,
+        log: bool,
+    },
     Multi(Vec<SineComponent>),
-    History { samples: Vec<f64>, dt: f64 },
+    History {
+        samples: Vec<f64>,
+        dt: f64,
+    },
 }
 
 impl Reference {
     /// Builds the reference starting at `start_s`, faded in over `fade_s`; `history` holds
     /// the samples of a `file` reference (in file units).
-    pub fn new(kind: &ReferenceKind, start_s: f64, fade_s: f64, history: Option<Vec<f64>>) -> Result<Self, String> {
+    pub fn new(
+        kind: &ReferenceKind,
+        start_s: f64,
+        fade_s: f64,
+        history: Option<Vec<f64>>,
+    ) -> Result<Self, String> {
         let shape = match kind {
             ReferenceKind::None => Shape::None,
-            ReferenceKind::Sine { amplitude_m_s2, f_hz } => Shape::Sine {
+            ReferenceKind::Sine {
+                amplitude_m_s2,
+                f_hz,
+            } => Shape::Sine {
                 a: *amplitude_m_s2,
                 w: core::f64::consts::TAU * f_hz,
             },
-            ReferenceKind::Sweep { amplitude_m_s2, f0_hz, f1_hz, duration_s, log } => {
+            ReferenceKind::Sweep {
+                amplitude_m_s2,
+                f0_hz,
+                f1_hz,
+                duration_s,
+                log,
+            } => {
                 if *log && (*f0_hz <= 0.0 || *f1_hz <= 0.0) {
                     return Err("controller.reference: log sweep needs f0_hz, f1_hz > 0".into());
                 }
-                Shape::Sweep { a: *amplitude_m_s2, f0: *f0_hz, f1: *f1_hz, dur: *duration_s, log: *log }
+                Shape::Sweep {
+                    a: *amplitude_m_s2,
+                    f0: *f0_hz,
+                    f1: *f1_hz,
+                    dur: *duration_s,
+                    log: *log,
+                }
             }
             ReferenceKind::MultiSine { components } => Shape::Multi(components.clone()),
             ReferenceKind::Elcentro { pga_g } => {
                 let raw = parse_time_history(ELCENTRO_G)?;
                 let peak = raw.iter().fold(0.0f64, |m, v| m.max(v.abs()));
                 let k = pga_g / peak * G_M_S2;
-                Shape::History { samples: raw.iter().map(|v| v * k).collect(), dt: ELCENTRO_DT_S }
+                Shape::History {
+                    samples: raw.iter().map(|v| v * k).collect(),
+                    dt: ELCENTRO_DT_S,
+                }
             }
             ReferenceKind::File { dt_s, scale, .. } => {
                 let raw = history.ok_or("controller.reference.path: samples were not loaded")?;
-                Shape::History { samples: raw.iter().map(|v| v * scale).collect(), dt: *dt_s }
+                Shape::History {
+                    samples: raw.iter().map(|v| v * scale).collect(),
+                    dt: *dt_s,
+                }
             }
         };
-        Ok(Self { shape, start_s, fade_s })
+        Ok(Self {
+            shape,
+            start_s,
+            fade_s,
+        })
     }
 
     /// Duration of a finite reference (sweep, time history) from its start, s.
@@ -167,9 +209,18 @@ impl Reference {
 
     /// Instantaneous frequency of a sweep at `t_s` (for frequency-response estimates).
     pub fn sweep_frequency_hz(&self, t_s: f64) -> Option<f64> {
-        let Shape::Sweep { f0, f1, dur, log, .. } = self.shape else { return None };
+        let Shape::Sweep {
+            f0, f1, dur, log, ..
+        } = self.shape
+        else {
+            return None;
+        };
         let t = (t_s - self.start_s).clamp(0.0, dur);
-        Some(if log { f0 * (f1 / f0).powf(t / dur) } else { f0 + (f1 - f0) * t / dur })
+        Some(if log {
+            f0 * (f1 / f0).powf(t / dur)
+        } else {
+            f0 + (f1 - f0) * t / dur
+        })
     }
 
     /// r(t), m/s².
@@ -182,7 +233,13 @@ impl Reference {
         let raw = match &self.shape {
             Shape::None => 0.0,
             Shape::Sine { a, w } => a * (w * t).sin(),
-            Shape::Sweep { a, f0, f1, dur, log } => {
+            Shape::Sweep {
+                a,
+                f0,
+                f1,
+                dur,
+                log,
+            } => {
                 if t > *dur {
                     0.0
                 } else if *log {
@@ -194,7 +251,9 @@ impl Reference {
             }
             Shape::Multi(c) => c
                 .iter()
-                .map(|s| s.amplitude_m_s2 * (core::f64::consts::TAU * s.f_hz * t + s.phase_rad).sin())
+                .map(|s| {
+                    s.amplitude_m_s2 * (core::f64::consts::TAU * s.f_hz * t + s.phase_rad).sin()
+                })
                 .sum(),
             Shape::History { samples, dt } => {
                 let x = t / dt;

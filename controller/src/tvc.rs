@@ -104,7 +104,14 @@ impl VelocityBlend {
 /// Eq 2 minus eq 3: u = G_r(ref) − G_f(meas). `advance_s` shifts the reference ahead by the
 /// notch cascade's low-frequency delay (Taylor: d_r + τ v_r + τ²a_r/2, v_r + τ a_r).
 #[inline]
-pub fn tvc_output(g: &TvcConfig, r: &Reference3, advance_s: f64, d_m: f64, v_m_s: f64, a_m_s2: f64) -> f64 {
+pub fn tvc_output(
+    g: &TvcConfig,
+    r: &Reference3,
+    advance_s: f64,
+    d_m: f64,
+    v_m_s: f64,
+    a_m_s2: f64,
+) -> f64 {
     let t = advance_s;
     let d_r = r.d_m + t * r.v_m_s + 0.5 * t * t * r.a_m_s2;
     let v_r = r.v_m_s + t * r.a_m_s2;

@@ -44,14 +44,19 @@ fn switching_sets_under_a_steady_sine_steps_less_than_1_percent() {
     // (Adding a whole section is another matter: a notch at 66 Hz has 0.024 rad of phase at
     // 10 Hz, so its steady state differs by 2.4 %; that is the new filter, not a transient.)
     let mut c = NotchCascade::new(1e-3);
-    let sets: Vec<NotchSet> =
-        (0..19).map(|i| set(&[39.0 + 0.5 * i as f64, 66.0 + 0.25 * i as f64], 0)).collect();
+    let sets: Vec<NotchSet> = (0..19)
+        .map(|i| set(&[39.0 + 0.5 * i as f64, 66.0 + 0.25 * i as f64], 0))
+        .collect();
     let w = TAU * 10.0 * T;
     let mut last = None::<f64>;
     let mut worst_excess: f64 = 0.0;
     for k in 0..20_000u64 {
         if k % 1000 == 500 {
-            c.propose(&NotchSet { effective_cycle: k, ..sets[(k / 1000) as usize % sets.len()] }).unwrap();
+            c.propose(&NotchSet {
+                effective_cycle: k,
+                ..sets[(k / 1000) as usize % sets.len()]
+            })
+            .unwrap();
         }
         c.begin_cycle(k);
         let y = c.process((w * k as f64).sin());
@@ -67,7 +72,10 @@ fn switching_sets_under_a_steady_sine_steps_less_than_1_percent() {
         }
     }
     assert!(c.applied() >= 19, "{}", c.applied());
-    assert!(worst_excess < 0.01, "largest step beyond the sine's own: {worst_excess:.5}");
+    assert!(
+        worst_excess < 0.01,
+        "largest step beyond the sine's own: {worst_excess:.5}"
+    );
 }
 
 #[test]
@@ -124,9 +132,16 @@ fn input_filter_matches_eq1_at_steady_state() {
         let zoh = nalgebra::Complex::from_polar(x.sin() / x, -x);
         let exp_d = g * zoh;
         // a_r is sampled at the start of the hold: no half-sample delay on the r term.
-        let exp_a = nalgebra::Complex::new(cfg.ku, 0.0) - (s * (2.0 * cfg.zeta0 * w0) + w0 * w0) * g * zoh;
-        assert!((got_d - exp_d).norm() < 2e-3 * exp_d.norm(), "{f} Hz d: {got_d} vs {exp_d}");
-        assert!((got_a - exp_a).norm() < 2e-3 * exp_a.norm().max(1e-3), "{f} Hz a: {got_a} vs {exp_a}");
+        let exp_a =
+            nalgebra::Complex::new(cfg.ku, 0.0) - (s * (2.0 * cfg.zeta0 * w0) + w0 * w0) * g * zoh;
+        assert!(
+            (got_d - exp_d).norm() < 2e-3 * exp_d.norm(),
+            "{f} Hz d: {got_d} vs {exp_d}"
+        );
+        assert!(
+            (got_a - exp_a).norm() < 2e-3 * exp_a.norm().max(1e-3),
+            "{f} Hz a: {got_a} vs {exp_a}"
+        );
     }
 }
 
@@ -137,7 +152,9 @@ fn elcentro_is_scaled_to_the_requested_pga_and_keeps_its_shape() {
     let peak = r.value(2.02);
     assert!((peak + 0.5 * G_M_S2).abs() < 1e-9, "{peak}");
     assert!((r.duration_s().unwrap() - 31.18).abs() < 1e-9);
-    let max = (0..(31.2 / T) as usize).map(|k| r.value(k as f64 * T).abs()).fold(0.0, f64::max);
+    let max = (0..(31.2 / T) as usize)
+        .map(|k| r.value(k as f64 * T).abs())
+        .fold(0.0, f64::max);
     assert!((max - 0.5 * G_M_S2).abs() < 1e-9, "{max}");
 }
 
@@ -149,7 +166,13 @@ fn nan_or_out_of_range_feedback_latches_the_safe_stop() {
             let out = c.step(k, &Feedback::default());
             assert!(out.drive.is_finite());
         }
-        let out = c.step(100, &Feedback { displacement_m: 0.0, acceleration_m_s2: bad });
+        let out = c.step(
+            100,
+            &Feedback {
+                displacement_m: 0.0,
+                acceleration_m_s2: bad,
+            },
+        );
         assert!(out.safe_stop && out.drive == 0.0);
         let out = c.step(101, &Feedback::default());
         assert!(out.safe_stop && out.drive == 0.0, "latched");

@@ -1,1 +1,52 @@
-fn main() {}
+//! ns per detector cycle per tracker, beside one bare biquad section in the same run.
+//!
+//! `cargo bench -p shaketable-detector --bench detector_step`
+
+use std::hint::black_box;
+
+use controller::biquad::Df1State;
+use criterion::{Criterion, criterion_group, criterion_main};
+use shaketable_detector::design::bandpass;
+use shaketable_detector::tracker::ModeConfig;
+use shaketable_detector::{Detector, DetectorConfig, DetectorInput};
+
+fn benches(c: &mut Criterion) {
+    let coeffs = bandpass(40.0, 8.0, 1e-4);
+    let mut st = Df1State::default();
+    let mut x = 0.1f64;
+    c.bench_function("baseline/one_biquad_df1", |b| {
+        b.iter(|| {
+            x = -x;
+            black_box(st.process(black_box(&coeffs), x))
+        })
+    });
+    for n in [1usize, 2, 4] {
+        let cfg = DetectorConfig {
+            modes: (0..n)
+                .map(|i| ModeConfig {
+                    expected_hz: 30.0 + 20.0 * i as f64,
+                    search_hz: 8.0,
+                    spacing_hz: None,
+                })
+                .collect(),
+            ..DetectorConfig::default()
+        };
+        let mut det = Detector::new(&cfg, 10_000.0).unwrap();
+        let mut k = 0u64;
+        c.bench_function(&format!("detector/step_{n}_trackers"), |b| {
+            b.iter(|| {
+                k += 1;
+                let t = k as f64 * 1e-4;
+                let input = DetectorInput {
+                    acceleration_m_s2: (251.0 * t).sin() + 0.3 * (400.0 * t).sin(),
+                    reference_m_s2: 0.0,
+                    drive: 1e-3 * (251.0 * t).cos(),
+                };
+                black_box(det.step(k, black_box(&input)))
+            })
+        });
+    }
+}
+
+criterion_group!(group, benches);
+criterion_main!(group);

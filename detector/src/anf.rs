@@ -28,7 +28,15 @@ impl SinCosAnf {
     /// Starts at `f0_hz`; `alpha` is eq 13's convergence factor, `c` eq 14's reference
     /// amplitude, `beta` ∈ (0, 1] the share of the measured rotation applied each update.
     /// `beta = 0` keeps ω̂ fixed: the plain adaptive notch of eq 20.
-    pub fn new(f0_hz: f64, period_s: f64, alpha: f64, c: f64, beta: f64, update_every: u32, f_range_hz: (f64, f64)) -> Self {
+    pub fn new(
+        f0_hz: f64,
+        period_s: f64,
+        alpha: f64,
+        c: f64,
+        beta: f64,
+        update_every: u32,
+        f_range_hz: (f64, f64),
+    ) -> Self {
         let w = |f: f64| core::f64::consts::TAU * f * period_s;
         Self {
             omega: w(f0_hz),

@@ -190,13 +190,26 @@ impl DetectorConfig {
         if self.modes.is_empty() || self.modes.len() > MAX_NOTCHES {
             return Err(DetectorConfigError {
                 field: "detector.modes".into(),
-                reason: format!("1 to {MAX_NOTCHES} modes required, got {}", self.modes.len()),
+                reason: format!(
+                    "1 to {MAX_NOTCHES} modes required, got {}",
+                    self.modes.len()
+                ),
             });
         }
         let nyquist = 0.5 * rate_hz;
         for (i, m) in self.modes.iter().enumerate() {
-            check(&format!("detector.modes[{i}].expected_hz"), m.expected_hz, 0.5, 0.4 * nyquist)?;
-            check(&format!("detector.modes[{i}].search_hz"), m.search_hz, 0.0, m.expected_hz - 0.25)?;
+            check(
+                &format!("detector.modes[{i}].expected_hz"),
+                m.expected_hz,
+                0.5,
+                0.4 * nyquist,
+            )?;
+            check(
+                &format!("detector.modes[{i}].search_hz"),
+                m.search_hz,
+                0.0,
+                m.expected_hz - 0.25,
+            )?;
             if let Some(sp) = m.spacing_hz {
                 check(&format!("detector.modes[{i}].spacing_hz"), sp, 0.05, 50.0)?;
             }
@@ -207,14 +220,44 @@ impl DetectorConfig {
         check("detector.settle_s", self.settle_s, 0.0, 100.0)?;
         check("detector.bandpass_q", self.bandpass_q, 0.3, 100.0)?;
         check("detector.target_rms_m_s2", self.target_rms_m_s2, 0.0, 100.0)?;
-        check("detector.initial_amplitude", self.initial_amplitude, 0.0, 1.0)?;
-        check("detector.max_amplitude", self.max_amplitude, self.initial_amplitude, 1.0)?;
-        check("detector.reference_guard_m_s2", self.reference_guard_m_s2, 0.0, 1e6)?;
-        check("detector.publish_threshold_hz", self.publish_threshold_hz, 0.0, 1e3)?;
-        check("detector.min_publish_interval_s", self.min_publish_interval_s, 0.0, 1e3)?;
+        check(
+            "detector.initial_amplitude",
+            self.initial_amplitude,
+            0.0,
+            1.0,
+        )?;
+        check(
+            "detector.max_amplitude",
+            self.max_amplitude,
+            self.initial_amplitude,
+            1.0,
+        )?;
+        check(
+            "detector.reference_guard_m_s2",
+            self.reference_guard_m_s2,
+            0.0,
+            1e6,
+        )?;
+        check(
+            "detector.publish_threshold_hz",
+            self.publish_threshold_hz,
+            0.0,
+            1e3,
+        )?;
+        check(
+            "detector.min_publish_interval_s",
+            self.min_publish_interval_s,
+            0.0,
+            1e3,
+        )?;
         check("detector.excite_until_s", self.excite_until_s, 0.0, 1e7)?;
         check("detector.notch.xi", self.notch.xi, 1e-4, 10.0)?;
-        check("detector.notch.notch_depth", self.notch.notch_depth, 0.0, 1.0 - 1e-9)?;
+        check(
+            "detector.notch.notch_depth",
+            self.notch.notch_depth,
+            0.0,
+            1.0 - 1e-9,
+        )?;
         Ok(())
     }
 }
@@ -310,7 +353,11 @@ impl Detector {
 
     /// Cycles of the shortest averaging block among the trackers.
     pub fn block_len(&self) -> u64 {
-        self.trackers.iter().map(Tracker::block_len).min().unwrap_or(1)
+        self.trackers
+            .iter()
+            .map(Tracker::block_len)
+            .min()
+            .unwrap_or(1)
     }
 
     /// The plan to start with (cycle 0).
@@ -403,11 +450,10 @@ impl Detector {
         let interval_ok = self.last_publish_cycle.is_none_or(|last| {
             (cycle - last) as f64 * self.settings.period_s >= self.cfg.min_publish_interval_s
         });
-        let changed = self
-            .trackers
-            .iter()
-            .zip(&self.published_hz)
-            .any(|(t, p)| !((t.estimate_hz() - p).abs() <= self.cfg.publish_threshold_hz));
+        let changed = self.trackers.iter().zip(&self.published_hz).any(|(t, p)| {
+            let moved = (t.estimate_hz() - p).abs();
+            moved.is_nan() || moved > self.cfg.publish_threshold_hz
+        });
         if self.blocks >= self.cfg.warmup_blocks && interval_ok && changed {
             self.sequence += 1;
             for (p, t) in self.published_hz.iter_mut().zip(&self.trackers) {

@@ -18,7 +18,11 @@ pub fn lambda_to_hz(lambda: f64, period_s: f64) -> f64 {
 
 /// Eq 30: the optimal λ* for components of amplitudes `a` at frequencies `f_hz`.
 pub fn optimal_lambda(a: &[f64], f_hz: &[f64], period_s: f64) -> f64 {
-    let num: f64 = a.iter().zip(f_hz).map(|(a, f)| a * a * hz_to_lambda(*f, period_s)).sum();
+    let num: f64 = a
+        .iter()
+        .zip(f_hz)
+        .map(|(a, f)| a * a * hz_to_lambda(*f, period_s))
+        .sum();
     let den: f64 = a.iter().map(|a| a * a).sum();
     num / den
 }
@@ -40,7 +44,13 @@ pub struct FirLms {
 impl FirLms {
     /// Starts at λ₀ with adaptive gain `mu`. `normalised`: divide the step by the running
     /// power of x (time constant `power_tau_samples`). λ is kept in [λ_min, λ_max].
-    pub fn new(lambda0: f64, mu: f64, normalised: bool, power_tau_samples: f64, lambda_range: (f64, f64)) -> Self {
+    pub fn new(
+        lambda0: f64,
+        mu: f64,
+        normalised: bool,
+        power_tau_samples: f64,
+        lambda_range: (f64, f64),
+    ) -> Self {
         Self {
             lambda: lambda0,
             x1: 0.0,

@@ -123,7 +123,13 @@ impl Tracker {
             centre_hz: mode.expected_hz,
             estimate_hz: mode.expected_hz,
             amplitude: amplitude0,
-            lms: FirLms::new(lambda0, s.mu, s.normalised, 4.0 / (spacing_hz * s.period_s), (lo, hi)),
+            lms: FirLms::new(
+                lambda0,
+                s.mu,
+                s.normalised,
+                4.0 / (spacing_hz * s.period_s),
+                (lo, hi),
+            ),
             block: BlockLambda::default(),
             bp: bandpass(mode.expected_hz, s.bandpass_q, s.period_s),
             bp_in: [Df1State::default(); 2],
@@ -185,12 +191,21 @@ impl Tracker {
     /// change makes the next block settle first.
     pub fn set_cascade(&mut self, centres_hz: &[f64], period_s: f64) {
         self.pre_count = centres_hz.len().min(MAX_NOTCHES);
-        for i in 0..self.pre_count {
-            if self.pre_centres[i] != centres_hz[i] {
-                self.pre_centres[i] = centres_hz[i];
-                self.pre[i].0 = notch_eq34(hz_to_lambda(centres_hz[i], period_s), CASCADE_XI, 0.0);
-                self.start_settling();
+        let mut changed = false;
+        for ((centre, pre), f) in self
+            .pre_centres
+            .iter_mut()
+            .zip(self.pre.iter_mut())
+            .zip(centres_hz)
+        {
+            if *centre != *f {
+                *centre = *f;
+                pre.0 = notch_eq34(hz_to_lambda(*f, period_s), CASCADE_XI, 0.0);
+                changed = true;
             }
+        }
+        if changed {
+            self.start_settling();
         }
     }
 
@@ -203,7 +218,13 @@ impl Tracker {
     }
 
     fn restart_block(&mut self) {
-        (self.lambda_sum, self.in_sq, self.ref_sq, self.measured, self.n) = (0.0, 0.0, 0.0, 0, 0);
+        (
+            self.lambda_sum,
+            self.in_sq,
+            self.ref_sq,
+            self.measured,
+            self.n,
+        ) = (0.0, 0.0, 0.0, 0, 0);
         self.drive_sq = 0.0;
         self.block.take();
         self.drive_block.take();
@@ -216,7 +237,10 @@ impl Tracker {
     pub fn step(&mut self, signal: f64, reference: f64, drive: f64) -> bool {
         let mut x = signal;
         let mut u = drive;
-        for ((c, st), std) in self.pre[..self.pre_count].iter_mut().zip(self.pre_drive.iter_mut()) {
+        for ((c, st), std) in self.pre[..self.pre_count]
+            .iter_mut()
+            .zip(self.pre_drive.iter_mut())
+        {
             x = st.process(c, x);
             u = std.process(c, u);
         }
@@ -248,7 +272,11 @@ impl Tracker {
         self.in_sq += x * x;
         self.ref_sq += r * r;
         self.measured += 1;
-        let len = if self.blocks == 0 { self.priming_len } else { self.measure_len };
+        let len = if self.blocks == 0 {
+            self.priming_len
+        } else {
+            self.measure_len
+        };
         self.n >= len
     }
 
@@ -272,7 +300,8 @@ impl Tracker {
             return false;
         }
         // Powers first, with the amplitude the block was measured at.
-        let tones = self.tone_powers(mean_lambda, rms_in * rms_in, s.period_s)
+        let tones = self
+            .tone_powers(mean_lambda, rms_in * rms_in, s.period_s)
             .zip(self.tone_powers(drive_lambda, drive_ms, s.period_s))
             .map(|(y, u)| {
                 let ratio = |i: usize| y[i].1 / u[i].1 * s.weighting.power_correction(y[i].0);
@@ -297,7 +326,11 @@ impl Tracker {
         // With a single tone position the fit is not possible yet: move at least δ/2.
         let moved = self.point_count < 4 || offset.abs() > 0.1 * self.spacing_hz;
         if moved {
-            let min_step = if self.point_count < 4 { 0.25 * self.spacing_hz } else { 0.0 };
+            let min_step = if self.point_count < 4 {
+                0.25 * self.spacing_hz
+            } else {
+                0.0
+            };
             let step = offset.signum() * offset.abs().max(min_step).min(self.spacing_hz);
             self.centre_hz += step;
             self.bp = bandpass(self.centre_hz, s.bandpass_q, s.period_s);
@@ -371,7 +404,9 @@ impl Tracker {
         let c = self.centre_hz;
         let (pl, pu) = (tones[0].1, tones[1].1);
         let shift = c + 0.5 * self.spacing_hz * (pu - pl) / (pu + pl);
-        let fitted = (self.point_count == 4).then(|| fit_peak(&self.points, c)).flatten();
+        let fitted = (self.point_count == 4)
+            .then(|| fit_peak(&self.points, c))
+            .flatten();
         match fitted {
             Some(f) if (f - c).abs() <= 2.0 * self.spacing_hz => f,
             _ => shift,
@@ -405,9 +440,11 @@ fn fit_peak(points: &[(f64, f64); 4], c: f64) -> Option<f64> {
     }
     let x = m.lu().solve(&r)?;
     let (alpha, beta) = (x[0], x[1]);
-    if !(alpha > 0.0) {
+    if alpha.is_nan() || alpha <= 0.0 {
         return None;
     }
     let v_star = -beta / (2.0 * alpha);
-    (v_star > 0.0).then(|| c * v_star.sqrt()).filter(|f| f.is_finite())
+    (v_star > 0.0)
+        .then(|| c * v_star.sqrt())
+        .filter(|f| f.is_finite())
 }

@@ -1,10 +1,10 @@
 //! The detector's equations against independent computations.
 
 use controller::biquad::response;
-use shaketable_detector as detector;
 use detector::anf::SinCosAnf;
 use detector::design::{NotchDesign, notch_eq22, notch_eq34, omega_c_from_lambda};
 use detector::fir_lms::{BlockLambda, FirLms, hz_to_lambda, lambda_to_hz, optimal_lambda};
+use shaketable_detector as detector;
 use std::f64::consts::TAU;
 
 const T: f64 = 1e-4;
@@ -15,7 +15,10 @@ fn notch_depth_at_centre_and_flat_at_half_and_double() {
     for fc in [20.0, 38.9, 66.3, 100.0, 400.0] {
         let c = notch_eq34(hz_to_lambda(fc, T), d.xi, d.notch_depth);
         let (centre, _) = response(&c, fc, T);
-        assert!((centre / d.notch_depth - 1.0).abs() < 0.01, "{fc}: |H(fc)| = {centre}");
+        assert!(
+            (centre / d.notch_depth - 1.0).abs() < 0.01,
+            "{fc}: |H(fc)| = {centre}"
+        );
         for f in [0.5 * fc, 2.0 * fc] {
             let db = 20.0 * response(&c, f, T).0.log10();
             assert!(db.abs() < 0.1, "{fc}: {f} Hz is {db:.3} dB");
@@ -54,7 +57,10 @@ fn paper_table1_rows_violate_eq34_and_ours_do_not() {
     for (name, [a2, a1, a0, _b1, b0]) in paper {
         // Two-decimal rounding moves the sum by at most ±0.015; every row is further off.
         let gap: f64 = (a2 + a0) - (1.0 + b0);
-        assert!(gap.abs() > 0.015, "{name}: paper row satisfies the identity ({gap})");
+        assert!(
+            gap.abs() > 0.015,
+            "{name}: paper row satisfies the identity ({gap})"
+        );
         // Eq 34 gives α₁ = −2λ/(1 + ξ√(1−λ²)) < 0 below fs/4; the table prints it positive.
         assert!(a1 > 0.0);
     }
@@ -140,7 +146,10 @@ fn sincos_anf_with_fixed_frequency_is_the_notch_of_eq20() {
         let num = z * z - z * (2.0 * cw) + 1.0;
         let den = z * z - z * (2.0 * (1.0 - alpha * c * c / 2.0) * cw) + (1.0 - alpha * c * c);
         let eq20 = (num / den).norm();
-        assert!((measured - eq20).abs() < 0.01 * eq20.max(0.01), "{f} Hz: {measured} vs eq 20 {eq20}");
+        assert!(
+            (measured - eq20).abs() < 0.01 * eq20.max(0.01),
+            "{f} Hz: {measured} vs eq 20 {eq20}"
+        );
     }
 }
 

@@ -197,9 +197,19 @@ impl Plant {
             Model::Hydraulic { model, .. } => {
                 let (a, b) = model.linearise(&HydraulicState::zeros(), 0.0);
                 let rated = model.params().rated_current_a;
-                crate::tf::solve_response(7, s, |i, j| a[(i, j)], |i| b[i] * rated, |i| {
-                    if i == crate::hydraulic::IX_XP { 1.0 } else { 0.0 }
-                })
+                crate::tf::solve_response(
+                    7,
+                    s,
+                    |i, j| a[(i, j)],
+                    |i| b[i] * rated,
+                    |i| {
+                        if i == crate::hydraulic::IX_XP {
+                            1.0
+                        } else {
+                            0.0
+                        }
+                    },
+                )
             }
             Model::Tf { model, gain_m, .. } => model.continuous_response(f_hz) * *gain_m,
         };
@@ -218,8 +228,14 @@ impl Plant {
             .iter()
             .enumerate()
             .map(|(i, m)| {
-                let lo_n = if i > 0 { 0.5 * (m.f_hz + modes[i - 1].f_hz) } else { 0.0 };
-                let hi_n = modes.get(i + 1).map_or(f64::INFINITY, |n| 0.5 * (m.f_hz + n.f_hz));
+                let lo_n = if i > 0 {
+                    0.5 * (m.f_hz + modes[i - 1].f_hz)
+                } else {
+                    0.0
+                };
+                let hi_n = modes
+                    .get(i + 1)
+                    .map_or(f64::INFINITY, |n| 0.5 * (m.f_hz + n.f_hz));
                 let (lo, hi) = ((0.8 * m.f_hz).max(lo_n), (1.2 * m.f_hz).min(hi_n));
                 let steps = ((hi - lo) / 0.05).ceil() as usize;
                 let best = (0..=steps)
@@ -254,7 +270,11 @@ impl Plant {
                 // step of acceleration; a real accelerometer's anti-alias filter does not pass
                 // that. The transducer therefore reads the mean acceleration over the last
                 // period, (v_k − v_{k−1})/T (an integrating converter), from cycle 1 on.
-                let mean_a = if self.cycle == 0 { a } else { (v - self.last_velocity) / self.period_s };
+                let mean_a = if self.cycle == 0 {
+                    a
+                } else {
+                    (v - self.last_velocity) / self.period_s
+                };
                 Measurements {
                     displacement_m: d * gain_m,
                     velocity_m_s: v * gain_m,

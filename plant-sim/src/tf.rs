@@ -413,13 +413,25 @@ impl TfModel {
     /// The continuous response G(jω) = C (jωI − A)⁻¹ B at `f_hz` (uses the heap).
     pub fn continuous_response(&self, f_hz: f64) -> nalgebra::Complex<f64> {
         let s = nalgebra::Complex::new(0.0, core::f64::consts::TAU * f_hz);
-        solve_response(self.order, s, |i, j| self.a[(i, j)], |i| self.b[i], |i| self.c[i])
+        solve_response(
+            self.order,
+            s,
+            |i, j| self.a[(i, j)],
+            |i| self.b[i],
+            |i| self.c[i],
+        )
     }
 
     /// The discrete frequency response C (e^{jωT} I − Φ)⁻¹ Γ at `f_hz` (uses the heap).
     pub fn discrete_response(&self, f_hz: f64) -> nalgebra::Complex<f64> {
         let z = nalgebra::Complex::from_polar(1.0, core::f64::consts::TAU * f_hz * self.period_s);
-        solve_response(self.order, z, |i, j| self.phi[(i, j)], |i| self.gamma[i], |i| self.c[i])
+        solve_response(
+            self.order,
+            z,
+            |i, j| self.phi[(i, j)],
+            |i| self.gamma[i],
+            |i| self.c[i],
+        )
     }
 }
 
@@ -433,7 +445,11 @@ pub(crate) fn solve_response(
 ) -> nalgebra::Complex<f64> {
     use nalgebra::Complex;
     let zero = Complex::new(0.0, 0.0);
-    let mat = DMatrix::from_fn(n, n, |i, j| if i == j { s } else { zero } - Complex::new(m(i, j), 0.0));
+    let mat = DMatrix::from_fn(
+        n,
+        n,
+        |i, j| if i == j { s } else { zero } - Complex::new(m(i, j), 0.0),
+    );
     let rhs = nalgebra::DVector::from_fn(n, |i, _| Complex::new(b(i), 0.0));
     match mat.lu().solve(&rhs) {
         Some(x) => (0..n).map(|i| x[i] * c(i)).sum(),

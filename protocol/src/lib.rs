@@ -36,9 +36,15 @@ impl BiquadCoeffs {
 
     /// All five coefficients are finite.
     pub fn is_finite(&self) -> bool {
-        [self.alpha2, self.alpha1, self.alpha0, self.beta1, self.beta0]
-            .iter()
-            .all(|c| c.is_finite())
+        [
+            self.alpha2,
+            self.alpha1,
+            self.alpha0,
+            self.beta1,
+            self.beta0,
+        ]
+        .iter()
+        .all(|c| c.is_finite())
     }
 
     /// Largest pole radius of 1 + β₁ z⁻¹ + β₀ z⁻² (NaN if not finite).

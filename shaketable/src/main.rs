@@ -8,7 +8,10 @@ use shaketable::config::RunConfig;
 use shaketable::sim::Simulation;
 
 #[derive(Debug, Parser)]
-#[command(version, about = "Resonance suppression for hydraulic servo shaking tables")]
+#[command(
+    version,
+    about = "Resonance suppression for hydraulic servo shaking tables"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -99,10 +102,17 @@ fn simulate(args: &RunArgs) -> anyhow::Result<()> {
 
 fn describe_plant(args: &RunArgs) -> anyhow::Result<()> {
     let cfg = load(args)?;
-    let plant = plant_sim::Plant::new(&cfg.plant, cfg.rate_hz).context("invalid plant configuration")?;
+    let plant =
+        plant_sim::Plant::new(&cfg.plant, cfg.rate_hz).context("invalid plant configuration")?;
     println!("plant model   : {:?}", cfg.plant.model);
-    println!("loop rate     : {} Hz (period {:.1} us)", cfg.rate_hz, plant.period_s() * 1e6);
-    println!("resonances    : natural frequency, damping, response peaks of displacement / velocity / acceleration per drive");
+    println!(
+        "loop rate     : {} Hz (period {:.1} us)",
+        cfg.rate_hz,
+        plant.period_s() * 1e6
+    );
+    println!(
+        "resonances    : natural frequency, damping, response peaks of displacement / velocity / acceleration per drive"
+    );
     let peaks: Vec<Vec<f64>> = (0..3).map(|n| plant.resonance_peaks_hz(n)).collect();
     for (i, r) in plant.resonances().as_slice().iter().enumerate() {
         println!(
@@ -134,7 +144,9 @@ fn real_main() -> anyhow::Result<()> {
         .init();
     match Cli::parse().command {
         Command::Run(args) => {
-            eprintln!("note: the multi-process bench (issue #4) is not built yet; running the in-process reference simulation");
+            eprintln!(
+                "note: the multi-process bench (issue #4) is not built yet; running the in-process reference simulation"
+            );
             simulate(&args)
         }
         Command::Sim(args) => simulate(&args),

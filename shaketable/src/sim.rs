@@ -142,7 +142,13 @@ impl Simulation {
             cycles: self.cycle,
             plant_model: format!("{:?}", self.cfg.plant.model),
             resonances_true_hz: self.plant.resonance_peaks_hz(self.cfg.truth_derivative()),
-            resonances_natural_hz: self.plant.resonances().as_slice().iter().map(|r| r.f_hz).collect(),
+            resonances_natural_hz: self
+                .plant
+                .resonances()
+                .as_slice()
+                .iter()
+                .map(|r| r.f_hz)
+                .collect(),
             resonances_estimated_hz: self.detector.estimates_hz().collect(),
             notches_enabled: self.cfg.controller.notches_enabled,
             notch_sets_applied: self.controller.notches().applied(),

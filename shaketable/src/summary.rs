@@ -42,7 +42,12 @@ pub struct Summary {
 impl Summary {
     /// A readable multi-line report.
     pub fn render(&self) -> String {
-        let hz = |v: &[f64]| v.iter().map(|f| format!("{f:.2}")).collect::<Vec<_>>().join(", ");
+        let hz = |v: &[f64]| {
+            v.iter()
+                .map(|f| format!("{f:.2}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
         format!(
             "mode {} | plant {} | {} cycles at {} Hz\n\
              resonances  true (peak) [{}] Hz, natural [{}] Hz\n\
@@ -121,6 +126,10 @@ impl ErrorStats {
 
     /// Root mean square.
     pub fn rms(&self) -> f64 {
-        if self.n == 0 { 0.0 } else { (self.sum_sq / self.n as f64).sqrt() }
+        if self.n == 0 {
+            0.0
+        } else {
+            (self.sum_sq / self.n as f64).sqrt()
+        }
     }
 }

@@ -34,9 +34,16 @@ fn settled_within(history: &[(f64, Vec<f64>)], truth: &[f64], tol_hz: f64) -> Op
 fn eq35_estimates_settle_within_half_a_hertz_in_one_second() {
     // Paper Fig. 7. Truth: the displacement-response peaks of eq 35, 38.94 and 66.31 Hz.
     let (h, truth) = estimate_history("paper-eq35", 4.0);
-    assert!((truth[0] - 38.935).abs() < 0.01 && (truth[1] - 66.31).abs() < 0.01, "{truth:?}");
+    assert!(
+        (truth[0] - 38.935).abs() < 0.01 && (truth[1] - 66.31).abs() < 0.01,
+        "{truth:?}"
+    );
     let t = settled_within(&h, &truth, 0.5).expect("never settled");
-    assert!(t <= 1.0, "settled within 0.5 Hz only from {t} s; end {:?}", h.last());
+    assert!(
+        t <= 1.0,
+        "settled within 0.5 Hz only from {t} s; end {:?}",
+        h.last()
+    );
 }
 
 #[test]
@@ -81,7 +88,10 @@ fn sweep_every_resonance_peak_drops_by_20_db_eq35() {
     let (truth, off, on) = sweep_peaks("paper-eq35");
     for ((f, a), b) in truth.iter().zip(&off).zip(&on) {
         let drop_db = 20.0 * (a / b).log10();
-        assert!(drop_db >= 20.0, "{f:.2} Hz: |T| {a:.3} -> {b:.4}, drop {drop_db:.1} dB");
+        assert!(
+            drop_db >= 20.0,
+            "{f:.2} Hz: |T| {a:.3} -> {b:.4}, drop {drop_db:.1} dB"
+        );
     }
 }
 
@@ -90,7 +100,10 @@ fn sweep_every_resonance_peak_drops_by_20_db_hydraulic() {
     let (truth, off, on) = sweep_peaks("hydraulic");
     for ((f, a), b) in truth.iter().zip(&off).zip(&on) {
         let drop_db = 20.0 * (a / b).log10();
-        assert!(drop_db >= 20.0, "{f:.2} Hz: |T| {a:.3} -> {b:.4}, drop {drop_db:.1} dB");
+        assert!(
+            drop_db >= 20.0,
+            "{f:.2} Hz: |T| {a:.3} -> {b:.4}, drop {drop_db:.1} dB"
+        );
     }
 }
 
@@ -110,7 +123,10 @@ fn sine_40_hz_tracking_error_with_and_without_notches() {
     // Paper Fig. 10: 1.8 -> < 0.1 m/s². Ours on eq 35: 32 -> 9 m/s² (README explains why a
     // notch at 38.9 Hz cannot make 40 Hz track: it removes the peak, not the plant's gain
     // of ~10 at 40 Hz). The test holds the improvement to at least 3x.
-    let (off, on) = (max_error("paper-eq35", 40.0, false), max_error("paper-eq35", 40.0, true));
+    let (off, on) = (
+        max_error("paper-eq35", 40.0, false),
+        max_error("paper-eq35", 40.0, true),
+    );
     assert!(off > 3.0 * on, "40 Hz: {off:.3} -> {on:.3} m/s2");
 }
 
@@ -120,7 +136,10 @@ fn sine_3_hz_tracking_is_not_degraded_by_the_notches() {
     // 3 Hz, so the notches must simply not hurt: the feedforward compensates their delay.
     for name in ["paper-eq35", "hydraulic"] {
         let (off, on) = (max_error(name, 3.0, false), max_error(name, 3.0, true));
-        assert!(on < 0.1 && on < 1.2 * off, "{name}: 3 Hz {off:.4} -> {on:.4} m/s2");
+        assert!(
+            on < 0.1 && on < 1.2 * off,
+            "{name}: 3 Hz {off:.4} -> {on:.4} m/s2"
+        );
     }
 }
 
