@@ -157,12 +157,21 @@ fn resonances_are_the_roots_of_eq12_denominator() {
         .map(|r| (r.norm() / std::f64::consts::TAU, -r.re / r.norm()))
         .collect();
     roots.sort_by(|x, y| x.0.total_cmp(&y.0));
+    // Both coupled modes lie in the paper's 20–100 Hz band; only the lightly damped one
+    // (ζ < 0.15) counts as a resonance — the specimen mode has ζ 0.16.
+    assert_eq!(roots.len(), 2, "{roots:?}");
+    assert!(
+        roots.iter().all(|r| (20.0..100.0).contains(&r.0)),
+        "{roots:?}"
+    );
+    let light: Vec<_> = roots
+        .iter()
+        .filter(|r| r.1 < plant_sim::truth::RESONANCE_MAX_ZETA)
+        .collect();
     let truth = plant.resonances().as_slice();
-    assert_eq!(truth.len(), 2, "{truth:?}");
-    for (t, r) in truth.iter().zip(&roots) {
+    assert_eq!(truth.len(), light.len(), "{truth:?} vs {roots:?}");
+    for (t, r) in truth.iter().zip(light) {
         assert!((t.f_hz - r.0).abs() < 1e-6 * r.0, "{t:?} vs {r:?}");
         assert!((t.zeta - r.1).abs() < 1e-6, "{t:?} vs {r:?}");
     }
-    // Both inside the paper's 20–100 Hz band.
-    assert!(truth.iter().all(|r| (20.0..100.0).contains(&r.f_hz)));
 }

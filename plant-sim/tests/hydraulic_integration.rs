@@ -205,6 +205,8 @@ fn stiffness_ramp_moves_the_specimen_mode() {
     let cfg: PlantConfig = toml::from_str(
         r#"
         model = "hydraulic"
+        [hydraulic]
+        b_n_s_m = 1000.0   # a lightly damped specimen (ζ 0.05), so its mode is a resonance
         [[schedule]]
         param = "specimen_stiffness_n_m"
         at_s = 0.1
