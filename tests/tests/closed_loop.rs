@@ -39,6 +39,10 @@ fn eq35_estimates_settle_within_half_a_hertz_in_one_second() {
         "{truth:?}"
     );
     let t = settled_within(&h, &truth, 0.5).expect("never settled");
+    eprintln!(
+        "RESULT eq35 convergence: within 0.5 Hz from {t:.2} s; truth {truth:.3?} Hz, final {:.3?} Hz",
+        h.last().unwrap().1
+    );
     assert!(
         t <= 1.0,
         "settled within 0.5 Hz only from {t} s; end {:?}",
@@ -53,6 +57,10 @@ fn hydraulic_estimate_settles_within_half_a_hertz() {
     let (h, truth) = estimate_history("hydraulic", 4.0);
     assert_eq!(truth.len(), 1, "{truth:?}");
     let t = settled_within(&h, &truth, 0.5).expect("never settled");
+    eprintln!(
+        "RESULT hydraulic convergence: within 0.5 Hz from {t:.2} s; truth {truth:.3?} Hz, final {:.3?} Hz",
+        h.last().unwrap().1
+    );
     assert!(t <= 2.0, "settled only from {t} s; end {:?}", h.last());
 }
 
@@ -88,6 +96,7 @@ fn sweep_every_resonance_peak_drops_by_20_db_eq35() {
     let (truth, off, on) = sweep_peaks("paper-eq35");
     for ((f, a), b) in truth.iter().zip(&off).zip(&on) {
         let drop_db = 20.0 * (a / b).log10();
+        eprintln!("RESULT eq35 sweep at {f:.2} Hz: |a/a_r| {a:.3} -> {b:.4} ({drop_db:.1} dB)");
         assert!(
             drop_db >= 20.0,
             "{f:.2} Hz: |T| {a:.3} -> {b:.4}, drop {drop_db:.1} dB"
@@ -100,6 +109,9 @@ fn sweep_every_resonance_peak_drops_by_20_db_hydraulic() {
     let (truth, off, on) = sweep_peaks("hydraulic");
     for ((f, a), b) in truth.iter().zip(&off).zip(&on) {
         let drop_db = 20.0 * (a / b).log10();
+        eprintln!(
+            "RESULT hydraulic sweep at {f:.2} Hz: |a/a_r| {a:.3} -> {b:.4} ({drop_db:.1} dB)"
+        );
         assert!(
             drop_db >= 20.0,
             "{f:.2} Hz: |T| {a:.3} -> {b:.4}, drop {drop_db:.1} dB"
@@ -127,6 +139,13 @@ fn sine_40_hz_tracking_error_with_and_without_notches() {
         max_error("paper-eq35", 40.0, false),
         max_error("paper-eq35", 40.0, true),
     );
+    let (hoff, hon) = (
+        max_error("hydraulic", 40.0, false),
+        max_error("hydraulic", 40.0, true),
+    );
+    eprintln!(
+        "RESULT 40 Hz 3 m/s2 max error: eq35 {off:.3} -> {on:.3}, hydraulic {hoff:.3} -> {hon:.3} m/s2"
+    );
     assert!(off > 3.0 * on, "40 Hz: {off:.3} -> {on:.3} m/s2");
 }
 
@@ -136,6 +155,7 @@ fn sine_3_hz_tracking_is_not_degraded_by_the_notches() {
     // 3 Hz, so the notches must simply not hurt: the feedforward compensates their delay.
     for name in ["paper-eq35", "hydraulic"] {
         let (off, on) = (max_error(name, 3.0, false), max_error(name, 3.0, true));
+        eprintln!("RESULT 3 Hz 3 m/s2 max error: {name} {off:.4} -> {on:.4} m/s2");
         assert!(
             on < 0.1 && on < 1.2 * off,
             "{name}: 3 Hz {off:.4} -> {on:.4} m/s2"
@@ -168,6 +188,9 @@ fn drifting_resonance_39_to_45_hz_is_tracked_within_1_5_hz() {
             worst = worst.max((est - truth).abs());
         }
     }
+    eprintln!(
+        "RESULT drift 39 -> 45 Hz over 10 s: worst |estimate - truth| {worst:.3} Hz after 2 s"
+    );
     assert!(worst <= 1.5, "worst tracking error {worst:.3} Hz");
 }
 
