@@ -13,11 +13,12 @@ use shaketable_detector::{Detector, DetectorConfig, DetectorInput};
 fn benches(c: &mut Criterion) {
     let coeffs = bandpass(40.0, 8.0, 1e-4);
     let mut st = Df1State::default();
-    let mut x = 0.1f64;
+    let mut j = 0u32;
     c.bench_function("baseline/one_biquad_df1", |b| {
         b.iter(|| {
-            x = -x;
-            black_box(st.process(black_box(&coeffs), x))
+            // A sawtooth inside the pass band (an alternating input would decay to denormals).
+            j = (j + 1) % 250;
+            black_box(st.process(black_box(&coeffs), f64::from(j) * 1e-3))
         })
     });
     for n in [1usize, 2, 4] {
