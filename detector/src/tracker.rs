@@ -78,6 +78,7 @@ const CASCADE_XI: f64 = 0.3;
 #[derive(Debug, Clone)]
 pub struct Tracker {
     mode: ModeConfig,
+    estimator: Estimator,
     spacing_hz: f64,
     centre_hz: f64,
     estimate_hz: f64,
@@ -119,6 +120,7 @@ impl Tracker {
         let samples = |t: f64| (t / s.period_s).round().max(1.0) as u64;
         Self {
             mode,
+            estimator: s.estimator,
             spacing_hz,
             centre_hz: mode.expected_hz,
             estimate_hz: mode.expected_hz,
@@ -170,11 +172,6 @@ impl Tracker {
     /// The excitation amplitude per tone, drive units.
     pub fn amplitude(&self) -> f64 {
         self.amplitude
-    }
-
-    /// The LMS λ of eq 32 now (the paper's online estimate).
-    pub fn lms_lambda(&self) -> f64 {
-        self.lms.lambda()
     }
 
     /// Blocks during which the estimate was held by the reference guard.
@@ -254,7 +251,12 @@ impl Tracker {
         for st in self.bp_ref.iter_mut() {
             r = st.process(&self.bp, r);
         }
-        self.lms.step(x);
+        // The LMS of eq 32 runs only when it is the estimator (the block minimiser is its
+        // fixed point and needs no per-sample update).
+        let lms = self.estimator == Estimator::Lms;
+        if lms {
+            self.lms.step(x);
+        }
         self.n += 1;
         if self.settling {
             self.block.restart(x);
@@ -268,7 +270,9 @@ impl Tracker {
         self.block.push(x);
         self.drive_block.push(u);
         self.drive_sq += u * u;
-        self.lambda_sum += self.lms.lambda();
+        if lms {
+            self.lambda_sum += self.lms.lambda();
+        }
         self.in_sq += x * x;
         self.ref_sq += r * r;
         self.measured += 1;

@@ -307,7 +307,7 @@ impl Plant {
         let u = if self.fault.is_some() { 0.0 } else { drive };
         self.held_drive = u;
         if let Model::Tf { model, x, .. } = &self.model {
-            self.last_velocity = model.outputs(x, u).1;
+            self.last_velocity = model.velocity(x);
         }
         let finite = match &mut self.model {
             Model::Hydraulic { model, x, substeps } => {

@@ -399,6 +399,12 @@ impl TfModel {
         *x = self.phi * *x + self.gamma * drive;
     }
 
+    /// Output velocity ẏ = C A x at the sample instant.
+    #[inline]
+    pub fn velocity(&self, x: &TfState) -> f64 {
+        self.c_vel.dot(x)
+    }
+
     /// (displacement, velocity, acceleration) at the sample instant, the acceleration with
     /// the drive `held` that is acting at that instant.
     #[inline]
