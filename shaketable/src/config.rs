@@ -63,7 +63,9 @@ impl RunConfig {
         c.detector.modes = vec![ModeConfig {
             expected_hz: 80.0,
             search_hz: 12.0,
-            spacing_hz: Some(4.0),
+            // 6 Hz: blocks of 1/6 s; the 84 Hz mode is broad enough (measured: within
+            // 0.5 Hz from 0.75 s, against 1.30 s with 4 Hz).
+            spacing_hz: Some(6.0),
         }];
         c.detector.initial_amplitude = 5e-4;
         c.detector.settle_s = 0.15;

@@ -53,7 +53,7 @@ fn eq35_estimates_settle_within_half_a_hertz_in_one_second() {
 #[test]
 fn hydraulic_estimate_settles_within_half_a_hertz() {
     // The hydraulic model's one resonance (the 84.1 Hz velocity-response peak), started at
-    // 80 Hz. Measured: settles by about 1.2 s (see README); the bound leaves room for noise.
+    // 80 Hz. Measured: within 0.5 Hz from 0.75 s (see README); the issue asks 1 s.
     let (h, truth) = estimate_history("hydraulic", 4.0);
     assert_eq!(truth.len(), 1, "{truth:?}");
     let t = settled_within(&h, &truth, 0.5).expect("never settled");
@@ -61,7 +61,7 @@ fn hydraulic_estimate_settles_within_half_a_hertz() {
         "RESULT hydraulic convergence: within 0.5 Hz from {t:.2} s; truth {truth:.3?} Hz, final {:.3?} Hz",
         h.last().unwrap().1
     );
-    assert!(t <= 2.0, "settled only from {t} s; end {:?}", h.last());
+    assert!(t <= 1.0, "settled only from {t} s; end {:?}", h.last());
 }
 
 /// Closed-loop |a/a_r| at each truth peak from a 20 s log sweep, notches off and on.
