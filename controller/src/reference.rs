@@ -89,6 +89,21 @@ impl Default for ReferenceKind {
     }
 }
 
+/// Reads a `file` reference's samples, if `kind` is one (at start-up, never in the loop);
+/// the error names the key and the file.
+pub fn load_history(kind: &ReferenceKind) -> Result<Option<Vec<f64>>, String> {
+    match kind {
+        ReferenceKind::File { path, .. } => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| format!("controller.reference.path: cannot read {path}: {e}"))?;
+            parse_time_history(&text)
+                .map(Some)
+                .map_err(|e| format!("controller.reference.path: {path}: {e}"))
+        }
+        _ => Ok(None),
+    }
+}
+
 /// Parses a time history: one number per line, blank lines ignored; errors name the line.
 pub fn parse_time_history(text: &str) -> Result<Vec<f64>, String> {
     text.lines()

@@ -1,6 +1,21 @@
-//! Data exchanged between the parts of shaketable: notch coefficient sets and excitation
-//! plans (detector → controller). Plain `#[repr(C)]` values of fixed size, so the pipeline
-//! (issue #4) can send them through shared memory as they are.
+//! Data exchanged between the parts of shaketable. Plain `#[repr(C)]` values of fixed size
+//! with explicit padding, [`ZeroCopySend`] so iceoryx2 moves them through shared memory as
+//! they are: notch coefficient sets and excitation plans (detector → controller, also used by
+//! the libraries directly) and the pipeline's messages in [`messages`].
+//!
+//! The protocol version is part of every type name (`shaketable/v1/Sensor`): a binary built
+//! against another version opens the same service with another type name, and iceoryx2
+//! refuses the connection (`IncompatibleTypes`).
+
+use iceoryx2::prelude::ZeroCopySend;
+
+pub mod messages;
+pub mod services;
+
+pub use messages::*;
+
+/// The protocol version, part of every message's type name.
+pub const PROTOCOL_VERSION: u32 = 1;
 
 /// Most notch sections in the cascade (and most tracked resonances).
 pub const MAX_NOTCHES: usize = 4;
@@ -10,7 +25,8 @@ pub const MAX_EXCITATION: usize = 64;
 /// Coefficients of one biquad section, eq 21 normalised to a leading denominator of 1:
 /// H(z) = (α₂ + α₁ z⁻¹ + α₀ z⁻²) / (1 + β₁ z⁻¹ + β₀ z⁻²).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("shaketable/v1/BiquadCoeffs")]
 pub struct BiquadCoeffs {
     /// α₂ (b0), the z² numerator coefficient of eq 21.
     pub alpha2: f64,
@@ -63,7 +79,8 @@ impl BiquadCoeffs {
 /// A whole notch cascade, applied at once at `effective_cycle` (eq 21 sections, eq 34
 /// coefficients). Sections past `count` are ignored.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("shaketable/v1/NotchSet")]
 pub struct NotchSet {
     /// Cycle k from which the set applies.
     pub effective_cycle: u64,
@@ -79,22 +96,22 @@ pub struct NotchSet {
     pub centre_hz: [f64; MAX_NOTCHES],
 }
 
-impl Default for NotchSet {
-    fn default() -> Self {
-        Self {
-            effective_cycle: 0,
-            sequence: 0,
-            count: 0,
-            _pad: 0,
-            sections: [BiquadCoeffs::IDENTITY; MAX_NOTCHES],
-            centre_hz: [0.0; MAX_NOTCHES],
-        }
-    }
+impl NotchSet {
+    /// No sections (pass-through).
+    pub const EMPTY: Self = Self {
+        effective_cycle: 0,
+        sequence: 0,
+        count: 0,
+        _pad: 0,
+        sections: [BiquadCoeffs::IDENTITY; MAX_NOTCHES],
+        centre_hz: [0.0; MAX_NOTCHES],
+    };
 }
 
 /// One excitation component a cos(ωkT + θ) of eq 23.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("shaketable/v1/ExcitationComponent")]
 pub struct ExcitationComponent {
     /// Frequency ω/2π, Hz.
     pub f_hz: f64,
@@ -108,7 +125,8 @@ pub struct ExcitationComponent {
 /// Components keep their running phase across plans (slot i continues slot i), so a
 /// re-centred plan does not jump.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("shaketable/v1/ExcitationPlan")]
 pub struct ExcitationPlan {
     /// Cycle k from which the plan applies.
     pub effective_cycle: u64,
@@ -120,15 +138,18 @@ pub struct ExcitationPlan {
     pub components: [ExcitationComponent; MAX_EXCITATION],
 }
 
-impl Default for ExcitationPlan {
-    fn default() -> Self {
-        Self {
-            effective_cycle: 0,
-            count: 0,
-            _pad: 0,
-            components: [ExcitationComponent::default(); MAX_EXCITATION],
-        }
-    }
+impl ExcitationPlan {
+    /// No components.
+    pub const EMPTY: Self = Self {
+        effective_cycle: 0,
+        count: 0,
+        _pad: 0,
+        components: [ExcitationComponent {
+            f_hz: 0.0,
+            amplitude: 0.0,
+            phase_rad: 0.0,
+        }; MAX_EXCITATION],
+    };
 }
 
 #[cfg(test)]

@@ -25,17 +25,33 @@ pub struct RunConfig {
     pub controller: ControllerConfig,
     /// The resonance detector.
     pub detector: DetectorConfig,
+    /// The process set: mode, wait strategies, real-time setup.
+    pub pipeline: runtime::PipelineConfig,
 }
+
+/// The default bench identifies the resonances for this long (reference off, detector
+/// exciting), then fades the reference in over 0.5 s, s.
+pub const DEFAULT_IDENTIFY_S: f64 = 1.5;
 
 impl Default for RunConfig {
     fn default() -> Self {
+        let controller = ControllerConfig {
+            reference_start_s: DEFAULT_IDENTIFY_S,
+            reference_fade_s: 0.5,
+            ..ControllerConfig::default()
+        };
+        let detector = DetectorConfig {
+            excite_until_s: DEFAULT_IDENTIFY_S,
+            ..DetectorConfig::default()
+        };
         Self {
             rate_hz: 10_000.0,
             duration_s: 5.0,
-            report_after_s: 2.0,
+            report_after_s: DEFAULT_IDENTIFY_S + 1.5,
             plant: PlantConfig::default(),
-            controller: ControllerConfig::default(),
-            detector: DetectorConfig::default(),
+            controller,
+            detector,
+            pipeline: runtime::PipelineConfig::default(),
         }
     }
 }
@@ -82,7 +98,9 @@ impl RunConfig {
 
     /// Parses TOML text.
     pub fn parse(text: &str) -> anyhow::Result<Self> {
-        Ok(toml::from_str(text)?)
+        let cfg: Self = toml::from_str(text)?;
+        cfg.pipeline.validate()?;
+        Ok(cfg)
     }
 
     /// The configuration as TOML.

@@ -1,5 +1,6 @@
 //! The shaketable application: run configuration, the reference simulation, summaries.
 
 pub mod config;
+pub mod launcher;
 pub mod sim;
 pub mod summary;

@@ -42,10 +42,27 @@ struct RunArgs {
     summary_json: Option<PathBuf>,
 }
 
+#[derive(Debug, clap::Args)]
+struct ProcessArgs {
+    #[command(flatten)]
+    run: RunArgs,
+    /// realtime (periodic at the rate) or lockstep (as fast as the processes go,
+    /// bit-for-bit equal to `shaketable sim`).
+    #[arg(long, value_enum)]
+    mode: Option<runtime::Mode>,
+    /// Do not start the recorder.
+    #[arg(long)]
+    no_record: bool,
+    /// Run id (part of every service name); a fresh one by default.
+    #[arg(long)]
+    run_id: Option<String>,
+}
+
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Run the default bench (for now: the in-process reference simulation).
-    Run(RunArgs),
+    /// Run the bench: plant-sim, controller, detector and recorder as separate processes
+    /// over iceoryx2 (no arguments: the embedded default, a 40 Hz sine in real time).
+    Run(ProcessArgs),
     /// Run the config in one process through the libraries: the reference simulation.
     Sim(RunArgs),
     /// Describe the plant of a config: model, rate, true resonances.
@@ -93,8 +110,29 @@ fn simulate(args: &RunArgs) -> anyhow::Result<()> {
     sim.run(cycles, |_| {});
     let summary = sim.summary();
     println!("{}", summary.render());
-    if let Some(path) = &args.summary_json {
-        let json = serde_json::to_string_pretty(&summary)?;
+    write_summary(&summary, args.summary_json.as_deref())
+}
+
+fn launch(args: &ProcessArgs) -> anyhow::Result<()> {
+    let mut cfg = load(&args.run)?;
+    if let Some(m) = args.mode {
+        cfg.pipeline.mode = m;
+    }
+    if args.no_record {
+        cfg.pipeline.record = false;
+    }
+    let launch = shaketable::launcher::Launch::new(args.run_id.clone())?;
+    let summary = shaketable::launcher::run(&cfg, &launch)?;
+    println!("{}", summary.render());
+    write_summary(&summary, args.run.summary_json.as_deref())
+}
+
+fn write_summary(
+    summary: &shaketable::summary::Summary,
+    path: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
+    if let Some(path) = path {
+        let json = serde_json::to_string_pretty(summary)?;
         std::fs::write(path, json).with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
@@ -143,12 +181,7 @@ fn real_main() -> anyhow::Result<()> {
         .with_writer(std::io::stderr)
         .init();
     match Cli::parse().command {
-        Command::Run(args) => {
-            eprintln!(
-                "note: the multi-process bench (issue #4) is not built yet; running the in-process reference simulation"
-            );
-            simulate(&args)
-        }
+        Command::Run(args) => launch(&args),
         Command::Sim(args) => simulate(&args),
         Command::Plant(args) => describe_plant(&args),
         Command::Config {

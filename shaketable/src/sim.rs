@@ -5,7 +5,6 @@
 //! the cycle's sample and may emit a notch set or excitation plan for cycle k + 1 → the plant
 //! integrates drive(k) over [kT, (k+1)T].
 
-use anyhow::Context;
 use controller::{ControlOutput, Controller, Feedback};
 use detector::{Detector, DetectorInput};
 use plant_sim::{Measurements, Plant};
@@ -39,16 +38,7 @@ pub struct Simulation {
 
 /// Reads a `file` reference's samples, if the config has one (never in the loop).
 pub fn load_history(cfg: &RunConfig) -> anyhow::Result<Option<Vec<f64>>> {
-    match &cfg.controller.reference {
-        controller::reference::ReferenceKind::File { path, .. } => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("controller.reference.path: cannot read {path}"))?;
-            let v = controller::reference::parse_time_history(&text)
-                .map_err(|e| anyhow::anyhow!("controller.reference.path: {path}: {e}"))?;
-            Ok(Some(v))
-        }
-        _ => Ok(None),
-    }
+    controller::reference::load_history(&cfg.controller.reference).map_err(anyhow::Error::msg)
 }
 
 impl Simulation {
@@ -159,6 +149,7 @@ impl Simulation {
             safe_stop: self.controller.safe_stop(),
             plant_fault: self.plant.fault().map(|f| format!("{f:?}")),
             drive_digest: self.digest.hex(),
+            pipeline: None,
         }
     }
 }

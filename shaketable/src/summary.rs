@@ -37,6 +37,38 @@ pub struct Summary {
     pub plant_fault: Option<String>,
     /// FNV-1a 64 over the bits of every drive value: the determinism fingerprint.
     pub drive_digest: String,
+    /// What only a multi-process run has (absent for `sim`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pipeline: Option<PipelineSummary>,
+}
+
+/// The process set's own figures.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PipelineSummary {
+    /// The run id (in every service name).
+    pub run_id: String,
+    /// The run stopped on SIGINT/SIGTERM before its last cycle.
+    pub interrupted: bool,
+    /// Longest run of consecutive deadline misses.
+    pub longest_miss_run: u64,
+    /// Cycles the plant spent ramping the valve to zero.
+    pub ramp_down_cycles: u64,
+    /// Notch sets that reached the controller after the cycle they named.
+    pub notch_sets_late: u64,
+    /// Notch sets the detector published.
+    pub notch_sets_published: u64,
+    /// Sensor samples the controller skipped to catch up (real-time).
+    pub sensors_skipped: u64,
+    /// Drive messages missing from the detector's input.
+    pub detector_gaps: u64,
+    /// Hash over the drives the plant applied (differs from `drive_digest` on misses).
+    pub applied_drive_digest: String,
+    /// Recorder: messages per topic, and sequence gaps per topic.
+    pub recorded: Vec<(String, u64)>,
+    /// Recorder: sequence gaps per topic.
+    pub recorder_gaps: Vec<(String, u64)>,
+    /// Real-time setup each process got, and what the OS refused.
+    pub rt: Vec<(String, runtime::rt::RtReport)>,
 }
 
 impl Summary {
@@ -76,60 +108,4 @@ impl Summary {
     }
 }
 
-/// FNV-1a 64 over the IEEE bits of every drive value.
-#[derive(Debug, Clone, Copy)]
-pub struct DriveDigest(u64);
-
-impl Default for DriveDigest {
-    fn default() -> Self {
-        Self(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl DriveDigest {
-    /// Adds one value.
-    #[inline]
-    pub fn push(&mut self, v: f64) {
-        for b in v.to_bits().to_le_bytes() {
-            self.0 ^= u64::from(b);
-            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-
-    /// The digest as 16 hex digits.
-    pub fn hex(&self) -> String {
-        format!("{:016x}", self.0)
-    }
-}
-
-/// Max and RMS of a signal.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct ErrorStats {
-    max: f64,
-    sum_sq: f64,
-    n: u64,
-}
-
-impl ErrorStats {
-    /// Adds one value.
-    #[inline]
-    pub fn push(&mut self, v: f64) {
-        self.max = self.max.max(v.abs());
-        self.sum_sq += v * v;
-        self.n += 1;
-    }
-
-    /// Largest |v|.
-    pub fn max_abs(&self) -> f64 {
-        self.max
-    }
-
-    /// Root mean square.
-    pub fn rms(&self) -> f64 {
-        if self.n == 0 {
-            0.0
-        } else {
-            (self.sum_sq / self.n as f64).sqrt()
-        }
-    }
-}
+pub use runtime::stats::{DriveDigest, ErrorStats};

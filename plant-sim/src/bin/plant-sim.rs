@@ -1,0 +1,298 @@
+//! `plant-sim`: the plant emulator process, and the loop's clock.
+//!
+//! Cycle k: sample at kT → publish Sensor(k) → wait for Drive(k) → integrate it over
+//! [kT, (k+1)T]. Real-time mode wakes at absolute times kT and gives the drive until
+//! `deadline_fraction` of the period; a late drive is a deadline miss (the last drive is
+//! held; after `max_consecutive_misses` the valve ramps to zero). Lockstep mode has no
+//! clock: it steps when Drive(k) is there.
+
+use clap::Parser;
+use plant_sim::{Measurements, Plant, PlantConfig};
+use protocol::services::{Role, Topic};
+use protocol::{DetectorStatus, Drive, Sensor, flags};
+use runtime::child::{self, ChildArgs};
+use runtime::clock::{monotonic_ns, sleep_until_ns};
+use runtime::ports::{self, Bus, Pub, Sub};
+use runtime::report::PlantReport;
+use runtime::stats::DriveDigest;
+use runtime::wait::{self, Waited, Waiter, Wakers};
+use runtime::{Mode, PipelineConfig, WaitStrategy, config, rt};
+
+#[derive(Debug, Parser)]
+#[command(
+    version,
+    about = "shaketable plant emulator process (started by `shaketable run`)"
+)]
+struct Args {
+    #[command(flatten)]
+    child: ChildArgs,
+    /// Derivative order of the response whose peaks are the ground truth (0 displacement,
+    /// 1 velocity, 2 acceleration).
+    #[arg(long, default_value_t = 2)]
+    truth_derivative: i32,
+}
+
+fn main() -> std::process::ExitCode {
+    let args = Args::parse();
+    child::exit("plant-sim", run(&args))
+}
+
+/// The plant's ports.
+struct Ports {
+    sensor: Pub<Sensor>,
+    drive: Sub<Drive>,
+    wakers: Wakers,
+}
+
+fn run(args: &Args) -> anyhow::Result<()> {
+    let text = child::start(&args.child)?;
+    let common = config::common(&text)?;
+    let pipeline: PipelineConfig = config::section(&text, "pipeline")?;
+    let plant_cfg: PlantConfig = config::section(&text, "plant")?;
+    let mut plant = Plant::new(&plant_cfg, common.rate_hz)?;
+    let me = pipeline.process(Role::Plant);
+    let strategy = me.wait_for(pipeline.mode);
+    let rt = rt::apply("plant-sim", me, pipeline.mode);
+
+    let bus = Bus::new(&args.child.run_id, Role::Plant)?;
+    let sensor_svc = bus.topic::<Sensor>(Topic::Sensor)?;
+    let drive_svc = bus.topic::<Drive>(Topic::Drive)?;
+    let status_svc = bus.topic::<DetectorStatus>(Topic::Status)?;
+    let status = ports::subscriber(&status_svc, 16)?;
+    let mut p = Ports {
+        sensor: ports::publisher(&sensor_svc)?,
+        drive: ports::subscriber(&drive_svc, 16)?,
+        wakers: Wakers::default(),
+    };
+    for peer in [Role::Controller, Role::Recorder] {
+        let on = peer != Role::Recorder || pipeline.record;
+        if on && pipeline.process(peer).wait_for(pipeline.mode) == WaitStrategy::Event {
+            p.wakers.push(ports::notifier(&bus.wake(peer)?)?);
+        }
+    }
+    let wake = bus.wake(Role::Plant)?;
+    let listener = ports::listener(&wake)?;
+    let waitset = wait::waitset()?;
+    let _guard = wait::attach(&waitset, &listener, strategy)?;
+    let waiter = Waiter::new(strategy, &waitset, &listener);
+
+    // Every process connected, and the detector's first status (its initial excitation
+    // plan is then in the controller's queue) before cycle 0.
+    let sensor_readers = 1 + usize::from(pipeline.record);
+    wait::connect(
+        pipeline.connect_timeout_s,
+        "plant-sim: controller, detector and recorder",
+        || {
+            let (_, subs) = ports::counts(&sensor_svc);
+            let (drivers, _) = ports::counts(&drive_svc);
+            Ok(subs >= sensor_readers && drivers >= 1 && ports::latest(&status)?.is_some())
+        },
+    )?;
+    tracing::info!(mode = ?pipeline.mode, cycles = common.cycles(), "plant-sim: cycle 0");
+
+    let mut report = PlantReport {
+        rt,
+        ..PlantReport::default()
+    };
+    let mut digest = DriveDigest::default();
+    let cycles = common.cycles();
+    let outcome = match pipeline.mode {
+        Mode::Lockstep => lockstep(&mut plant, &p, &waiter, cycles, &mut report, &mut digest),
+        Mode::Realtime => {
+            let clock = Clock::new(&pipeline, common.rate_hz);
+            realtime(
+                &mut plant,
+                &p,
+                &waiter,
+                cycles,
+                &clock,
+                &mut report,
+                &mut digest,
+            )
+        }
+    };
+    // Whatever happened, tell the others the run is over.
+    let stop = Sensor {
+        cycle: report.cycles,
+        publish_ns: monotonic_ns(),
+        flags: flags::STOP,
+        deadline_misses: report.deadline_misses,
+        ..Sensor::default()
+    };
+    ports::send(&p.sensor, stop)?;
+    p.wakers.wake();
+    outcome?;
+    report.resonances_true_hz = plant.resonance_peaks_hz(args.truth_derivative);
+    report.resonances_natural_hz = plant
+        .resonances()
+        .as_slice()
+        .iter()
+        .map(|r| r.f_hz)
+        .collect();
+    report.plant_fault = plant.fault().map(|f| format!("{f:?}"));
+    report.applied_drive_digest = digest.hex();
+    tracing::info!(
+        cycles = report.cycles,
+        misses = report.deadline_misses,
+        interrupted = report.interrupted,
+        "plant-sim: done"
+    );
+    if let Some(path) = &args.child.report {
+        runtime::report::write(path, &report)?;
+    }
+    Ok(())
+}
+
+fn sensor(k: u64, m: &Measurements, applied_drive: f64, misses: u64) -> Sensor {
+    Sensor {
+        cycle: k,
+        deadline_misses: misses,
+        displacement_m: m.displacement_m,
+        velocity_m_s: m.velocity_m_s,
+        acceleration_m_s2: m.acceleration_m_s2,
+        specimen_acceleration_m_s2: m.specimen_acceleration_m_s2,
+        load_pressure_pa: m.load_pressure_pa,
+        spool_a: m.spool_a,
+        applied_drive,
+        ..Sensor::default()
+    }
+}
+
+/// Drive(k) from the queue; older drives are stale and dropped (counted).
+fn drive_for(sub: &Sub<Drive>, k: u64, stale: &mut u64) -> anyhow::Result<Option<Drive>> {
+    while let Some(d) = ports::next(sub)? {
+        if d.cycle == k {
+            return Ok(Some(d));
+        }
+        *stale += 1;
+    }
+    Ok(None)
+}
+
+fn lockstep(
+    plant: &mut Plant,
+    p: &Ports,
+    waiter: &Waiter,
+    cycles: u64,
+    report: &mut PlantReport,
+    digest: &mut DriveDigest,
+) -> anyhow::Result<()> {
+    let mut applied = 0.0;
+    for k in 0..cycles {
+        let m = plant.sample();
+        let mut s = sensor(k, &m, applied, 0);
+        s.publish_ns = monotonic_ns();
+        ports::send(&p.sensor, s)?;
+        p.wakers.wake();
+        let mut stale = 0;
+        match waiter.until(None, || drive_for(&p.drive, k, &mut stale))? {
+            Waited::Got(d) => applied = d.drive,
+            Waited::Timeout | Waited::Stop => {
+                report.interrupted = true;
+                return Ok(());
+            }
+        }
+        report.stale_drives += stale;
+        plant.step(applied);
+        digest.push(applied);
+        report.cycles = k + 1;
+    }
+    Ok(())
+}
+
+/// The real-time schedule: absolute wake times on CLOCK_MONOTONIC.
+struct Clock {
+    start_ns: u64,
+    rate_hz: f64,
+    deadline_ns: u64,
+    spin_ns: u64,
+    max_misses: u32,
+    ramp_step: f64,
+}
+
+impl Clock {
+    fn new(p: &PipelineConfig, rate_hz: f64) -> Self {
+        let period_ns = (1e9 / rate_hz).round() as u64;
+        Self {
+            start_ns: monotonic_ns() + 1_000_000,
+            rate_hz,
+            deadline_ns: (p.deadline_fraction * period_ns as f64) as u64,
+            spin_ns: (p.wake_spin_us * 1e3) as u64,
+            max_misses: p.max_consecutive_misses,
+            // Full scale (1) to zero in ramp_down_s.
+            ramp_step: 1.0 / (p.ramp_down_s * rate_hz).max(1.0),
+        }
+    }
+
+    /// kT, ns on CLOCK_MONOTONIC (computed from k, so no drift accumulates).
+    fn scheduled(&self, k: u64) -> u64 {
+        self.start_ns + (k as f64 * 1e9 / self.rate_hz).round() as u64
+    }
+}
+
+fn realtime(
+    plant: &mut Plant,
+    p: &Ports,
+    waiter: &Waiter,
+    cycles: u64,
+    clock: &Clock,
+    report: &mut PlantReport,
+    digest: &mut DriveDigest,
+) -> anyhow::Result<()> {
+    let (mut applied, mut consecutive, mut run) = (0.0f64, 0u32, 0u64);
+    for k in 0..cycles {
+        if runtime::stop::requested() {
+            report.interrupted = true;
+            return Ok(());
+        }
+        let scheduled = clock.scheduled(k);
+        sleep_until_ns(scheduled.saturating_sub(clock.spin_ns));
+        while monotonic_ns() < scheduled {
+            core::hint::spin_loop();
+        }
+        let wake_ns = monotonic_ns();
+        let m = plant.sample();
+        let mut s = sensor(k, &m, applied, report.deadline_misses);
+        s.scheduled_ns = scheduled;
+        s.wake_ns = wake_ns;
+        if consecutive > 0 {
+            s.flags |= flags::HELD;
+        }
+        if consecutive > clock.max_misses {
+            s.flags |= flags::RAMP_DOWN;
+        }
+        s.publish_ns = monotonic_ns();
+        ports::send(&p.sensor, s)?;
+        p.wakers.wake();
+        let deadline = scheduled + clock.deadline_ns;
+        let mut stale = 0;
+        let got = waiter.until(Some(deadline), || drive_for(&p.drive, k, &mut stale))?;
+        report.stale_drives += stale;
+        match got {
+            Waited::Got(d) => {
+                applied = d.drive;
+                consecutive = 0;
+                run = 0;
+            }
+            Waited::Timeout => {
+                report.deadline_misses += 1;
+                consecutive += 1;
+                run += 1;
+                report.longest_miss_run = report.longest_miss_run.max(run);
+                if consecutive > clock.max_misses {
+                    // Safe state: ramp the held drive to zero.
+                    report.ramp_down_cycles += 1;
+                    applied -= applied.signum() * applied.abs().min(clock.ramp_step);
+                }
+            }
+            Waited::Stop => {
+                report.interrupted = true;
+                return Ok(());
+            }
+        }
+        plant.step(applied);
+        digest.push(applied);
+        report.cycles = k + 1;
+    }
+    Ok(())
+}

@@ -1,0 +1,163 @@
+//! The pipeline's messages. Every one carries the cycle index it belongs to and the
+//! CLOCK_MONOTONIC time it was published, and echoes the publish time of the message it
+//! answers, so each hop's latency can be computed afterwards from a recording.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::{ExcitationPlan, MAX_NOTCHES, NotchSet};
+
+/// Bits of the `flags` fields.
+pub mod flags {
+    /// The run ends: the last message of its stream; receivers finish and exit.
+    pub const STOP: u32 = 1;
+    /// The controller is in its safe state (drive 0).
+    pub const SAFE_STOP: u32 = 2;
+    /// The plant held the previous drive through the last period (a deadline miss).
+    pub const HELD: u32 = 4;
+    /// The plant ramps the valve to zero (too many consecutive misses, or a fault).
+    pub const RAMP_DOWN: u32 = 8;
+    /// The plant latched a fault (non-finite or out-of-range drive).
+    pub const FAULT: u32 = 16;
+}
+
+/// Sensor(k): the transducers at t = kT, plant → controller, detector, recorder.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("shaketable/v1/Sensor")]
+pub struct Sensor {
+    /// Cycle index k.
+    pub cycle: u64,
+    /// CLOCK_MONOTONIC at publish, ns.
+    pub publish_ns: u64,
+    /// Scheduled wake-up kT on CLOCK_MONOTONIC, ns (real-time mode; 0 in lockstep).
+    pub scheduled_ns: u64,
+    /// Actual wake-up, ns (real-time mode; 0 in lockstep). Minus `scheduled_ns`: jitter.
+    pub wake_ns: u64,
+    /// Deadline misses so far.
+    pub deadline_misses: u64,
+    /// [`flags`] bits.
+    pub flags: u32,
+    /// Explicit padding.
+    pub _pad: u32,
+    /// Table displacement x_p, m.
+    pub displacement_m: f64,
+    /// Table velocity ẋ_p, m/s.
+    pub velocity_m_s: f64,
+    /// Table acceleration ẍ_p, m/s².
+    pub acceleration_m_s2: f64,
+    /// Specimen acceleration ẍ_s, m/s².
+    pub specimen_acceleration_m_s2: f64,
+    /// Load pressure p_L, Pa.
+    pub load_pressure_pa: f64,
+    /// Spool position x_v, A-equivalent.
+    pub spool_a: f64,
+    /// The drive the plant applied over the previous period (held or ramped on misses).
+    pub applied_drive: f64,
+}
+
+/// Drive(k): the valve command for [kT, (k+1)T], controller → plant, detector, recorder.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("shaketable/v1/Drive")]
+pub struct Drive {
+    /// Cycle index k (the Sensor(k) it answers).
+    pub cycle: u64,
+    /// CLOCK_MONOTONIC at publish, ns.
+    pub publish_ns: u64,
+    /// Echo: Sensor(k).publish_ns.
+    pub sensor_publish_ns: u64,
+    /// When the controller had Sensor(k) in hand, ns.
+    pub receive_ns: u64,
+    /// [`flags`] bits.
+    pub flags: u32,
+    /// Sequence number of the notch set in effect (0: none yet).
+    pub notch_sequence: u32,
+    /// Normalised valve command, within ± the drive limit.
+    pub drive: f64,
+    /// Reference acceleration a_r (eq 1 output), m/s².
+    pub reference_m_s2: f64,
+    /// Reference velocity v_r, m/s.
+    pub reference_velocity_m_s: f64,
+    /// Reference displacement d_r, m.
+    pub reference_displacement_m: f64,
+    /// Tracking error a_r − a_f, m/s².
+    pub tracking_error_m_s2: f64,
+    /// Excitation added at the valve (eq 23), drive units.
+    pub excitation: f64,
+    /// TVC output before the notches, drive units.
+    pub tvc: f64,
+    /// Echo: Sensor(k).acceleration_m_s2 (the detector's input comes with the drive).
+    pub acceleration_m_s2: f64,
+}
+
+/// A notch coefficient set, detector → controller (latest value wins).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("shaketable/v1/NotchCommand")]
+pub struct NotchCommand {
+    /// Detector cycle that produced it.
+    pub cycle: u64,
+    /// CLOCK_MONOTONIC at publish, ns.
+    pub publish_ns: u64,
+    /// Echo: the publish time of the Drive(cycle) it was computed from.
+    pub drive_publish_ns: u64,
+    /// The set, with the cycle it takes effect at.
+    pub set: NotchSet,
+}
+
+/// An excitation plan (eq 23), detector → controller.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("shaketable/v1/ExcitationCommand")]
+pub struct ExcitationCommand {
+    /// Detector cycle that produced it.
+    pub cycle: u64,
+    /// CLOCK_MONOTONIC at publish, ns.
+    pub publish_ns: u64,
+    /// Echo: the publish time of the Drive(cycle) it was computed from.
+    pub drive_publish_ns: u64,
+    /// The plan, with the cycle it takes effect at.
+    pub plan: ExcitationPlan,
+}
+
+/// The detector's progress and estimates, detector → controller (lockstep), plant
+/// (start-up), recorder.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("shaketable/v1/DetectorStatus")]
+pub struct DetectorStatus {
+    /// Cycles processed: every cycle below this one is done, its sets and plans published.
+    pub next_cycle: u64,
+    /// CLOCK_MONOTONIC at publish, ns.
+    pub publish_ns: u64,
+    /// Echo: publish time of the last Drive processed, ns.
+    pub drive_publish_ns: u64,
+    /// Drive messages missing from the detector's stream (sequence gaps).
+    pub gaps: u64,
+    /// Notch sets published so far.
+    pub notch_sets: u64,
+    /// Excitation plans published so far.
+    pub plans: u64,
+    /// [`flags`] bits.
+    pub flags: u32,
+    /// Number of trackers in use.
+    pub count: u32,
+    /// Estimated resonance frequency per tracker, Hz.
+    pub estimate_hz: [f64; MAX_NOTCHES],
+    /// Centre of each tracker's excitation tones, Hz.
+    pub centre_hz: [f64; MAX_NOTCHES],
+    /// Tone amplitude per tracker, drive units.
+    pub amplitude: [f64; MAX_NOTCHES],
+}
+
+impl Default for NotchSet {
+    fn default() -> Self {
+        Self::EMPTY
+    }
+}
+
+impl Default for ExcitationPlan {
+    fn default() -> Self {
+        Self::EMPTY
+    }
+}

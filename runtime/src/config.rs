@@ -1,0 +1,270 @@
+//! The `[pipeline]` table of the run configuration, and reading one table out of the
+//! run's TOML (each process binary takes only the tables it needs; the launcher has
+//! already checked the whole file, unknown keys included).
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// How the loop is clocked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// Periodic at `rate_hz` on CLOCK_MONOTONIC; late drives are deadline misses.
+    Realtime,
+    /// No wall clock: the plant steps when Drive(k) arrived, the controller computes cycle k
+    /// when the detector has finished cycle k − 1. Bit-for-bit equal to `shaketable sim`.
+    Lockstep,
+}
+
+/// How a process waits for its next message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum WaitStrategy {
+    /// Busy-poll (lowest latency; wants a core of its own).
+    Spin,
+    /// Poll and `sched_yield` between polls (lets other processes on the core run: the
+    /// lockstep default on a machine with fewer cores than processes).
+    Yield,
+    /// Sleep on the process's iceoryx2 wake-up event through a WaitSet (no busy CPU; the
+    /// publisher notifies after each message this process waits for).
+    Event,
+}
+
+/// Real-time setup and wait strategy of one process.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProcessConfig {
+    /// Wait strategy in real-time mode.
+    pub wait: WaitStrategy,
+    /// Wait strategy in lockstep mode.
+    pub lockstep_wait: WaitStrategy,
+    /// Pin to this CPU (core_affinity); none: leave it to the scheduler.
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO priority 1..=99 in real-time mode; 0: the normal scheduler.
+    pub fifo_priority: u8,
+    /// Lock all pages in memory (`mlockall`) in real-time mode.
+    pub mlockall: bool,
+}
+
+impl ProcessConfig {
+    fn with(wait: WaitStrategy, cpu: Option<usize>, fifo_priority: u8) -> Self {
+        Self {
+            wait,
+            lockstep_wait: WaitStrategy::Yield,
+            cpu,
+            fifo_priority,
+            mlockall: true,
+        }
+    }
+
+    /// The wait strategy for `mode`.
+    pub fn wait_for(&self, mode: Mode) -> WaitStrategy {
+        match mode {
+            Mode::Realtime => self.wait,
+            Mode::Lockstep => self.lockstep_wait,
+        }
+    }
+}
+
+impl Default for ProcessConfig {
+    fn default() -> Self {
+        Self::with(WaitStrategy::Event, None, 0)
+    }
+}
+
+/// The `[pipeline]` table: how the processes run and talk.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PipelineConfig {
+    /// `realtime` or `lockstep`.
+    pub mode: Mode,
+    /// Start the recorder.
+    pub record: bool,
+    /// Drive(k) must arrive within this fraction of the period after the plant's wake-up,
+    /// else the cycle is a deadline miss and the plant holds the last drive.
+    pub deadline_fraction: f64,
+    /// After this many consecutive misses the plant ramps the valve to zero.
+    pub max_consecutive_misses: u32,
+    /// Duration of that ramp, s.
+    pub ramp_down_s: f64,
+    /// The last part of each period the plant spins instead of sleeping, µs.
+    pub wake_spin_us: f64,
+    /// Every process must be connected within this time, s.
+    pub connect_timeout_s: f64,
+    /// In real-time mode the detector publishes its status every this many cycles.
+    pub status_every_cycles: u32,
+    /// The plant emulator (the loop's clock).
+    pub plant: ProcessConfig,
+    /// The controller.
+    pub controller: ProcessConfig,
+    /// The detector (never in the loop's critical path in real-time mode).
+    pub detector: ProcessConfig,
+    /// The recorder.
+    pub recorder: ProcessConfig,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Realtime,
+            record: false,
+            deadline_fraction: 0.8,
+            max_consecutive_misses: 10,
+            ramp_down_s: 0.05,
+            wake_spin_us: 20.0,
+            connect_timeout_s: 30.0,
+            status_every_cycles: 100,
+            // The plant sleeps most of each period: SCHED_FIFO is safe for it.
+            plant: ProcessConfig::with(WaitStrategy::Spin, Some(0), 80),
+            // The controller spins on its own core at the normal priority: a SCHED_FIFO
+            // spinner uses 100 % of its core and the kernel's RT throttling
+            // (sched_rt_runtime_us = 950000) then stops it for 50 ms every second —
+            // measured here: 2 677 misses in 50 000 cycles, longest run 384.
+            controller: ProcessConfig::with(WaitStrategy::Spin, Some(1), 0),
+            detector: ProcessConfig::with(WaitStrategy::Event, Some(0), 0),
+            recorder: ProcessConfig::with(WaitStrategy::Event, Some(0), 0),
+        }
+    }
+}
+
+/// What is wrong with a `[pipeline]` table.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineConfigError {
+    /// A value outside its range.
+    #[error("pipeline.{field} = {value} is out of range ({allowed})")]
+    OutOfRange {
+        /// The key.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// The allowed range.
+        allowed: &'static str,
+    },
+}
+
+impl PipelineConfig {
+    /// Checks every value; the error names the key.
+    pub fn validate(&self) -> Result<(), PipelineConfigError> {
+        let check = |field, value: f64, ok: bool, allowed| {
+            if ok {
+                Ok(())
+            } else {
+                Err(PipelineConfigError::OutOfRange {
+                    field,
+                    value,
+                    allowed,
+                })
+            }
+        };
+        let f = self.deadline_fraction;
+        check("deadline_fraction", f, f > 0.0 && f <= 1.0, "(0, 1]")?;
+        let r = self.ramp_down_s;
+        check("ramp_down_s", r, r.is_finite() && r >= 0.0, ">= 0")?;
+        let w = self.wake_spin_us;
+        check("wake_spin_us", w, w.is_finite() && w >= 0.0, ">= 0")?;
+        let c = self.connect_timeout_s;
+        check("connect_timeout_s", c, c > 0.0 && c.is_finite(), "> 0")?;
+        let s = self.status_every_cycles as f64;
+        check("status_every_cycles", s, s >= 1.0, ">= 1")?;
+        for (field, p) in [
+            ("plant.fifo_priority", &self.plant),
+            ("controller.fifo_priority", &self.controller),
+            ("detector.fifo_priority", &self.detector),
+            ("recorder.fifo_priority", &self.recorder),
+        ] {
+            let v = p.fifo_priority as f64;
+            check(field, v, p.fifo_priority <= 99, "0..=99")?;
+        }
+        Ok(())
+    }
+
+    /// The process settings of `role`.
+    pub fn process(&self, role: protocol::services::Role) -> &ProcessConfig {
+        use protocol::services::Role;
+        match role {
+            Role::Plant => &self.plant,
+            Role::Controller => &self.controller,
+            Role::Detector => &self.detector,
+            Role::Recorder => &self.recorder,
+        }
+    }
+}
+
+/// The top-level keys every process reads.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct Common {
+    /// Loop rate, Hz.
+    pub rate_hz: f64,
+    /// Run length, s.
+    pub duration_s: f64,
+    /// Tracking-error statistics start here, s.
+    pub report_after_s: f64,
+}
+
+impl Common {
+    /// Number of cycles of the run (as `shaketable sim` counts them).
+    pub fn cycles(&self) -> u64 {
+        (self.duration_s * self.rate_hz).round().max(0.0) as u64
+    }
+}
+
+/// Reads the table `key` of the TOML `text` as `T` (absent: `T::default()`); the error
+/// names the key.
+pub fn section<T: DeserializeOwned + Default>(text: &str, key: &str) -> anyhow::Result<T> {
+    let table: toml::Table = toml::from_str(text)?;
+    match table.get(key) {
+        None => Ok(T::default()),
+        Some(v) => T::deserialize(v.clone()).map_err(|e| anyhow::anyhow!("in [{key}]: {e}")),
+    }
+}
+
+/// Reads the top-level keys of the TOML `text`.
+pub fn common(text: &str) -> anyhow::Result<Common> {
+    #[derive(Deserialize)]
+    struct Top {
+        rate_hz: f64,
+        duration_s: f64,
+        report_after_s: f64,
+    }
+    let t: Top = toml::from_str::<toml::Table>(text)?.try_into()?;
+    Ok(Common {
+        rate_hz: t.rate_hz,
+        duration_s: t.duration_s,
+        report_after_s: t.report_after_s,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_round_trips_and_unknown_keys_are_named() {
+        let d = PipelineConfig::default();
+        let text = toml::to_string(&d).unwrap();
+        let back: PipelineConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, d);
+        let e = toml::from_str::<PipelineConfig>("modee = \"lockstep\"").unwrap_err();
+        assert!(e.to_string().contains("modee"), "{e}");
+        let bad = PipelineConfig {
+            deadline_fraction: 1.5,
+            ..d
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("deadline_fraction")
+        );
+    }
+
+    #[test]
+    fn sections_and_common_keys() {
+        let text = "rate_hz = 1000.0\nduration_s = 2.0\nreport_after_s = 1.0\n[pipeline]\nmode = \"lockstep\"\n[other]\nx = 1\n";
+        let p: PipelineConfig = section(text, "pipeline").unwrap();
+        assert_eq!(p.mode, Mode::Lockstep);
+        assert_eq!(common(text).unwrap().cycles(), 2000);
+        let e = section::<PipelineConfig>("[pipeline]\nmode = 3\n", "pipeline").unwrap_err();
+        assert!(e.to_string().contains("[pipeline]"), "{e}");
+    }
+}

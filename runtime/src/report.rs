@@ -1,0 +1,100 @@
+//! What each process writes at exit (JSON, to the file the launcher names); the launcher
+//! merges them into the run's summary.
+
+use serde::{Deserialize, Serialize};
+
+use crate::rt::RtReport;
+
+/// The plant process.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlantReport {
+    /// Cycles stepped.
+    pub cycles: u64,
+    /// Cycles whose drive did not arrive in time (the plant held the last one).
+    pub deadline_misses: u64,
+    /// Longest run of consecutive misses.
+    pub longest_miss_run: u64,
+    /// Drive messages that came for an earlier cycle (discarded).
+    pub stale_drives: u64,
+    /// Cycles spent ramping the valve to zero.
+    pub ramp_down_cycles: u64,
+    /// Resonance peaks of the tracked response at the end, Hz.
+    pub resonances_true_hz: Vec<f64>,
+    /// Natural frequencies at the end, Hz.
+    pub resonances_natural_hz: Vec<f64>,
+    /// Fault latched by the plant, if any.
+    pub plant_fault: Option<String>,
+    /// Hash of every drive the plant applied.
+    pub applied_drive_digest: String,
+    /// Real-time setup.
+    pub rt: RtReport,
+    /// Set when the run stopped on SIGINT/SIGTERM before its last cycle.
+    pub interrupted: bool,
+}
+
+/// The controller process.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ControllerReport {
+    /// Cycles computed.
+    pub cycles: u64,
+    /// Hash over every drive value computed (equal to `shaketable sim`'s in lockstep).
+    pub drive_digest: String,
+    /// Notch sets applied.
+    pub notch_sets_applied: u64,
+    /// Notch sets rejected (non-finite or unstable).
+    pub notch_sets_rejected: u64,
+    /// Notch sets that arrived after the cycle they named (applied at once).
+    pub notch_sets_late: u64,
+    /// Sensor samples skipped because a newer one was waiting (real-time mode).
+    pub sensors_skipped: u64,
+    /// Largest |a_r − a_f| after `report_after_s`, m/s².
+    pub tracking_error_max_m_s2: f64,
+    /// RMS of a_r − a_f after `report_after_s`, m/s².
+    pub tracking_error_rms_m_s2: f64,
+    /// The controller ended in its safe state.
+    pub safe_stop: bool,
+    /// Real-time setup.
+    pub rt: RtReport,
+}
+
+/// The detector process.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DetectorReport {
+    /// Cycles processed.
+    pub cycles: u64,
+    /// Estimated resonance frequencies, Hz.
+    pub resonances_estimated_hz: Vec<f64>,
+    /// Notch sets published.
+    pub notch_sets_published: u64,
+    /// Excitation plans published.
+    pub plans_published: u64,
+    /// Drive messages missing from its input (sequence gaps).
+    pub gaps: u64,
+    /// Real-time setup.
+    pub rt: RtReport,
+}
+
+/// The recorder process.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RecorderReport {
+    /// Messages received per topic.
+    pub messages: Vec<(String, u64)>,
+    /// Sequence gaps per topic.
+    pub gaps: Vec<(String, u64)>,
+    /// Real-time setup.
+    pub rt: RtReport,
+}
+
+/// Writes `report` as JSON to `path`.
+pub fn write<T: Serialize>(path: &std::path::Path, report: &T) -> anyhow::Result<()> {
+    let json = serde_json::to_string_pretty(report)?;
+    std::fs::write(path, json)
+        .map_err(|e| anyhow::anyhow!("cannot write report {}: {e}", path.display()))
+}
+
+/// Reads a report written by [`write`].
+pub fn read<T: for<'de> Deserialize<'de>>(path: &std::path::Path) -> anyhow::Result<T> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("cannot read report {}: {e}", path.display()))?;
+    Ok(serde_json::from_str(&text)?)
+}
