@@ -10,6 +10,8 @@ use crate::rt::RtReport;
 pub struct PlantReport {
     /// Cycles stepped.
     pub cycles: u64,
+    /// Wall time from cycle 0 to the end of the last cycle, ns.
+    pub loop_ns: u64,
     /// Cycles whose drive did not arrive in time (the plant held the last one).
     pub deadline_misses: u64,
     /// Longest run of consecutive misses.

@@ -265,6 +265,7 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
         safe_stop: ctl.safe_stop,
         plant_fault: plant.plant_fault,
         drive_digest: ctl.drive_digest,
+        loop_s: plant.loop_ns as f64 * 1e-9,
         pipeline: Some(PipelineSummary {
             run_id: launch.run_id.clone(),
             interrupted: plant.interrupted,

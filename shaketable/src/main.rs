@@ -65,6 +65,9 @@ enum Command {
     Run(ProcessArgs),
     /// Run the config in one process through the libraries: the reference simulation.
     Sim(RunArgs),
+    /// Lockstep throughput: `sim`, then the process set without and with the recorder, in
+    /// one run; cycles/s and ratios to `sim`.
+    Throughput(RunArgs),
     /// Describe the plant of a config: model, rate, true resonances.
     Plant(RunArgs),
     /// Configuration helpers.
@@ -107,8 +110,13 @@ fn simulate(args: &RunArgs) -> anyhow::Result<()> {
     let mut sim = Simulation::new(&cfg)?;
     let cycles = args.cycles.unwrap_or_else(|| cfg.cycles());
     tracing::info!(cycles, rate_hz = cfg.rate_hz, "reference simulation");
+    let t0 = std::time::Instant::now();
     sim.run(cycles, |_| {});
-    let summary = sim.summary();
+    let loop_s = t0.elapsed().as_secs_f64();
+    let summary = shaketable::summary::Summary {
+        loop_s,
+        ..sim.summary()
+    };
     println!("{}", summary.render());
     write_summary(&summary, args.summary_json.as_deref())
 }
@@ -125,6 +133,41 @@ fn launch(args: &ProcessArgs) -> anyhow::Result<()> {
     let summary = shaketable::launcher::run(&cfg, &launch)?;
     println!("{}", summary.render());
     write_summary(&summary, args.run.summary_json.as_deref())
+}
+
+fn throughput(args: &RunArgs) -> anyhow::Result<()> {
+    let mut cfg = load(args)?;
+    cfg.pipeline.mode = runtime::Mode::Lockstep;
+    let mut sim = Simulation::new(&cfg)?;
+    let t0 = std::time::Instant::now();
+    sim.run(cfg.cycles(), |_| {});
+    let sim_rate = cfg.cycles() as f64 / t0.elapsed().as_secs_f64();
+    let sim_digest = sim.summary().drive_digest;
+    println!("cycles {} at {} Hz, lockstep", cfg.cycles(), cfg.rate_hz);
+    println!(
+        "{:<34} {:>12.0} cycles/s  1.000",
+        "sim (one process, libraries)", sim_rate
+    );
+    for record in [false, true] {
+        cfg.pipeline.record = record;
+        let s = shaketable::launcher::run(&cfg, &shaketable::launcher::Launch::new(None)?)?;
+        let rate = s.cycles as f64 / s.loop_s.max(1e-9);
+        let name = if record {
+            "processes + recorder"
+        } else {
+            "processes, --no-record"
+        };
+        let same = if s.drive_digest == sim_digest {
+            "digest = sim"
+        } else {
+            "DIGEST DIFFERS"
+        };
+        println!(
+            "{name:<34} {rate:>12.0} cycles/s  {:.3}  {same}",
+            rate / sim_rate
+        );
+    }
+    Ok(())
 }
 
 fn write_summary(
@@ -183,6 +226,7 @@ fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Run(args) => launch(&args),
         Command::Sim(args) => simulate(&args),
+        Command::Throughput(args) => throughput(&args),
         Command::Plant(args) => describe_plant(&args),
         Command::Config {
             print_default,

@@ -149,6 +149,7 @@ impl Simulation {
             safe_stop: self.controller.safe_stop(),
             plant_fault: self.plant.fault().map(|f| format!("{f:?}")),
             drive_digest: self.digest.hex(),
+            loop_s: 0.0,
             pipeline: None,
         }
     }

@@ -37,6 +37,9 @@ pub struct Summary {
     pub plant_fault: Option<String>,
     /// FNV-1a 64 over the bits of every drive value: the determinism fingerprint.
     pub drive_digest: String,
+    /// Wall time of the cycle loop, s (cycle 0 to the last; start-up not included).
+    #[serde(default)]
+    pub loop_s: f64,
     /// What only a multi-process run has (absent for `sim`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pipeline: Option<PipelineSummary>,
@@ -87,7 +90,7 @@ impl Summary {
              notches     {} | sets applied {} rejected {}\n\
              tracking    max |a_r - a| {:.4} m/s2, rms {:.4} m/s2\n\
              deadline misses {} | safe stop {} | plant fault {}\n\
-             drive digest {}",
+             drive digest {} | loop {:.3} s ({:.0} cycles/s)",
             self.mode,
             self.plant_model,
             self.cycles,
@@ -104,6 +107,8 @@ impl Summary {
             self.safe_stop,
             self.plant_fault.as_deref().unwrap_or("none"),
             self.drive_digest,
+            self.loop_s,
+            self.cycles as f64 / self.loop_s.max(1e-9),
         )
     }
 }

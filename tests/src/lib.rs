@@ -1,5 +1,7 @@
 //! Helpers for the end-to-end tests: run configurations and frequency-response estimates.
 
+pub mod procs;
+
 use shaketable::config::RunConfig;
 use shaketable::sim::Simulation;
 
@@ -7,6 +9,9 @@ use shaketable::sim::Simulation;
 pub fn identification(name: &str, duration_s: f64) -> RunConfig {
     let mut c = RunConfig::preset(name).expect("preset");
     c.controller.reference = controller::reference::ReferenceKind::None;
+    c.controller.reference_start_s = 0.0;
+    c.detector.excite_until_s = 0.0;
+    c.report_after_s = 2.0;
     c.duration_s = duration_s;
     c
 }

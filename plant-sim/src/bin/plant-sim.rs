@@ -96,6 +96,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     };
     let mut digest = DriveDigest::default();
     let cycles = common.cycles();
+    let t0 = monotonic_ns();
     let outcome = match pipeline.mode {
         Mode::Lockstep => lockstep(&mut plant, &p, &waiter, cycles, &mut report, &mut digest),
         Mode::Realtime => {
@@ -111,6 +112,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
             )
         }
     };
+    report.loop_ns = monotonic_ns() - t0;
     // Whatever happened, tell the others the run is over.
     let stop = Sensor {
         cycle: report.cycles,

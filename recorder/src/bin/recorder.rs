@@ -4,7 +4,7 @@
 
 use clap::Parser;
 use protocol::services::{Role, Topic};
-use protocol::{DetectorStatus, Drive, Sensor, flags};
+use protocol::{DetectorStatus, Drive, ExcitationCommand, NotchCommand, Sensor, flags};
 use runtime::child::{self, ChildArgs};
 use runtime::ports::{self, Bus};
 use runtime::report::RecorderReport;
@@ -37,13 +37,16 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let sensor = ports::subscriber(&bus.topic::<Sensor>(Topic::Sensor)?, 4096)?;
     let drive = ports::subscriber(&bus.topic::<Drive>(Topic::Drive)?, 4096)?;
     let status = ports::subscriber(&bus.topic::<DetectorStatus>(Topic::Status)?, 4096)?;
+    let notch = ports::subscriber(&bus.topic::<NotchCommand>(Topic::Notch)?, 16)?;
+    let excitation = ports::subscriber(&bus.topic::<ExcitationCommand>(Topic::Excitation)?, 16)?;
     let wake = bus.wake(Role::Recorder)?;
     let listener = ports::listener(&wake)?;
     let waitset = wait::waitset()?;
     let _guard = wait::attach(&waitset, &listener, strategy)?;
     let waiter = Waiter::new(strategy, &waitset, &listener);
 
-    let mut counts = [StreamCount::default(); 3];
+    // sensor, drive, status, notch, excitation
+    let mut counts = [StreamCount::default(); 5];
     let mut done = false;
     while !done {
         let got = waiter.until(None, || {
@@ -62,9 +65,18 @@ fn run(args: &Args) -> anyhow::Result<()> {
                     counts[1].push(d.cycle);
                 }
             }
-            while let Some(s) = ports::next(&status)? {
+            while ports::next(&status)?.is_some() {
                 any = true;
-                counts[2].push(s.next_cycle);
+                // Published every cycle only in lockstep: count, no gaps.
+                counts[2].messages += 1;
+            }
+            while ports::next(&notch)?.is_some() {
+                any = true;
+                counts[3].messages += 1;
+            }
+            while ports::next(&excitation)?.is_some() {
+                any = true;
+                counts[4].messages += 1;
             }
             Ok((any || done).then_some(()))
         })?;
@@ -72,7 +84,14 @@ fn run(args: &Args) -> anyhow::Result<()> {
             break;
         }
     }
-    let names = [Topic::Sensor, Topic::Drive, Topic::Status].map(|t| t.as_str().to_owned());
+    let names = [
+        Topic::Sensor,
+        Topic::Drive,
+        Topic::Status,
+        Topic::Notch,
+        Topic::Excitation,
+    ]
+    .map(|t| t.as_str().to_owned());
     let report = RecorderReport {
         messages: names
             .iter()

@@ -1,0 +1,156 @@
+//! Starting the real binaries: where they are, run configs in temp files, runs with
+//! generous timeouts, and finding a run's children by their command line.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use shaketable::config::RunConfig;
+use shaketable::summary::Summary;
+
+/// The directory of the workspace's binaries (`target/release` beside `deps/`).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable");
+    let dir = exe.parent().expect("deps").parent().expect("target dir");
+    for b in [
+        "shaketable",
+        "plant-sim",
+        "controller",
+        "detector",
+        "recorder",
+    ] {
+        assert!(
+            dir.join(b).exists(),
+            "{b} is not built in {}: run `cargo test --workspace --release`",
+            dir.display()
+        );
+    }
+    dir.to_path_buf()
+}
+
+/// A binary of the workspace.
+pub fn bin(name: &str) -> PathBuf {
+    bin_dir().join(name)
+}
+
+/// A fresh directory for one test's files.
+pub fn scratch(test: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("shaketable-test-{}-{test}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("scratch dir");
+    d
+}
+
+/// A run id unique to this test process and `test`.
+pub fn run_id(test: &str) -> String {
+    format!("t{}-{test}", std::process::id())
+}
+
+/// Writes `cfg` to `dir/config.toml`.
+pub fn write_config(dir: &Path, cfg: &RunConfig) -> PathBuf {
+    let p = dir.join("config.toml");
+    std::fs::write(&p, cfg.to_toml()).expect("write config");
+    p
+}
+
+/// No pinning, no SCHED_FIFO and no busy waits: tests share two cores with each other.
+pub fn polite(cfg: &mut RunConfig) {
+    for p in [
+        &mut cfg.pipeline.plant,
+        &mut cfg.pipeline.controller,
+        &mut cfg.pipeline.detector,
+        &mut cfg.pipeline.recorder,
+    ] {
+        p.cpu = None;
+        p.fifo_priority = 0;
+        p.mlockall = false;
+        p.wait = runtime::WaitStrategy::Event;
+    }
+}
+
+/// `shaketable <args>` with a timeout of `timeout_s`; panics on timeout.
+pub fn shaketable(args: &[&str], timeout_s: u64) -> Output {
+    let child = Command::new(bin("shaketable"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start shaketable");
+    wait_output(child, timeout_s)
+}
+
+/// Waits for `child` up to `timeout_s` (then kills it and panics).
+pub fn wait_output(mut child: Child, timeout_s: u64) -> Output {
+    let t0 = Instant::now();
+    loop {
+        if child.try_wait().expect("wait").is_some() {
+            return child.wait_with_output().expect("output");
+        }
+        if t0.elapsed() > Duration::from_secs(timeout_s) {
+            let _ = child.kill();
+            let out = child.wait_with_output().expect("output");
+            panic!(
+                "timed out after {timeout_s} s; stderr:\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Reads a summary JSON file.
+pub fn summary(path: &Path) -> Summary {
+    let text = std::fs::read_to_string(path).expect("summary file");
+    serde_json::from_str(&text).expect("summary JSON")
+}
+
+/// Pids of live processes whose command line contains both `binary` (as argv[0]'s file
+/// name) and `run_id`.
+pub fn pids_of(binary: &str, run_id: &str) -> Vec<i32> {
+    let mut pids = Vec::new();
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return pids;
+    };
+    for e in dir.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = cmd
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        let exe_ok = args
+            .first()
+            .is_some_and(|a| Path::new(a).file_name().is_some_and(|f| f == binary));
+        let state = std::fs::read_to_string(e.path().join("stat")).unwrap_or_default();
+        let zombie = state.split(") ").nth(1).is_some_and(|s| s.starts_with('Z'));
+        if exe_ok && !zombie && args.iter().any(|a| a == run_id) {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+/// Waits up to `timeout_s` until `binary` of `run_id` runs; its pid.
+pub fn wait_for_process(binary: &str, run_id: &str, timeout_s: u64) -> i32 {
+    let t0 = Instant::now();
+    loop {
+        if let Some(&p) = pids_of(binary, run_id).first() {
+            return p;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(timeout_s),
+            "{binary} of run {run_id} never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Sends `sig` to `pid`.
+pub fn kill(pid: i32, sig: i32) {
+    // SAFETY: plain syscall.
+    unsafe { libc::kill(pid, sig) };
+}
