@@ -16,6 +16,14 @@ pub struct PlantReport {
     pub deadline_misses: u64,
     /// Longest run of consecutive misses.
     pub longest_miss_run: u64,
+    /// Loop latency (real time): Sensor(k) published → Drive(k) in the plant, median, ns.
+    pub loop_latency_p50_ns: u64,
+    /// Loop latency 99th percentile, ns.
+    pub loop_latency_p99_ns: u64,
+    /// Loop latency maximum, ns.
+    pub loop_latency_max_ns: u64,
+    /// Wake-up jitter (actual − scheduled wake), 99th percentile, ns.
+    pub wake_jitter_p99_ns: u64,
     /// Drive messages that came for an earlier cycle (discarded).
     pub stale_drives: u64,
     /// Cycles spent ramping the valve to zero.

@@ -270,6 +270,12 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
             run_id: launch.run_id.clone(),
             interrupted: plant.interrupted,
             longest_miss_run: plant.longest_miss_run,
+            loop_latency_ns: [
+                plant.loop_latency_p50_ns,
+                plant.loop_latency_p99_ns,
+                plant.loop_latency_max_ns,
+            ],
+            wake_jitter_p99_ns: plant.wake_jitter_p99_ns,
             ramp_down_cycles: plant.ramp_down_cycles,
             notch_sets_late: ctl.notch_sets_late,
             notch_sets_published: det.notch_sets_published,

@@ -54,6 +54,11 @@ pub struct PipelineSummary {
     pub interrupted: bool,
     /// Longest run of consecutive deadline misses.
     pub longest_miss_run: u64,
+    /// Loop latency Sensor(k) published → Drive(k) at the plant, median / p99 / max, ns
+    /// (real time; 100 ns bins).
+    pub loop_latency_ns: [u64; 3],
+    /// Plant wake-up jitter (actual − scheduled), 99th percentile, ns.
+    pub wake_jitter_p99_ns: u64,
     /// Cycles the plant spent ramping the valve to zero.
     pub ramp_down_cycles: u64,
     /// Notch sets that reached the controller after the cycle they named.
@@ -77,6 +82,21 @@ pub struct PipelineSummary {
 impl Summary {
     /// A readable multi-line report.
     pub fn render(&self) -> String {
+        let mut text = self.render_common();
+        if let Some(p) = &self.pipeline
+            && self.mode == "realtime"
+        {
+            let [p50, p99, max] = p.loop_latency_ns.map(|v| v as f64 * 1e-3);
+            text.push_str(&format!(
+                "\nloop latency p50 {p50:.1} us, p99 {p99:.1} us, max {max:.1} us | wake jitter p99 {:.1} us | longest miss run {}",
+                p.wake_jitter_p99_ns as f64 * 1e-3,
+                p.longest_miss_run
+            ));
+        }
+        text
+    }
+
+    fn render_common(&self) -> String {
         let hz = |v: &[f64]| {
             v.iter()
                 .map(|f| format!("{f:.2}"))

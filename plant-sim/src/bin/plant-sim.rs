@@ -14,7 +14,7 @@ use runtime::child::{self, ChildArgs};
 use runtime::clock::{monotonic_ns, sleep_until_ns};
 use runtime::ports::{self, Bus, Pub, Sub};
 use runtime::report::PlantReport;
-use runtime::stats::DriveDigest;
+use runtime::stats::{DriveDigest, LatencyHistogram};
 use runtime::wait::{self, Waited, Waiter, Wakers};
 use runtime::{Mode, PipelineConfig, WaitStrategy, config, rt};
 
@@ -100,16 +100,21 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let outcome = match pipeline.mode {
         Mode::Lockstep => lockstep(&mut plant, &p, &waiter, cycles, &mut report, &mut digest),
         Mode::Realtime => {
-            let clock = Clock::new(&pipeline, common.rate_hz);
-            realtime(
+            let mut clock = Clock::new(&pipeline, common.rate_hz);
+            let r = realtime(
                 &mut plant,
                 &p,
                 &waiter,
                 cycles,
-                &clock,
+                &mut clock,
                 &mut report,
                 &mut digest,
-            )
+            );
+            report.loop_latency_p50_ns = clock.latency.quantile_ns(0.5);
+            report.loop_latency_p99_ns = clock.latency.quantile_ns(0.99);
+            report.loop_latency_max_ns = clock.latency.max_ns();
+            report.wake_jitter_p99_ns = clock.jitter.quantile_ns(0.99);
+            r
         }
     };
     report.loop_ns = monotonic_ns() - t0;
@@ -210,6 +215,10 @@ struct Clock {
     spin_ns: u64,
     max_misses: u32,
     ramp_step: f64,
+    /// Sensor(k) published → Drive(k) here, ns.
+    latency: LatencyHistogram,
+    /// Actual − scheduled wake-up, ns.
+    jitter: LatencyHistogram,
 }
 
 impl Clock {
@@ -223,6 +232,8 @@ impl Clock {
             max_misses: p.max_consecutive_misses,
             // Full scale (1) to zero in ramp_down_s.
             ramp_step: 1.0 / (p.ramp_down_s * rate_hz).max(1.0),
+            latency: LatencyHistogram::default(),
+            jitter: LatencyHistogram::default(),
         }
     }
 
@@ -237,7 +248,7 @@ fn realtime(
     p: &Ports,
     waiter: &Waiter,
     cycles: u64,
-    clock: &Clock,
+    clock: &mut Clock,
     report: &mut PlantReport,
     digest: &mut DriveDigest,
 ) -> anyhow::Result<()> {
@@ -253,6 +264,7 @@ fn realtime(
             core::hint::spin_loop();
         }
         let wake_ns = monotonic_ns();
+        clock.jitter.push(wake_ns - scheduled);
         let m = plant.sample();
         let mut s = sensor(k, &m, applied, report.deadline_misses);
         s.scheduled_ns = scheduled;
@@ -272,6 +284,9 @@ fn realtime(
         report.stale_drives += stale;
         match got {
             Waited::Got(d) => {
+                clock
+                    .latency
+                    .push(monotonic_ns().saturating_sub(s.publish_ns));
                 applied = d.drive;
                 consecutive = 0;
                 run = 0;
