@@ -12,6 +12,8 @@ pub struct PlantReport {
     pub cycles: u64,
     /// Wall time from cycle 0 to the end of the last cycle, ns.
     pub loop_ns: u64,
+    /// The drive applied over the last cycle.
+    pub last_applied_drive: f64,
     /// Cycles whose drive did not arrive in time (the plant held the last one).
     pub deadline_misses: u64,
     /// Longest run of consecutive misses.

@@ -1,16 +1,20 @@
 //! `detector`: the resonance detector process.
 //!
-//! Takes every Drive(k) (which carries the sensor's acceleration and the reference it
-//! answers), runs the trackers, and publishes notch sets and excitation plans that take
-//! effect at the cycle they name, plus its status. Never in the loop's critical path in
-//! real-time mode: the controller applies whatever has arrived.
+//! Cycle k's input is the plant's own account: the acceleration of Sensor(k) and the drive
+//! the plant really applied over cycle k, which Sensor(k + 1) carries (held or ramped on a
+//! deadline miss). The reference a_r(k) comes from Drive(k) (the last one if Drive(k) is
+//! late). So cycle k is processed when Sensor(k + 1) arrives. It publishes notch sets and
+//! excitation plans that take effect at the cycle they name, plus its status. Never in the
+//! loop's critical path in real-time mode: the controller applies whatever has arrived.
 
 use clap::Parser;
 use protocol::services::{Role, Topic};
-use protocol::{DetectorStatus, Drive, ExcitationCommand, MAX_NOTCHES, NotchCommand, flags};
+use protocol::{
+    DetectorStatus, Drive, ExcitationCommand, MAX_NOTCHES, NotchCommand, Sensor, flags,
+};
 use runtime::child::{self, ChildArgs};
 use runtime::clock::monotonic_ns;
-use runtime::ports::{self, Bus, Pub};
+use runtime::ports::{self, Bus, Pub, Sub};
 use runtime::report::DetectorReport;
 use runtime::wait::{self, Waited, Waiter, Wakers};
 use runtime::{Mode, PipelineConfig, WaitStrategy, config, rt};
@@ -54,6 +58,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let notch_svc = bus.topic::<NotchCommand>(Topic::Notch)?;
     let excitation_svc = bus.topic::<ExcitationCommand>(Topic::Excitation)?;
     let status_svc = bus.topic::<DetectorStatus>(Topic::Status)?;
+    let sensor_svc = bus.topic::<Sensor>(Topic::Sensor)?;
+    let sensors = ports::subscriber(&sensor_svc, 4096)?;
     let drives = ports::subscriber(&drive_svc, 4096)?;
     let mut p = Ports {
         notch: ports::publisher(&notch_svc)?,
@@ -82,7 +88,11 @@ fn run(args: &Args) -> anyhow::Result<()> {
             let (_, plan_readers) = ports::counts(&excitation_svc);
             let (_, status_readers) = ports::counts(&status_svc);
             let (controllers, _) = ports::counts(&drive_svc);
-            Ok(plan_readers > record && status_readers >= 2 + record && controllers >= 1)
+            let (plants, _) = ports::counts(&sensor_svc);
+            Ok(plan_readers > record
+                && status_readers >= 2 + record
+                && controllers >= 1
+                && plants >= 1)
         },
     )?;
     let mut report = DetectorReport {
@@ -103,32 +113,40 @@ fn run(args: &Args) -> anyhow::Result<()> {
 
     let lockstep = pipeline.mode == Mode::Lockstep;
     let every = u64::from(pipeline.status_every_cycles.max(1));
-    let mut expected = 0u64;
+    let mut input = Inputs::default();
     loop {
-        let d = match waiter.until(None, || ports::next(&drives))? {
-            Waited::Got(d) => d,
+        // Lockstep: Drive(k) is the applied drive (no misses), and taking it at once keeps
+        // the detector beside the plant's step instead of after it. Real time: the plant's
+        // own account, from Sensor(k + 1).
+        let got = waiter.until(None, || {
+            if lockstep {
+                Ok(ports::next(&drives)?.map(Step::from_drive))
+            } else {
+                ports::next(&sensors)?
+                    .map(|s| input.cycle(s, &drives, &mut report))
+                    .transpose()
+            }
+        })?;
+        let step = match got {
+            Waited::Got(Step {
+                input: None,
+                stop: true,
+                ..
+            }) => break,
+            Waited::Got(Step { input: None, .. }) => continue,
+            Waited::Got(s) => s,
             Waited::Timeout | Waited::Stop => break,
         };
-        if d.flags & flags::STOP != 0 {
-            break;
-        }
-        let k = d.cycle;
-        report.gaps += k.saturating_sub(expected);
-        expected = k + 1;
-        let out = det.step(
-            k,
-            &DetectorInput {
-                acceleration_m_s2: d.acceleration_m_s2,
-                reference_m_s2: d.reference_m_s2,
-                drive: d.drive,
-            },
-        );
+        let Some((k, x, drive_ns)) = step.input else {
+            continue;
+        };
+        let out = det.step(k, &x);
         let emitted = out.notch_set.is_some() || out.plan.is_some();
         if let Some(set) = out.notch_set {
             let c = NotchCommand {
                 cycle: k,
                 publish_ns: monotonic_ns(),
-                drive_publish_ns: d.publish_ns,
+                drive_publish_ns: drive_ns,
                 set,
             };
             ports::send(&p.notch, c)?;
@@ -138,7 +156,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
             let c = ExcitationCommand {
                 cycle: k,
                 publish_ns: monotonic_ns(),
-                drive_publish_ns: d.publish_ns,
+                drive_publish_ns: drive_ns,
                 plan,
             };
             ports::send(&p.excitation, c)?;
@@ -147,7 +165,10 @@ fn run(args: &Args) -> anyhow::Result<()> {
         report.cycles += 1;
         // Lockstep: the controller waits for this before cycle k + 1.
         if lockstep || emitted || (k + 1).is_multiple_of(every) {
-            publish_status(&p, &det, k + 1, d.publish_ns, &report)?;
+            publish_status(&p, &det, k + 1, drive_ns, &report)?;
+        }
+        if step.stop {
+            break;
         }
     }
     report.resonances_estimated_hz = det.estimates_hz().collect();
@@ -188,4 +209,89 @@ fn publish_status(
     ports::send(&p.status, s)?;
     p.wakers.wake();
     Ok(())
+}
+
+/// What one message gave: an input for cycle k (with the Drive's publish time), and
+/// whether the stream ended.
+struct Step {
+    input: Option<(u64, DetectorInput, u64)>,
+    stop: bool,
+}
+
+impl Step {
+    fn from_drive(d: Drive) -> Self {
+        if d.flags & flags::STOP != 0 {
+            return Self {
+                input: None,
+                stop: true,
+            };
+        }
+        let x = DetectorInput {
+            acceleration_m_s2: d.acceleration_m_s2,
+            reference_m_s2: d.reference_m_s2,
+            drive: d.drive,
+        };
+        Self {
+            input: Some((d.cycle, x, d.publish_ns)),
+            stop: false,
+        }
+    }
+}
+
+/// Pairs the streams into the detector's input of one cycle.
+#[derive(Default)]
+struct Inputs {
+    previous: Option<Sensor>,
+    pending: Option<Drive>,
+    reference_m_s2: f64,
+    drive_ns: u64,
+}
+
+impl Inputs {
+    /// With Sensor(k + 1) in hand: cycle k's input (None for the first sample or after a
+    /// gap in the sensor stream, which is counted).
+    fn cycle(
+        &mut self,
+        s: Sensor,
+        drives: &Sub<Drive>,
+        report: &mut DetectorReport,
+    ) -> anyhow::Result<Step> {
+        let stop = s.flags & flags::STOP != 0;
+        let none = Step { input: None, stop };
+        let Some(a) = self.previous.replace(s) else {
+            return Ok(none);
+        };
+        if s.cycle != a.cycle + 1 {
+            report.gaps += s.cycle.saturating_sub(a.cycle + 1);
+            return Ok(none);
+        }
+        let k = a.cycle;
+        // Drive(k) for the reference; keep a later drive for the next cycle.
+        loop {
+            let Some(d) = self
+                .pending
+                .take()
+                .map_or_else(|| ports::next(drives), |d| Ok(Some(d)))?
+            else {
+                break;
+            };
+            if d.cycle > k || d.flags & flags::STOP != 0 {
+                self.pending = Some(d);
+                break;
+            }
+            if d.cycle == k {
+                self.reference_m_s2 = d.reference_m_s2;
+                self.drive_ns = d.publish_ns;
+            }
+        }
+        let input = DetectorInput {
+            acceleration_m_s2: a.acceleration_m_s2,
+            reference_m_s2: self.reference_m_s2,
+            drive: s.applied_drive,
+        };
+        Ok(Step {
+            input: Some((k, input, self.drive_ns)),
+            stop,
+        })
+    }
 }

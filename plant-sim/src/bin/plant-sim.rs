@@ -78,7 +78,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
 
     // Every process connected, and the detector's first status (its initial excitation
     // plan is then in the controller's queue) before cycle 0.
-    let sensor_readers = 1 + usize::from(pipeline.record);
+    let sensor_readers = 2 + usize::from(pipeline.record);
     wait::connect(
         pipeline.connect_timeout_s,
         "plant-sim: controller, detector and recorder",
@@ -124,6 +124,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
         publish_ns: monotonic_ns(),
         flags: flags::STOP,
         deadline_misses: report.deadline_misses,
+        // The detector's input for the last cycle.
+        applied_drive: report.last_applied_drive,
         ..Sensor::default()
     };
     ports::send(&p.sensor, stop)?;
@@ -202,6 +204,7 @@ fn lockstep(
         report.stale_drives += stale;
         plant.step(applied);
         digest.push(applied);
+        report.last_applied_drive = applied;
         report.cycles = k + 1;
     }
     Ok(())
@@ -309,6 +312,7 @@ fn realtime(
         }
         plant.step(applied);
         digest.push(applied);
+        report.last_applied_drive = applied;
         report.cycles = k + 1;
     }
     Ok(())
