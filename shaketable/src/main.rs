@@ -68,6 +68,23 @@ enum Command {
     /// Lockstep throughput: `sim`, then the process set without and with the recorder, in
     /// one run; cycles/s and ratios to `sim`.
     Throughput(RunArgs),
+    /// The machine's floor for the real-time mode: sleep to absolute times kT with
+    /// `clock_nanosleep(TIMER_ABSTIME)` and measure the wake-up lateness (cyclictest's
+    /// figure), at the plant's real-time setup.
+    WakeJitter {
+        /// Period rate, Hz.
+        #[arg(long, default_value_t = 10_000.0)]
+        rate: f64,
+        /// Number of wake-ups.
+        #[arg(long, default_value_t = 50_000)]
+        cycles: u64,
+        /// SCHED_FIFO priority (0: the normal scheduler).
+        #[arg(long, default_value_t = 80)]
+        fifo: u8,
+        /// Pin to this CPU.
+        #[arg(long, default_value_t = 0)]
+        cpu: usize,
+    },
     /// Describe the plant of a config: model, rate, true resonances.
     Plant(RunArgs),
     /// Configuration helpers.
@@ -170,6 +187,39 @@ fn throughput(args: &RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn wake_jitter(rate: f64, cycles: u64, fifo: u8, cpu: usize) -> anyhow::Result<()> {
+    anyhow::ensure!(rate > 0.0 && rate <= 1e6, "--rate {rate}: 0 < rate <= 1e6");
+    let setup = runtime::ProcessConfig {
+        cpu: Some(cpu),
+        fifo_priority: fifo,
+        mlockall: true,
+        ..runtime::ProcessConfig::default()
+    };
+    let got = runtime::rt::apply("wake-jitter", &setup, runtime::Mode::Realtime);
+    let mut h = runtime::stats::LatencyHistogram::default();
+    let t0 = runtime::clock::monotonic_ns() + 1_000_000;
+    for k in 0..cycles {
+        let t = t0 + (k as f64 * 1e9 / rate).round() as u64;
+        runtime::clock::sleep_until_ns(t);
+        h.push(runtime::clock::monotonic_ns().saturating_sub(t));
+    }
+    let us = |q: f64| h.quantile_ns(q) as f64 * 1e-3;
+    println!(
+        "wake-up lateness, {cycles} wake-ups at {rate} Hz, CPU {:?}, SCHED_FIFO {:?}, mlockall {}:",
+        got.cpu, got.fifo_priority, got.mlockall
+    );
+    println!(
+        "  p50 {:.1} us  p90 {:.1} us  p99 {:.1} us  p99.9 {:.1} us  max {:.1} us  (period {:.1} us)",
+        us(0.5),
+        us(0.9),
+        us(0.99),
+        us(0.999),
+        h.max_ns() as f64 * 1e-3,
+        1e6 / rate
+    );
+    Ok(())
+}
+
 fn write_summary(
     summary: &shaketable::summary::Summary,
     path: Option<&std::path::Path>,
@@ -228,6 +278,12 @@ fn real_main() -> anyhow::Result<()> {
         Command::Sim(args) => simulate(&args),
         Command::Throughput(args) => throughput(&args),
         Command::Plant(args) => describe_plant(&args),
+        Command::WakeJitter {
+            rate,
+            cycles,
+            fifo,
+            cpu,
+        } => wake_jitter(rate, cycles, fifo, cpu),
         Command::Config {
             print_default,
             preset,
