@@ -59,7 +59,11 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let excitation_svc = bus.topic::<ExcitationCommand>(Topic::Excitation)?;
     let status_svc = bus.topic::<DetectorStatus>(Topic::Status)?;
     let sensor_svc = bus.topic::<Sensor>(Topic::Sensor)?;
-    let sensors = ports::subscriber(&sensor_svc, 4096)?;
+    // Real time only (lockstep takes everything from Drive: no queue to fill).
+    let sensors = match pipeline.mode {
+        Mode::Realtime => Some(ports::subscriber(&sensor_svc, 4096)?),
+        Mode::Lockstep => None,
+    };
     let drives = ports::subscriber(&drive_svc, 4096)?;
     let mut p = Ports {
         notch: ports::publisher(&notch_svc)?,
@@ -122,7 +126,10 @@ fn run(args: &Args) -> anyhow::Result<()> {
             if lockstep {
                 Ok(ports::next(&drives)?.map(Step::from_drive))
             } else {
-                ports::next(&sensors)?
+                let Some(sensors) = &sensors else {
+                    return Ok(None);
+                };
+                ports::next(sensors)?
                     .map(|s| input.cycle(s, &drives, &mut report))
                     .transpose()
             }

@@ -78,7 +78,9 @@ fn run(args: &Args) -> anyhow::Result<()> {
 
     // Every process connected, and the detector's first status (its initial excitation
     // plan is then in the controller's queue) before cycle 0.
-    let sensor_readers = 2 + usize::from(pipeline.record);
+    // The controller, the recorder, and in real time the detector.
+    let sensor_readers =
+        1 + usize::from(pipeline.record) + usize::from(pipeline.mode == Mode::Realtime);
     wait::connect(
         pipeline.connect_timeout_s,
         "plant-sim: controller, detector and recorder",
