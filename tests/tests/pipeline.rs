@@ -89,7 +89,7 @@ fn lockstep_100k_cycles_equal_the_reference_simulation_bit_for_bit() {
 #[test]
 fn realtime_run_identifies_the_resonances_through_the_processes() {
     let dir = scratch("realtime");
-    let mut cfg = identification("paper-eq35", 4.0);
+    let mut cfg = identification("paper-eq35", 6.0);
     // 2 kHz: with `event` waits (no busy core, so parallel tests do not starve each
     // other) each hop costs tens of µs; a 500 µs period leaves room on a loaded machine.
     cfg.rate_hz = 2_000.0;
@@ -112,7 +112,7 @@ fn realtime_run_identifies_the_resonances_through_the_processes() {
     );
     let s = summary(&dir.join("realtime.json"));
     assert_eq!(s.mode, "realtime");
-    assert_eq!(s.cycles, 8_000);
+    assert_eq!(s.cycles, 12_000);
     assert!(
         s.notch_sets_applied >= 1,
         "no coefficient set reached the controller: {s:?}"
@@ -123,7 +123,7 @@ fn realtime_run_identifies_the_resonances_through_the_processes() {
         s.notch_sets_applied + s.notch_sets_rejected
     );
     // The libraries' loop at 2 kHz ends 0.0 / 0.4 Hz off (shaketable sim, same config);
-    // deadline misses on a loaded machine (measured 137-198 of 8 000 with the other
+    // deadline misses on a loaded machine (measured 137-265 of 8 000 in 4 s with the other
     // tests running) perturb the blocks: measured 0.56-0.60 Hz off; bound 1 Hz.
     eprintln!(
         "RESULT realtime 2 kHz: true {:.3?} estimated {:.3?} Hz, {} sets, {} misses",
