@@ -161,3 +161,17 @@ impl Default for ExcitationPlan {
         Self::EMPTY
     }
 }
+
+/// The recorder's progress, recorder → plant (lockstep waits on it so the recording is
+/// complete), recorder.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("shaketable/v1/RecorderStatus")]
+pub struct RecorderStatus {
+    /// Sensor samples up to this cycle are in the recorder's hands.
+    pub next_cycle: u64,
+    /// CLOCK_MONOTONIC at publish, ns.
+    pub publish_ns: u64,
+    /// Messages lost so far (sequence gaps and full queues).
+    pub gaps: u64,
+}

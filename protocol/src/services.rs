@@ -14,16 +14,19 @@ pub enum Topic {
     Excitation,
     /// [`crate::DetectorStatus`], detector → controller, plant, recorder.
     Status,
+    /// [`crate::RecorderStatus`], recorder → plant.
+    Recorder,
 }
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 5] = [
+    pub const ALL: [Topic; 6] = [
         Topic::Sensor,
         Topic::Drive,
         Topic::Notch,
         Topic::Excitation,
         Topic::Status,
+        Topic::Recorder,
     ];
 
     /// The topic's last name component.
@@ -34,6 +37,7 @@ impl Topic {
             Topic::Notch => "notch",
             Topic::Excitation => "excitation",
             Topic::Status => "status",
+            Topic::Recorder => "recorder",
         }
     }
 }

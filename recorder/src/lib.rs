@@ -1,5 +1,10 @@
-//! The recorder's library: per-topic bookkeeping of what arrived (counts and sequence gaps).
-//! MCAP writing and replay land with issue #5.
+//! The recorder's library: MCAP schemas ([`schema`]), the writer ([`writer`]), the
+//! tolerant reader ([`reader`]) and per-topic bookkeeping of what arrived (counts and
+//! sequence gaps).
+
+pub mod reader;
+pub mod schema;
+pub mod writer;
 
 /// Counts messages of one stream and the cycles missing from it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -25,6 +30,35 @@ impl StreamCount {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_schema_describes_exactly_its_message_layout() {
+        use protocol::services::Topic;
+        use std::mem::size_of;
+        let sizes = [
+            (Topic::Sensor, size_of::<protocol::Sensor>()),
+            (Topic::Drive, size_of::<protocol::Drive>()),
+            (Topic::Notch, size_of::<protocol::NotchCommand>()),
+            (Topic::Excitation, size_of::<protocol::ExcitationCommand>()),
+            (Topic::Status, size_of::<protocol::DetectorStatus>()),
+            (Topic::Recorder, size_of::<protocol::RecorderStatus>()),
+        ];
+        for (t, n) in sizes {
+            let (_, text) = schema::schema(t);
+            assert_eq!(schema::schema_size(&text), Some(n), "{t:?}");
+        }
+        // And the CDR body round-trips the bytes.
+        let d = protocol::Drive {
+            cycle: 7,
+            drive: -0.25,
+            ..Default::default()
+        };
+        let mut body = Vec::new();
+        schema::cdr(&d, &mut body);
+        assert_eq!(&body[..4], &schema::CDR_HEADER);
+        assert_eq!(schema::from_cdr::<protocol::Drive>(&body), Some(d));
+        assert_eq!(schema::from_cdr::<protocol::Drive>(&body[..20]), None);
+    }
 
     #[test]
     fn gaps_are_missing_cycles() {

@@ -107,7 +107,7 @@ impl Default for PipelineConfig {
     fn default() -> Self {
         Self {
             mode: Mode::Realtime,
-            record: false,
+            record: true,
             deadline_fraction: 0.8,
             max_consecutive_misses: 10,
             ramp_down_s: 0.05,

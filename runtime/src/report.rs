@@ -93,8 +93,14 @@ pub struct RecorderReport {
     pub messages: Vec<(String, u64)>,
     /// Sequence gaps per topic.
     pub gaps: Vec<(String, u64)>,
-    /// Real-time setup.
+    /// Messages dropped because the writer thread's queue was full (real time only).
+    pub dropped: u64,
+    /// Messages written to the MCAP file.
+    pub written: u64,
+    /// Real-time setup of the receiving thread.
     pub rt: RtReport,
+    /// Real-time setup of the writer thread.
+    pub writer_rt: RtReport,
 }
 
 /// Writes `report` as JSON to `path`.

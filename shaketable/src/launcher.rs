@@ -31,6 +31,8 @@ pub struct Launch {
     pub bin_dir: PathBuf,
     /// The run's directory (config and reports).
     pub run_dir: PathBuf,
+    /// The recording (when the recorder runs).
+    pub out: Option<PathBuf>,
 }
 
 impl Launch {
@@ -53,6 +55,7 @@ impl Launch {
             run_id,
             bin_dir,
             run_dir,
+            out: None,
         })
     }
 }
@@ -124,6 +127,9 @@ fn spawn(role: Role, cfg: &RunConfig, launch: &Launch, config: &Path) -> anyhow:
         .arg("--report")
         .arg(&report)
         .stdin(Stdio::null());
+    if let (Role::Recorder, Some(out)) = (role, &launch.out) {
+        cmd.arg("--out").arg(out);
+    }
     if role == Role::Plant {
         cmd.arg("--truth-derivative")
             .arg(cfg.truth_derivative().to_string());

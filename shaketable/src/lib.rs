@@ -2,5 +2,6 @@
 
 pub mod config;
 pub mod launcher;
+pub mod replay;
 pub mod sim;
 pub mod summary;

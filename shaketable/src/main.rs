@@ -51,8 +51,11 @@ struct ProcessArgs {
     #[arg(long, value_enum)]
     mode: Option<runtime::Mode>,
     /// Do not start the recorder.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "out")]
     no_record: bool,
+    /// Write the recording here (default: shaketable-<run id>.mcap in the current directory).
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// Run id (part of every service name); a fresh one by default.
     #[arg(long)]
     run_id: Option<String>,
@@ -84,6 +87,21 @@ enum Command {
         /// Pin to this CPU.
         #[arg(long, default_value_t = 0)]
         cpu: usize,
+    },
+    /// What a recording holds: duration, channels, counts, rates, gaps, config (works on a
+    /// truncated file).
+    Info {
+        /// The MCAP file.
+        file: PathBuf,
+    },
+    /// Replay a recording.
+    Replay {
+        /// The MCAP file.
+        file: PathBuf,
+        /// Re-simulate the recorded config in lockstep and compare every drive and notch
+        /// set bit for bit; exit non-zero at the first difference.
+        #[arg(long, required = true)]
+        verify: bool,
     },
     /// Describe the plant of a config: model, rate, true resonances.
     Plant(RunArgs),
@@ -146,9 +164,22 @@ fn launch(args: &ProcessArgs) -> anyhow::Result<()> {
     if args.no_record {
         cfg.pipeline.record = false;
     }
-    let launch = shaketable::launcher::Launch::new(args.run_id.clone())?;
+    if args.out.is_some() {
+        cfg.pipeline.record = true;
+    }
+    let mut launch = shaketable::launcher::Launch::new(args.run_id.clone())?;
+    if cfg.pipeline.record {
+        let out = args
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("shaketable-{}.mcap", launch.run_id)));
+        launch.out = Some(out);
+    }
     let summary = shaketable::launcher::run(&cfg, &launch)?;
     println!("{}", summary.render());
+    if let Some(out) = &launch.out {
+        println!("recording   {}", out.display());
+    }
     write_summary(&summary, args.run.summary_json.as_deref())
 }
 
@@ -167,7 +198,11 @@ fn throughput(args: &RunArgs) -> anyhow::Result<()> {
     );
     for record in [false, true] {
         cfg.pipeline.record = record;
-        let s = shaketable::launcher::run(&cfg, &shaketable::launcher::Launch::new(None)?)?;
+        let mut launch = shaketable::launcher::Launch::new(None)?;
+        let file = std::env::temp_dir().join(format!("shaketable-{}.mcap", launch.run_id));
+        launch.out = record.then(|| file.clone());
+        let s = shaketable::launcher::run(&cfg, &launch)?;
+        let _ = std::fs::remove_file(&file);
         let rate = s.cycles as f64 / s.loop_s.max(1e-9);
         let name = if record {
             "processes + recorder"
@@ -278,6 +313,23 @@ fn real_main() -> anyhow::Result<()> {
         Command::Sim(args) => simulate(&args),
         Command::Throughput(args) => throughput(&args),
         Command::Plant(args) => describe_plant(&args),
+        Command::Info { file } => {
+            print!("{}", shaketable::replay::info(&file)?);
+            Ok(())
+        }
+        Command::Replay { file, verify: _ } => {
+            let bar = indicatif::ProgressBar::new(0);
+            let n = shaketable::replay::verify(&file, |i, n| {
+                bar.set_length(n);
+                bar.set_position(i);
+            })?;
+            bar.finish_and_clear();
+            println!(
+                "{}: {n} cycles, every drive and notch set equal bit for bit",
+                file.display()
+            );
+            Ok(())
+        }
         Command::WakeJitter {
             rate,
             cycles,

@@ -9,7 +9,7 @@
 use clap::Parser;
 use plant_sim::{Measurements, Plant, PlantConfig};
 use protocol::services::{Role, Topic};
-use protocol::{DetectorStatus, Drive, Sensor, flags};
+use protocol::{DetectorStatus, Drive, RecorderStatus, Sensor, flags};
 use runtime::child::{self, ChildArgs};
 use runtime::clock::{monotonic_ns, sleep_until_ns};
 use runtime::ports::{self, Bus, Pub, Sub};
@@ -41,8 +41,14 @@ fn main() -> std::process::ExitCode {
 struct Ports {
     sensor: Pub<Sensor>,
     drive: Sub<Drive>,
+    /// The recorder's progress (lockstep with a recorder only).
+    recorder: Option<Sub<RecorderStatus>>,
     wakers: Wakers,
 }
+
+/// Lockstep keeps the recorder within this many cycles (a quarter of its 4096-sample
+/// buffers), so it never loses a sample.
+const RECORDER_LEAD: u64 = 1024;
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let text = child::start(&args.child)?;
@@ -62,6 +68,13 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut p = Ports {
         sensor: ports::publisher(&sensor_svc)?,
         drive: ports::subscriber(&drive_svc, 16)?,
+        recorder: match (pipeline.mode, pipeline.record) {
+            (Mode::Lockstep, true) => Some(ports::subscriber(
+                &bus.topic::<RecorderStatus>(Topic::Recorder)?,
+                16,
+            )?),
+            _ => None,
+        },
         wakers: Wakers::default(),
     };
     for peer in [Role::Controller, Role::Recorder] {
@@ -189,7 +202,22 @@ fn lockstep(
     digest: &mut DriveDigest,
 ) -> anyhow::Result<()> {
     let mut applied = 0.0;
+    let mut recorded = 0u64;
     for k in 0..cycles {
+        if let Some(rec) = &p.recorder
+            && k >= recorded + RECORDER_LEAD
+        {
+            let got = waiter.until(None, || {
+                if let Some(st) = ports::latest(rec)? {
+                    recorded = st.next_cycle;
+                }
+                Ok((k < recorded + RECORDER_LEAD).then_some(()))
+            })?;
+            if got != Waited::Got(()) {
+                report.interrupted = true;
+                return Ok(());
+            }
+        }
         let m = plant.sample();
         let mut s = sensor(k, &m, applied, 0);
         s.publish_ns = monotonic_ns();

@@ -1,0 +1,121 @@
+//! Channel schemas: each message's `#[repr(C)]` bytes are its CDR body, declared as
+//! `ros2msg` so Foxglove and the official readers decode them. A CDR body is a 4-byte
+//! encapsulation header (little-endian CDR: 00 01 00 00) followed by the fields, each
+//! aligned to its size relative to the body start; every message here is a sequence of
+//! naturally aligned little-endian fields with explicit padding, which is exactly that.
+
+use protocol::services::Topic;
+
+const BIQUAD: &str =
+    "float64 alpha2\nfloat64 alpha1\nfloat64 alpha0\nfloat64 beta1\nfloat64 beta0\n";
+const NOTCH_SET: &str = "uint64 effective_cycle\nuint64 sequence\nuint32 count\nuint32 pad\nshaketable_msgs/BiquadCoeffs[4] sections\nfloat64[4] centre_hz\n";
+const COMPONENT: &str = "float64 f_hz\nfloat64 amplitude\nfloat64 phase_rad\n";
+const PLAN: &str = "uint64 effective_cycle\nuint32 count\nuint32 pad\nshaketable_msgs/ExcitationComponent[64] components\n";
+const SEP: &str =
+    "================================================================================\n";
+
+/// The ros2msg schema name and text of `topic`'s message.
+pub fn schema(topic: Topic) -> (&'static str, String) {
+    match topic {
+        Topic::Sensor => (
+            "shaketable_msgs/msg/Sensor",
+            "uint64 cycle\nuint64 publish_ns\nuint64 scheduled_ns\nuint64 wake_ns\nuint64 deadline_misses\n\
+             uint32 flags\nuint32 pad\nfloat64 displacement_m\nfloat64 velocity_m_s\nfloat64 acceleration_m_s2\n\
+             float64 specimen_acceleration_m_s2\nfloat64 load_pressure_pa\nfloat64 spool_a\nfloat64 applied_drive\n"
+                .into(),
+        ),
+        Topic::Drive => (
+            "shaketable_msgs/msg/Drive",
+            "uint64 cycle\nuint64 publish_ns\nuint64 sensor_publish_ns\nuint64 receive_ns\nuint32 flags\n\
+             uint32 notch_sequence\nfloat64 drive\nfloat64 reference_m_s2\nfloat64 reference_velocity_m_s\n\
+             float64 reference_displacement_m\nfloat64 tracking_error_m_s2\nfloat64 excitation\nfloat64 tvc\n\
+             float64 acceleration_m_s2\n"
+                .into(),
+        ),
+        Topic::Notch => (
+            "shaketable_msgs/msg/NotchCommand",
+            format!(
+                "uint64 cycle\nuint64 publish_ns\nuint64 drive_publish_ns\nshaketable_msgs/NotchSet set\n\
+                 {SEP}MSG: shaketable_msgs/NotchSet\n{NOTCH_SET}{SEP}MSG: shaketable_msgs/BiquadCoeffs\n{BIQUAD}"
+            ),
+        ),
+        Topic::Excitation => (
+            "shaketable_msgs/msg/ExcitationCommand",
+            format!(
+                "uint64 cycle\nuint64 publish_ns\nuint64 drive_publish_ns\nshaketable_msgs/ExcitationPlan plan\n\
+                 {SEP}MSG: shaketable_msgs/ExcitationPlan\n{PLAN}{SEP}MSG: shaketable_msgs/ExcitationComponent\n{COMPONENT}"
+            ),
+        ),
+        Topic::Status => (
+            "shaketable_msgs/msg/DetectorStatus",
+            "uint64 next_cycle\nuint64 publish_ns\nuint64 drive_publish_ns\nuint64 gaps\nuint64 notch_sets\n\
+             uint64 plans\nuint32 flags\nuint32 count\nfloat64[4] estimate_hz\nfloat64[4] centre_hz\nfloat64[4] amplitude\n"
+                .into(),
+        ),
+        Topic::Recorder => (
+            "shaketable_msgs/msg/RecorderStatus",
+            "uint64 next_cycle\nuint64 publish_ns\nuint64 gaps\n".into(),
+        ),
+    }
+}
+
+/// Little-endian CDR encapsulation header.
+pub const CDR_HEADER: [u8; 4] = [0, 1, 0, 0];
+
+/// The CDR body of a `#[repr(C)]` message: header + its bytes.
+pub fn cdr<T: Copy>(value: &T, out: &mut Vec<u8>) {
+    out.clear();
+    out.extend_from_slice(&CDR_HEADER);
+    // SAFETY: T is a #[repr(C)] message of plain integers and floats with explicit
+    // padding (protocol's layout test): every byte is initialised.
+    let bytes = unsafe {
+        std::slice::from_raw_parts((value as *const T).cast::<u8>(), std::mem::size_of::<T>())
+    };
+    out.extend_from_slice(bytes);
+}
+
+/// The message of a CDR body, if it has the header and the exact size.
+pub fn from_cdr<T: Copy + Default>(body: &[u8]) -> Option<T> {
+    let n = std::mem::size_of::<T>();
+    if body.len() != n + 4 || body[..4] != CDR_HEADER {
+        return None;
+    }
+    let mut v = T::default();
+    // SAFETY: T is plain old data (integers and floats, every bit pattern valid) and the
+    // source has exactly size_of::<T>() bytes.
+    unsafe {
+        std::ptr::copy_nonoverlapping(body[4..].as_ptr(), (&mut v as *mut T).cast::<u8>(), n);
+    }
+    Some(v)
+}
+
+/// Size in bytes of a ros2msg definition (fixed-size fields and arrays only), following
+/// nested `MSG:` sections: an independent count to hold against `size_of`.
+pub fn schema_size(text: &str) -> Option<usize> {
+    let mut sections = text.split(SEP);
+    let main = sections.next()?;
+    let nested: Vec<(&str, &str)> = sections
+        .filter_map(|s| {
+            let (head, body) = s.split_once('\n')?;
+            Some((head.strip_prefix("MSG: ")?, body))
+        })
+        .collect();
+    fn size(body: &str, nested: &[(&str, &str)]) -> Option<usize> {
+        let mut total = 0;
+        for line in body.lines().filter(|l| !l.trim().is_empty()) {
+            let ty = line.split_whitespace().next()?;
+            let (base, n) = match ty.split_once('[') {
+                Some((b, rest)) => (b, rest.trim_end_matches(']').parse::<usize>().ok()?),
+                None => (ty, 1),
+            };
+            let one = match base {
+                "uint64" | "int64" | "float64" => 8,
+                "uint32" | "int32" | "float32" => 4,
+                other => size(nested.iter().find(|(name, _)| *name == other)?.1, nested)?,
+            };
+            total += one * n;
+        }
+        Some(total)
+    }
+    size(main, &nested)
+}

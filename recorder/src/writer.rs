@@ -1,0 +1,144 @@
+//! The MCAP file of one run: zstd chunks, one channel per topic, flushed at least once a
+//! second (a chunk ends at every flush, so a killed recorder loses at most that).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+use protocol::services::Topic;
+
+use crate::schema::{cdr, schema};
+
+/// Flush interval, ns.
+pub const FLUSH_NS: u64 = 1_000_000_000;
+
+/// What can go wrong writing a recording.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    /// The file could not be created.
+    #[error("cannot create {path}: {source}")]
+    Create {
+        /// The path.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The MCAP writer failed.
+    #[error("MCAP write failed: {0}")]
+    Mcap(#[from] mcap::McapError),
+}
+
+/// An open recording.
+pub struct RecordingWriter {
+    w: mcap::Writer<BufWriter<File>>,
+    channels: [u16; Topic::ALL.len()],
+    sequence: [u32; Topic::ALL.len()],
+    messages: [u64; Topic::ALL.len()],
+    buf: Vec<u8>,
+    last_flush_ns: u64,
+}
+
+impl std::fmt::Debug for RecordingWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RecordingWriter")
+            .field("messages", &self.messages)
+            .finish()
+    }
+}
+
+/// Position of `topic` in [`Topic::ALL`].
+pub fn topic_index(topic: Topic) -> usize {
+    Topic::ALL.iter().position(|t| *t == topic).unwrap_or(0)
+}
+
+/// The MCAP topic name of a pipeline topic.
+pub fn channel_name(topic: Topic) -> String {
+    format!("/{}", topic.as_str())
+}
+
+impl RecordingWriter {
+    /// Creates `path` with every channel and the run's metadata (record name `shaketable`).
+    pub fn create(path: &Path, metadata: &BTreeMap<String, String>) -> Result<Self, WriteError> {
+        let file = File::create(path).map_err(|source| WriteError::Create {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("ros2")
+            .library(concat!("shaketable-recorder ", env!("CARGO_PKG_VERSION")))
+            .chunk_size(Some(1 << 20))
+            // Compress in the writer thread itself (pinned by the recorder): no zstd worker
+            // threads that could land on the loop's cores.
+            .compression_threads(0)
+            .create(BufWriter::with_capacity(1 << 20, file))?;
+        let mut channels = [0; Topic::ALL.len()];
+        for (i, t) in Topic::ALL.iter().enumerate() {
+            let (name, text) = schema(*t);
+            let sid = w.add_schema(name, "ros2msg", text.as_bytes())?;
+            channels[i] = w.add_channel(sid, &channel_name(*t), "cdr", &BTreeMap::new())?;
+        }
+        w.write_metadata(&mcap::records::Metadata {
+            name: "shaketable".into(),
+            metadata: metadata.clone(),
+        })?;
+        Ok(Self {
+            w,
+            channels,
+            sequence: [0; Topic::ALL.len()],
+            messages: [0; Topic::ALL.len()],
+            buf: Vec::with_capacity(2048),
+            last_flush_ns: 0,
+        })
+    }
+
+    /// Writes one message (log time = its publish time).
+    pub fn write<T: Copy>(
+        &mut self,
+        topic: Topic,
+        publish_ns: u64,
+        msg: &T,
+    ) -> Result<(), WriteError> {
+        let i = topic_index(topic);
+        cdr(msg, &mut self.buf);
+        self.sequence[i] = self.sequence[i].wrapping_add(1);
+        self.messages[i] += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id: self.channels[i],
+            sequence: self.sequence[i],
+            log_time: publish_ns,
+            publish_time: publish_ns,
+        };
+        self.w.write_to_known_channel(&header, &self.buf)?;
+        Ok(())
+    }
+
+    /// Ends the chunk and flushes to the file if the last flush is `FLUSH_NS` ago.
+    pub fn flush_if_due(&mut self, now_ns: u64) -> Result<(), WriteError> {
+        if now_ns.saturating_sub(self.last_flush_ns) >= FLUSH_NS {
+            self.w.flush()?;
+            self.last_flush_ns = now_ns;
+        }
+        Ok(())
+    }
+
+    /// Messages written per topic (in [`Topic::ALL`] order).
+    pub fn messages(&self) -> [u64; Topic::ALL.len()] {
+        self.messages
+    }
+
+    /// Writes a closing metadata record `name` and finishes the file (summary and index).
+    pub fn finish(
+        mut self,
+        name: &str,
+        closing: &BTreeMap<String, String>,
+    ) -> Result<(), WriteError> {
+        self.w.write_metadata(&mcap::records::Metadata {
+            name: name.into(),
+            metadata: closing.clone(),
+        })?;
+        self.w.finish()?;
+        Ok(())
+    }
+}

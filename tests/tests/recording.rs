@@ -1,0 +1,176 @@
+//! Recordings: a real run's MCAP file read back by the official Python `mcap` library and
+//! its ROS 2 decoder (installed by `.ci/run` into `.venv`), `info`, `replay --verify`, and
+//! damaged files.
+
+use std::path::{Path, PathBuf};
+
+use runtime::Mode;
+use shaketable::config::RunConfig;
+use shaketable_tests::procs::*;
+
+fn python() -> PathBuf {
+    if let Some(p) = std::env::var_os("SHAKETABLE_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let p = root.join(".venv/bin/python");
+    assert!(
+        p.exists(),
+        "{} missing: run .ci/run once, or `python3 -m venv .venv && .venv/bin/pip install mcap mcap-ros2-support`",
+        p.display()
+    );
+    p
+}
+
+/// A lockstep run of `cycles` with a recording; (file, summary JSON).
+fn record(test: &str, cycles: u64) -> (PathBuf, PathBuf) {
+    let dir = scratch(test);
+    let mut cfg = RunConfig::default();
+    cfg.duration_s = cycles as f64 / cfg.rate_hz;
+    cfg.pipeline.mode = Mode::Lockstep;
+    polite(&mut cfg);
+    let config = write_config(&dir, &cfg);
+    let (mcap, json) = (dir.join("run.mcap"), dir.join("summary.json"));
+    let id = run_id(test);
+    let out = shaketable(
+        &[
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--run-id",
+            &id,
+            "--out",
+            mcap.to_str().unwrap(),
+            "--summary-json",
+            json.to_str().unwrap(),
+        ],
+        600,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (mcap, json)
+}
+
+#[test]
+fn the_official_reader_decodes_every_message_and_finds_the_runs_figures() {
+    let (mcap, json) = record("python", 30_000);
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("python/read_recording.py");
+    let out = std::process::Command::new(python())
+        .arg(&script)
+        .arg(&mcap)
+        .arg(&json)
+        .output()
+        .expect("run python");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    eprintln!("RESULT python mcap reader: {stdout}");
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("\"/sensor\": 30001"), "{stdout}");
+    let s = summary(&json);
+    let bytes = std::fs::metadata(&mcap).unwrap().len();
+    eprintln!(
+        "RESULT recording: {bytes} bytes for {} cycles = {:.1} bytes/cycle (zstd, lockstep: status every cycle)",
+        s.cycles,
+        bytes as f64 / s.cycles as f64
+    );
+}
+
+#[test]
+fn info_and_verify_on_a_lockstep_recording_and_a_tampered_copy() {
+    let (mcap, _) = record("verify", 20_000);
+    let out = shaketable(&["info", mcap.to_str().unwrap()], 120);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    assert!(
+        text.contains("complete") && text.contains("/sensor") && text.contains("20001"),
+        "{text}"
+    );
+    let out = shaketable(&["replay", mcap.to_str().unwrap(), "--verify"], 300);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("20000 cycles"));
+
+    // The same file with the drive of cycle 12 345 changed by one ulp.
+    let r = recorder::reader::read(&std::fs::read(&mcap).unwrap()).unwrap();
+    let tampered = mcap.with_file_name("tampered.mcap");
+    let mut w =
+        recorder::writer::RecordingWriter::create(&tampered, &r.metadata["shaketable"]).unwrap();
+    for s in &r.sensors {
+        w.write(protocol::services::Topic::Sensor, s.publish_ns, s)
+            .unwrap();
+    }
+    for d in &r.drives {
+        let mut d = *d;
+        if d.cycle == 12_345 {
+            d.drive = f64::from_bits(d.drive.to_bits() + 1);
+        }
+        w.write(protocol::services::Topic::Drive, d.publish_ns, &d)
+            .unwrap();
+    }
+    for c in &r.notches {
+        w.write(protocol::services::Topic::Notch, c.publish_ns, c)
+            .unwrap();
+    }
+    w.finish("recorder", &Default::default()).unwrap();
+    let out = shaketable(&["replay", tampered.to_str().unwrap(), "--verify"], 300);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("first difference at cycle 12345"), "{err}");
+}
+
+#[test]
+fn damaged_files_give_their_readable_prefix_or_a_clear_error_never_a_panic() {
+    let (mcap, _) = record("damage", 10_000);
+    let bytes = std::fs::read(&mcap).unwrap();
+    assert!(matches!(
+        recorder::reader::read(&[]),
+        Err(recorder::reader::ReadError::Empty)
+    ));
+    assert!(matches!(
+        recorder::reader::read(b"not an mcap file at all"),
+        Err(recorder::reader::ReadError::NotMcap)
+    ));
+    let whole = recorder::reader::read(&bytes).unwrap();
+    assert!(whole.complete && whole.damage.is_none());
+    assert_eq!(whole.sensors.len(), 10_001);
+    // Every truncation point on a 997-byte grid: a prefix, never more than the whole.
+    let mut last = 0;
+    let mut cuts = 0;
+    for cut in (8..bytes.len()).step_by(997) {
+        let r = recorder::reader::read(&bytes[..cut]).unwrap();
+        assert!(!r.complete);
+        assert!(r.sensors.len() <= whole.sensors.len());
+        assert!(
+            r.sensors.len() >= last,
+            "a longer prefix gave fewer messages"
+        );
+        last = r.sensors.len();
+        for (a, b) in r.sensors.iter().zip(&whole.sensors) {
+            assert_eq!(a, b);
+        }
+        cuts += 1;
+    }
+    // Deterministic byte corruption (xorshift positions and values): CRC or parse errors,
+    // never a panic; what is returned is a prefix of the real stream.
+    let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+    for _ in 0..400 {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let mut b = bytes.clone();
+        let pos = 8 + (x as usize % (b.len() - 8));
+        b[pos] ^= (x >> 32) as u8 | 1;
+        let r = recorder::reader::read(&b).unwrap();
+        assert!(r.sensors.len() <= whole.sensors.len() + 1);
+    }
+    eprintln!("RESULT damaged files: {cuts} truncations and 400 byte flips read without a panic");
+}
