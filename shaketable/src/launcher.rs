@@ -33,6 +33,8 @@ pub struct Launch {
     pub run_dir: PathBuf,
     /// The recording (when the recorder runs).
     pub out: Option<PathBuf>,
+    /// Arguments for the plant process (`--replay FILE --speed X`).
+    pub plant_args: Vec<String>,
 }
 
 impl Launch {
@@ -56,6 +58,7 @@ impl Launch {
             bin_dir,
             run_dir,
             out: None,
+            plant_args: Vec::new(),
         })
     }
 }
@@ -131,6 +134,7 @@ fn spawn(role: Role, cfg: &RunConfig, launch: &Launch, config: &Path) -> anyhow:
         cmd.arg("--out").arg(out);
     }
     if role == Role::Plant {
+        cmd.args(&launch.plant_args);
         cmd.arg("--truth-derivative")
             .arg(cfg.truth_derivative().to_string());
     }

@@ -100,8 +100,22 @@ enum Command {
         file: PathBuf,
         /// Re-simulate the recorded config in lockstep and compare every drive and notch
         /// set bit for bit; exit non-zero at the first difference.
-        #[arg(long, required = true)]
+        #[arg(
+            long,
+            required_unless_present = "republish",
+            conflicts_with = "republish"
+        )]
         verify: bool,
+        /// Publish the recorded sensor stream onto the services with its original timing,
+        /// to a live controller + detector (hardware-in-the-loop playback).
+        #[arg(long)]
+        republish: bool,
+        /// Playback speed for --republish.
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// With --republish: summary JSON.
+        #[arg(long)]
+        summary_json: Option<PathBuf>,
     },
     /// Describe the plant of a config: model, rate, true resonances.
     Plant(RunArgs),
@@ -255,6 +269,30 @@ fn wake_jitter(rate: f64, cycles: u64, fifo: u8, cpu: usize) -> anyhow::Result<(
     Ok(())
 }
 
+fn republish(
+    file: &std::path::Path,
+    speed: f64,
+    json: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
+    let r = shaketable::replay::load(file)?;
+    let text = r
+        .meta("config")
+        .context("the recording has no config metadata")?;
+    let mut cfg = RunConfig::parse(text).context("the recorded config")?;
+    cfg.pipeline.mode = runtime::Mode::Realtime;
+    cfg.pipeline.record = false;
+    let mut launch = shaketable::launcher::Launch::new(None)?;
+    launch.plant_args = vec![
+        "--replay".into(),
+        file.display().to_string(),
+        "--speed".into(),
+        speed.to_string(),
+    ];
+    let summary = shaketable::launcher::run(&cfg, &launch)?;
+    println!("{}", summary.render());
+    write_summary(&summary, json)
+}
+
 fn write_summary(
     summary: &shaketable::summary::Summary,
     path: Option<&std::path::Path>,
@@ -317,7 +355,14 @@ fn real_main() -> anyhow::Result<()> {
             print!("{}", shaketable::replay::info(&file)?);
             Ok(())
         }
-        Command::Replay { file, verify: _ } => {
+        Command::Replay {
+            file,
+            republish: true,
+            speed,
+            summary_json,
+            ..
+        } => republish(&file, speed, summary_json.as_deref()),
+        Command::Replay { file, .. } => {
             let bar = indicatif::ProgressBar::new(0);
             let n = shaketable::replay::verify(&file, |i, n| {
                 bar.set_length(n);

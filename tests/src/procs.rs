@@ -154,3 +154,18 @@ pub fn kill(pid: i32, sig: i32) {
     // SAFETY: plain syscall.
     unsafe { libc::kill(pid, sig) };
 }
+
+/// Real-time tests take this exclusively, the other process tests shared: a real-time run
+/// then has the machine to itself within one test binary (the deadline misses it counts
+/// would otherwise be the other tests' load).
+pub static MACHINE: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+/// Shared use of the machine (lockstep and supervision tests).
+pub fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
+    MACHINE.read().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Exclusive use of the machine (real-time measurements).
+pub fn exclusive() -> std::sync::RwLockWriteGuard<'static, ()> {
+    MACHINE.write().unwrap_or_else(|e| e.into_inner())
+}

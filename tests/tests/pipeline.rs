@@ -38,6 +38,7 @@ fn run(
 
 #[test]
 fn lockstep_100k_cycles_equal_the_reference_simulation_bit_for_bit() {
+    let _machine = shared();
     let dir = scratch("lockstep");
     let cfg = lockstep_cfg(100_000);
     let config = write_config(&dir, &cfg);
@@ -88,6 +89,7 @@ fn lockstep_100k_cycles_equal_the_reference_simulation_bit_for_bit() {
 
 #[test]
 fn realtime_run_identifies_the_resonances_through_the_processes() {
+    let _machine = exclusive();
     let dir = scratch("realtime");
     let mut cfg = identification("paper-eq35", 6.0);
     // 2 kHz: with `event` waits (no busy core, so parallel tests do not starve each
@@ -123,8 +125,9 @@ fn realtime_run_identifies_the_resonances_through_the_processes() {
         s.notch_sets_applied + s.notch_sets_rejected
     );
     // The libraries' loop at 2 kHz ends 0.0 / 0.4 Hz off (shaketable sim, same config);
-    // deadline misses on a loaded machine (measured 137-265 of 8 000 in 4 s with the other
-    // tests running) perturb the blocks: measured 0.56-0.60 Hz off; bound 1 Hz.
+    // deadline misses perturb the blocks (measured with the other tests running at the
+    // same time: 137-265 misses in 8 000 cycles, up to 2.7 Hz off; hence this test takes
+    // the machine for itself, see `exclusive`); bound 1 Hz.
     eprintln!(
         "RESULT realtime 2 kHz: true {:.3?} estimated {:.3?} Hz, {} sets, {} misses",
         s.resonances_true_hz, s.resonances_estimated_hz, s.notch_sets_applied, s.deadline_misses
@@ -139,6 +142,7 @@ fn realtime_run_identifies_the_resonances_through_the_processes() {
 
 #[test]
 fn a_child_that_dies_stops_the_run_and_is_named() {
+    let _machine = shared();
     for role in ["plant-sim", "controller", "detector", "recorder"] {
         let dir = scratch(&format!("kill-{role}"));
         let mut cfg = identification("paper-eq35", 60.0);
@@ -147,14 +151,18 @@ fn a_child_that_dies_stops_the_run_and_is_named() {
         polite(&mut cfg);
         let config = write_config(&dir, &cfg);
         let id = run_id(&format!("kill-{role}"));
+        let mcap = dir.join("run.mcap");
         let child = std::process::Command::new(bin("shaketable"))
             .args(["run", "--config", config.to_str().unwrap(), "--run-id", &id])
+            .args(["--out", mcap.to_str().unwrap()])
             .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
         let pid = wait_for_process(role, &id, 60);
-        std::thread::sleep(std::time::Duration::from_millis(500));
+        // Past the recorder's first flush (1 s) for the recorder's case.
+        let ms = if role == "recorder" { 2500 } else { 500 };
+        std::thread::sleep(std::time::Duration::from_millis(ms));
         kill(pid, libc::SIGKILL);
         let out = wait_output(child, 60);
         let err = String::from_utf8_lossy(&out.stderr);
@@ -171,6 +179,7 @@ fn a_child_that_dies_stops_the_run_and_is_named() {
 
 #[test]
 fn sigterm_stops_cleanly_and_the_summary_is_still_written() {
+    let _machine = shared();
     let dir = scratch("sigterm");
     let mut cfg = identification("paper-eq35", 60.0);
     cfg.rate_hz = 2_000.0;
@@ -203,6 +212,7 @@ fn sigterm_stops_cleanly_and_the_summary_is_still_written() {
 
 #[test]
 fn a_sigkilled_run_leaves_nothing_that_blocks_the_next_one() {
+    let _machine = shared();
     let dir = scratch("stale");
     let mut cfg = identification("paper-eq35", 60.0);
     cfg.rate_hz = 2_000.0;
@@ -249,6 +259,7 @@ fn a_sigkilled_run_leaves_nothing_that_blocks_the_next_one() {
 
 #[test]
 fn two_runs_at_once_do_not_see_each_other() {
+    let _machine = shared();
     let dir = scratch("two");
     let mut a = lockstep_cfg(20_000);
     let mut b = lockstep_cfg(20_000);

@@ -56,6 +56,7 @@ fn record(test: &str, cycles: u64) -> (PathBuf, PathBuf) {
 
 #[test]
 fn the_official_reader_decodes_every_message_and_finds_the_runs_figures() {
+    let _machine = shared();
     let (mcap, json) = record("python", 30_000);
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("python/read_recording.py");
     let out = std::process::Command::new(python())
@@ -83,6 +84,7 @@ fn the_official_reader_decodes_every_message_and_finds_the_runs_figures() {
 
 #[test]
 fn info_and_verify_on_a_lockstep_recording_and_a_tampered_copy() {
+    let _machine = shared();
     let (mcap, _) = record("verify", 20_000);
     let out = shaketable(&["info", mcap.to_str().unwrap()], 120);
     let text = String::from_utf8_lossy(&out.stdout);
@@ -129,6 +131,7 @@ fn info_and_verify_on_a_lockstep_recording_and_a_tampered_copy() {
 
 #[test]
 fn damaged_files_give_their_readable_prefix_or_a_clear_error_never_a_panic() {
+    let _machine = shared();
     let (mcap, _) = record("damage", 10_000);
     let bytes = std::fs::read(&mcap).unwrap();
     assert!(matches!(
@@ -173,4 +176,64 @@ fn damaged_files_give_their_readable_prefix_or_a_clear_error_never_a_panic() {
         assert!(r.sensors.len() <= whole.sensors.len() + 1);
     }
     eprintln!("RESULT damaged files: {cuts} truncations and 400 byte flips read without a panic");
+}
+
+#[test]
+fn a_realtime_recording_republished_drives_a_live_controller_and_detector() {
+    let _machine = shared();
+    let dir = scratch("republish");
+    let mut cfg = shaketable_tests::identification("paper-eq35", 2.0);
+    cfg.rate_hz = 2_000.0;
+    cfg.pipeline.mode = Mode::Realtime;
+    polite(&mut cfg);
+    let config = write_config(&dir, &cfg);
+    let mcap = dir.join("rt.mcap");
+    let id = run_id("republish");
+    let out = shaketable(
+        &[
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--run-id",
+            &id,
+            "--out",
+            mcap.to_str().unwrap(),
+        ],
+        300,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let recorded = recorder::reader::read(&std::fs::read(&mcap).unwrap()).unwrap();
+    let n = recorded.sensors.iter().filter(|s| s.flags & 1 == 0).count() as u64;
+    assert_eq!(n, 4_000, "a real-time recording at 2 kHz for 2 s");
+    let json = dir.join("replay.json");
+    let out = shaketable(
+        &[
+            "replay",
+            mcap.to_str().unwrap(),
+            "--republish",
+            "--speed",
+            "2",
+            "--summary-json",
+            json.to_str().unwrap(),
+        ],
+        300,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = summary(&json);
+    // Every recorded sample went out and the live controller answered it.
+    assert_eq!(s.cycles, n);
+    assert!(
+        s.deadline_misses < n / 10,
+        "{} of {n} unanswered",
+        s.deadline_misses
+    );
+    assert!(s.pipeline.unwrap().notch_sets_published >= 1);
 }

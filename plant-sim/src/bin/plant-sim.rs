@@ -30,6 +30,13 @@ struct Args {
     /// 1 velocity, 2 acceleration).
     #[arg(long, default_value_t = 2)]
     truth_derivative: i32,
+    /// Publish this recording's sensor stream instead of simulating (hardware-in-the-loop
+    /// playback): original timing scaled by --speed; the drives are received, not applied.
+    #[arg(long)]
+    replay: Option<std::path::PathBuf>,
+    /// Playback speed for --replay (2: twice as fast).
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
 }
 
 fn main() -> std::process::ExitCode {
@@ -112,9 +119,16 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut digest = DriveDigest::default();
     let cycles = common.cycles();
     let t0 = monotonic_ns();
-    let outcome = match pipeline.mode {
-        Mode::Lockstep => lockstep(&mut plant, &p, &waiter, cycles, &mut report, &mut digest),
-        Mode::Realtime => {
+    let recorded = match &args.replay {
+        Some(path) => Some(load_sensors(path, args.speed)?),
+        None => None,
+    };
+    let outcome = match (pipeline.mode, &recorded) {
+        (_, Some(sensors)) => replay(sensors, args.speed, &p, &waiter, &mut report),
+        (Mode::Lockstep, None) => {
+            lockstep(&mut plant, &p, &waiter, cycles, &mut report, &mut digest)
+        }
+        (Mode::Realtime, None) => {
             let mut clock = Clock::new(&pipeline, common.rate_hz);
             let r = realtime(
                 &mut plant,
@@ -344,6 +358,68 @@ fn realtime(
         digest.push(applied);
         report.last_applied_drive = applied;
         report.cycles = k + 1;
+    }
+    Ok(())
+}
+
+/// The sensor stream of a recording (stop messages left out).
+fn load_sensors(path: &std::path::Path, speed: f64) -> anyhow::Result<Vec<Sensor>> {
+    anyhow::ensure!(
+        speed.is_finite() && speed > 0.0,
+        "--speed {speed}: must be a positive number"
+    );
+    let bytes =
+        std::fs::read(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+    let r =
+        recorder::reader::read(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    if let Some(d) = &r.damage {
+        tracing::warn!("{}: replaying the readable prefix ({d})", path.display());
+    }
+    let sensors: Vec<Sensor> = r
+        .sensors
+        .into_iter()
+        .filter(|s| s.flags & flags::STOP == 0)
+        .collect();
+    anyhow::ensure!(!sensors.is_empty(), "{}: no sensor samples", path.display());
+    Ok(sensors)
+}
+
+/// Publishes the recorded sensors at their recorded times (scaled by `speed`); counts the
+/// drives that answer them.
+fn replay(
+    sensors: &[Sensor],
+    speed: f64,
+    p: &Ports,
+    waiter: &Waiter,
+    report: &mut PlantReport,
+) -> anyhow::Result<()> {
+    let start = monotonic_ns() + 1_000_000;
+    let first = sensors[0].publish_ns;
+    for (i, rec) in sensors.iter().enumerate() {
+        if runtime::stop::requested() {
+            report.interrupted = true;
+            return Ok(());
+        }
+        let due = start + (rec.publish_ns.saturating_sub(first) as f64 / speed) as u64;
+        sleep_until_ns(due);
+        let mut s = *rec;
+        s.cycle = i as u64;
+        s.scheduled_ns = due;
+        s.wake_ns = monotonic_ns();
+        s.publish_ns = monotonic_ns();
+        ports::send(&p.sensor, s)?;
+        p.wakers.wake();
+        let deadline = due + 50_000_000;
+        let mut stale = 0;
+        match waiter.until(Some(deadline), || drive_for(&p.drive, i as u64, &mut stale))? {
+            Waited::Got(d) => report.last_applied_drive = d.drive,
+            Waited::Timeout => report.deadline_misses += 1,
+            Waited::Stop => {
+                report.interrupted = true;
+                return Ok(());
+            }
+        }
+        report.cycles = i as u64 + 1;
     }
     Ok(())
 }

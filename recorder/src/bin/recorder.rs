@@ -115,6 +115,9 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut counts = [StreamCount::default(); Topic::ALL.len()];
     let mut dropped = 0u64;
     let mut done = false;
+    // After the plant's stop: until the controller's stop drive too (or 100 ms).
+    let mut stop_seen_ns: Option<u64> = None;
+    let mut drive_stopped = false;
     let mut published_at = 0u64;
     let forward = |item: Item, dropped: &mut u64| -> anyhow::Result<()> {
         if writer.is_none() {
@@ -134,7 +137,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
             while let Some(s) = ports::next(&sensor)? {
                 any = true;
                 if s.flags & flags::STOP != 0 {
-                    done = true;
+                    stop_seen_ns.get_or_insert_with(monotonic_ns);
                 } else {
                     counts[topic_index(Topic::Sensor)].push(s.cycle);
                 }
@@ -144,6 +147,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 any = true;
                 if d.flags & flags::STOP == 0 {
                     counts[topic_index(Topic::Drive)].push(d.cycle);
+                } else {
+                    drive_stopped = true;
                 }
                 forward(Item::Drive(d), &mut dropped)?;
             }
@@ -162,7 +167,10 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 counts[topic_index(Topic::Excitation)].messages += 1;
                 forward(Item::Excitation(Box::new(c)), &mut dropped)?;
             }
-            Ok((any || done).then_some(()))
+            if let Some(t) = stop_seen_ns {
+                done = drive_stopped || monotonic_ns() > t + 100_000_000;
+            }
+            Ok((any || done || stop_seen_ns.is_some()).then_some(()))
         })?;
         let sensors = counts[topic_index(Topic::Sensor)].messages;
         if sensors >= published_at + 256 || done {
