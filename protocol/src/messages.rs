@@ -175,3 +175,23 @@ pub struct RecorderStatus {
     /// Messages lost so far (sequence gaps and full queues).
     pub gaps: u64,
 }
+
+/// The plant's ground truth: its resonances at `cycle` (natural frequency and damping of
+/// each mode), plant → recorder, ten times a second.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("shaketable/v1/PlantTruth")]
+pub struct PlantTruth {
+    /// The cycle it describes.
+    pub cycle: u64,
+    /// CLOCK_MONOTONIC at publish, ns.
+    pub publish_ns: u64,
+    /// Number of modes in use.
+    pub count: u32,
+    /// Explicit padding.
+    pub _pad: u32,
+    /// Natural frequency per mode, Hz.
+    pub natural_hz: [f64; MAX_NOTCHES],
+    /// Damping ratio per mode.
+    pub zeta: [f64; MAX_NOTCHES],
+}

@@ -16,17 +16,20 @@ pub enum Topic {
     Status,
     /// [`crate::RecorderStatus`], recorder → plant.
     Recorder,
+    /// [`crate::PlantTruth`], plant → recorder.
+    Truth,
 }
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 6] = [
+    pub const ALL: [Topic; 7] = [
         Topic::Sensor,
         Topic::Drive,
         Topic::Notch,
         Topic::Excitation,
         Topic::Status,
         Topic::Recorder,
+        Topic::Truth,
     ];
 
     /// The topic's last name component.
@@ -38,6 +41,7 @@ impl Topic {
             Topic::Excitation => "excitation",
             Topic::Status => "status",
             Topic::Recorder => "recorder",
+            Topic::Truth => "truth",
         }
     }
 }

@@ -42,6 +42,7 @@ mod tests {
             (Topic::Excitation, size_of::<protocol::ExcitationCommand>()),
             (Topic::Status, size_of::<protocol::DetectorStatus>()),
             (Topic::Recorder, size_of::<protocol::RecorderStatus>()),
+            (Topic::Truth, size_of::<protocol::PlantTruth>()),
         ];
         for (t, n) in sizes {
             let (_, text) = schema::schema(t);

@@ -36,6 +36,8 @@ pub struct Recording {
     pub excitations: Vec<Box<ExcitationCommand>>,
     /// Detector status messages.
     pub statuses: Vec<DetectorStatus>,
+    /// The plant's ground truth over time.
+    pub truth: Vec<protocol::PlantTruth>,
     /// Messages on a known channel whose body was not the expected type (wrong schema).
     pub undecodable: u64,
     /// Messages on channels this reader does not know.
@@ -98,6 +100,7 @@ pub fn read(bytes: &[u8]) -> Result<Recording, ReadError> {
                         .map(|m| r.excitations.push(Box::new(m)))
                         .is_some(),
                     Topic::Recorder => from_cdr::<protocol::RecorderStatus>(&data).is_some(),
+                    Topic::Truth => from_cdr(&data).map(|m| r.truth.push(m)).is_some(),
                 };
                 if !ok {
                     r.undecodable += 1;

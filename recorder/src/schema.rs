@@ -52,6 +52,11 @@ pub fn schema(topic: Topic) -> (&'static str, String) {
              uint64 plans\nuint32 flags\nuint32 count\nfloat64[4] estimate_hz\nfloat64[4] centre_hz\nfloat64[4] amplitude\n"
                 .into(),
         ),
+        Topic::Truth => (
+            "shaketable_msgs/msg/PlantTruth",
+            "uint64 cycle\nuint64 publish_ns\nuint32 count\nuint32 pad\nfloat64[4] natural_hz\nfloat64[4] zeta\n"
+                .into(),
+        ),
         Topic::Recorder => (
             "shaketable_msgs/msg/RecorderStatus",
             "uint64 next_cycle\nuint64 publish_ns\nuint64 gaps\n".into(),

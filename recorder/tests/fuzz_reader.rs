@@ -69,9 +69,10 @@ proptest! {
             }
         }
         if let Ok(r) = read(&b) {
-            // A mutation may corrupt message bodies (no CRC when chunks are not checked by
-            // the byte touched), but never adds messages.
-            prop_assert!(r.sensors.len() <= sensors.len());
+            // A mutation the CRCs do not catch (a record outside a chunk, a CRC field itself)
+            // may change what a message decodes as (Sensor and Drive are both 104 bytes),
+            // but never adds messages.
+            prop_assert!(r.sensors.len() + r.drives.len() <= 2 * sensors.len());
             if flips.is_empty() {
                 prop_assert_eq!(&r.sensors[..], &sensors[..r.sensors.len()]);
             }

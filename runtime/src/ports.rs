@@ -36,7 +36,7 @@ struct Qos {
 fn qos(topic: Topic) -> Qos {
     match topic {
         // The recorder and the detector take every sample: room for 0.4 s at 10 kHz.
-        Topic::Sensor | Topic::Drive | Topic::Status | Topic::Recorder => Qos {
+        Topic::Sensor | Topic::Drive | Topic::Status | Topic::Recorder | Topic::Truth => Qos {
             max_buffer: 4096,
             history: 1,
         },

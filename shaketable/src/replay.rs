@@ -64,9 +64,24 @@ pub fn info(path: &Path) -> anyhow::Result<String> {
         ("/notch", r.notches.len(), None),
         ("/excitation", r.excitations.len(), None),
         ("/status", r.statuses.len(), None),
+        ("/truth", r.truth.len(), None),
     ] {
         let g = g.map_or("-".to_owned(), |g| g.to_string());
         out += &format!("            {name:<12} {n:>10} {:>11.1} {g:>6}\n", rate(n));
+    }
+    if let (Some(a), Some(b)) = (r.truth.first(), r.truth.last()) {
+        let hz = |t: &protocol::PlantTruth| {
+            t.natural_hz[..t.count as usize]
+                .iter()
+                .map(|f| format!("{f:.2}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        out += &format!(
+            "truth       natural [{}] Hz at the start, [{}] Hz at the end\n",
+            hz(a),
+            hz(b)
+        );
     }
     if r.undecodable + r.foreign > 0 {
         out += &format!(

@@ -34,6 +34,8 @@ def main(path: str, summary_path: str) -> int:
                 assert math.isfinite(msg.drive), msg
                 assert msg.sensor_publish_ns <= msg.publish_ns, msg
                 drives[msg.cycle] = msg.drive
+            elif channel.topic == "/truth":
+                assert 1 <= msg.count <= 4 and all(f > 0 for f in msg.natural_hz[: msg.count]), msg
             elif channel.topic == "/notch":
                 s = msg.set
                 assert 1 <= s.count <= 4, s
@@ -51,6 +53,8 @@ def main(path: str, summary_path: str) -> int:
         problems.append(f"notch sets {len(notch_sequences)} vs {summary['pipeline']['notch_sets_published']}")
     if notch_sequences != sorted(notch_sequences):
         problems.append("notch sequence numbers out of order")
+    if counts.get("/truth", 0) < 1:
+        problems.append("no ground truth on /truth")
     if "shaketable" not in meta or "config" not in meta["shaketable"]:
         problems.append("no config metadata")
     # FNV-1a 64 over the IEEE bits of every drive, in cycle order: the run's drive_digest.

@@ -9,7 +9,7 @@
 use clap::Parser;
 use plant_sim::{Measurements, Plant, PlantConfig};
 use protocol::services::{Role, Topic};
-use protocol::{DetectorStatus, Drive, RecorderStatus, Sensor, flags};
+use protocol::{DetectorStatus, Drive, MAX_NOTCHES, PlantTruth, RecorderStatus, Sensor, flags};
 use runtime::child::{self, ChildArgs};
 use runtime::clock::{monotonic_ns, sleep_until_ns};
 use runtime::ports::{self, Bus, Pub, Sub};
@@ -50,6 +50,9 @@ struct Ports {
     drive: Sub<Drive>,
     /// The recorder's progress (lockstep with a recorder only).
     recorder: Option<Sub<RecorderStatus>>,
+    /// Ground truth, ten times a second.
+    truth: Pub<PlantTruth>,
+    truth_every: u64,
     wakers: Wakers,
 }
 
@@ -82,6 +85,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
             )?),
             _ => None,
         },
+        truth: ports::publisher(&bus.topic::<PlantTruth>(Topic::Truth)?)?,
+        truth_every: (common.rate_hz / 10.0).round().max(1.0) as u64,
         wakers: Wakers::default(),
     };
     for peer in [Role::Controller, Role::Recorder] {
@@ -250,6 +255,9 @@ fn lockstep(
         digest.push(applied);
         report.last_applied_drive = applied;
         report.cycles = k + 1;
+        if k.is_multiple_of(p.truth_every) {
+            publish_truth(plant, p, k)?;
+        }
     }
     Ok(())
 }
@@ -358,6 +366,9 @@ fn realtime(
         digest.push(applied);
         report.last_applied_drive = applied;
         report.cycles = k + 1;
+        if k.is_multiple_of(p.truth_every) {
+            publish_truth(plant, p, k)?;
+        }
     }
     Ok(())
 }
@@ -422,4 +433,25 @@ fn replay(
         report.cycles = i as u64 + 1;
     }
     Ok(())
+}
+
+/// The plant's resonances now (cached by the model: a copy, no computation).
+fn publish_truth(plant: &Plant, p: &Ports, k: u64) -> anyhow::Result<()> {
+    let mut t = PlantTruth {
+        cycle: k,
+        publish_ns: monotonic_ns(),
+        ..PlantTruth::default()
+    };
+    for (i, r) in plant
+        .resonances()
+        .as_slice()
+        .iter()
+        .take(MAX_NOTCHES)
+        .enumerate()
+    {
+        t.natural_hz[i] = r.f_hz;
+        t.zeta[i] = r.zeta;
+        t.count = i as u32 + 1;
+    }
+    ports::send(&p.truth, t)
 }

@@ -13,7 +13,8 @@ use clap::Parser;
 use crossbeam::channel::{Receiver, TrySendError, bounded};
 use protocol::services::{Role, Topic};
 use protocol::{
-    DetectorStatus, Drive, ExcitationCommand, NotchCommand, RecorderStatus, Sensor, flags,
+    DetectorStatus, Drive, ExcitationCommand, NotchCommand, PlantTruth, RecorderStatus, Sensor,
+    flags,
 };
 use runtime::child::{self, ChildArgs};
 use runtime::clock::monotonic_ns;
@@ -49,6 +50,7 @@ enum Item {
     Notch(NotchCommand),
     Excitation(Box<ExcitationCommand>),
     Status(DetectorStatus),
+    Truth(PlantTruth),
     End(BTreeMap<String, String>),
 }
 
@@ -64,6 +66,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let status = ports::subscriber(&bus.topic::<DetectorStatus>(Topic::Status)?, 4096)?;
     let notch = ports::subscriber(&bus.topic::<NotchCommand>(Topic::Notch)?, 16)?;
     let excitation = ports::subscriber(&bus.topic::<ExcitationCommand>(Topic::Excitation)?, 16)?;
+    let truth = ports::subscriber(&bus.topic::<PlantTruth>(Topic::Truth)?, 64)?;
     let progress = ports::publisher(&bus.topic::<RecorderStatus>(Topic::Recorder)?)?;
     let wake = bus.wake(Role::Recorder)?;
     let listener = ports::listener(&wake)?;
@@ -162,6 +165,11 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 counts[topic_index(Topic::Notch)].messages += 1;
                 forward(Item::Notch(c), &mut dropped)?;
             }
+            while let Some(t) = ports::next(&truth)? {
+                any = true;
+                counts[topic_index(Topic::Truth)].messages += 1;
+                forward(Item::Truth(t), &mut dropped)?;
+            }
             while let Some(c) = ports::next(&excitation)? {
                 any = true;
                 counts[topic_index(Topic::Excitation)].messages += 1;
@@ -240,6 +248,7 @@ fn write_loop(mut w: RecordingWriter, rx: Receiver<Item>) -> anyhow::Result<u64>
             Some(Item::Notch(c)) => w.write(Topic::Notch, c.publish_ns, &c)?,
             Some(Item::Excitation(c)) => w.write(Topic::Excitation, c.publish_ns, &*c)?,
             Some(Item::Status(s)) => w.write(Topic::Status, s.publish_ns, &s)?,
+            Some(Item::Truth(t)) => w.write(Topic::Truth, t.publish_ns, &t)?,
             Some(Item::End(c)) => {
                 closing = c;
                 break;
