@@ -35,6 +35,9 @@ pub struct Sensor {
     pub wake_ns: u64,
     /// Deadline misses so far.
     pub deadline_misses: u64,
+    /// When the plant had Drive(k − 1) in hand, ns (0: it did not come in time). Minus
+    /// Sensor(k − 1).publish_ns: the whole loop's latency.
+    pub drive_receive_ns: u64,
     /// [`flags`] bits.
     pub flags: u32,
     /// Explicit padding.

@@ -29,7 +29,7 @@ fn every_type_name_carries_the_protocol_version() {
 #[test]
 fn sizes_are_sums_of_fields_without_holes() {
     // Hand-counted field sizes: 8-byte fields and u32 pairs.
-    assert_eq!(size_of::<Sensor>(), 5 * 8 + 2 * 4 + 7 * 8);
+    assert_eq!(size_of::<Sensor>(), 6 * 8 + 2 * 4 + 7 * 8);
     assert_eq!(size_of::<Drive>(), 4 * 8 + 2 * 4 + 8 * 8);
     assert_eq!(size_of::<BiquadCoeffs>(), 5 * 8);
     assert_eq!(
@@ -46,7 +46,7 @@ fn sizes_are_sums_of_fields_without_holes() {
         size_of::<DetectorStatus>(),
         6 * 8 + 2 * 4 + 3 * MAX_NOTCHES * 8
     );
-    assert_eq!(offset_of!(Sensor, displacement_m), 48);
+    assert_eq!(offset_of!(Sensor, displacement_m), 56);
     assert_eq!(offset_of!(Drive, drive), 40);
     for a in [
         align_of::<Sensor>(),

@@ -19,7 +19,7 @@ pub fn schema(topic: Topic) -> (&'static str, String) {
     match topic {
         Topic::Sensor => (
             "shaketable_msgs/msg/Sensor",
-            "uint64 cycle\nuint64 publish_ns\nuint64 scheduled_ns\nuint64 wake_ns\nuint64 deadline_misses\n\
+            "uint64 cycle\nuint64 publish_ns\nuint64 scheduled_ns\nuint64 wake_ns\nuint64 deadline_misses\nuint64 drive_receive_ns\n\
              uint32 flags\nuint32 pad\nfloat64 displacement_m\nfloat64 velocity_m_s\nfloat64 acceleration_m_s2\n\
              float64 specimen_acceleration_m_s2\nfloat64 load_pressure_pa\nfloat64 spool_a\nfloat64 applied_drive\n"
                 .into(),

@@ -65,3 +65,16 @@ pub fn apply(role: &str, cfg: &ProcessConfig, mode: Mode) -> RtReport {
     }
     r
 }
+
+/// A CPU (re-exported for the baselines).
+pub type CoreId = core_affinity::CoreId;
+
+/// The CPUs of this machine.
+pub fn core_ids() -> Vec<CoreId> {
+    core_affinity::get_core_ids().unwrap_or_default()
+}
+
+/// Pins the calling thread to `c`.
+pub fn pin_to(c: CoreId) -> bool {
+    core_affinity::set_for_current(c)
+}

@@ -71,6 +71,31 @@ enum Command {
     /// Lockstep throughput: `sim`, then the process set without and with the recorder, in
     /// one run; cycles/s and ratios to `sim`.
     Throughput(RunArgs),
+    /// Latency measurement run: the process set in real time, every hop measured per cycle,
+    /// beside an iceoryx2 and a Unix-socket ping-pong measured in the same run.
+    Latency {
+        #[command(flatten)]
+        run: RunArgs,
+        /// The controller's wait strategy (spin or event).
+        #[arg(long, value_enum)]
+        wait: Option<runtime::WaitStrategy>,
+        /// Directory for latency.json, *.hgrm, latency.png (and the run's recording).
+        #[arg(long, default_value = "latency")]
+        out: PathBuf,
+        /// Round trips per baseline.
+        #[arg(long, default_value_t = 20_000)]
+        round_trips: u64,
+    },
+    /// (internal) The peer of a latency baseline.
+    #[command(hide = true)]
+    PingPeer {
+        #[arg(long, value_enum)]
+        kind: shaketable::latency::baseline::Kind,
+        #[arg(long)]
+        id: String,
+        #[arg(long)]
+        n: u64,
+    },
     /// The machine's floor for the real-time mode: sleep to absolute times kT with
     /// `clock_nanosleep(TIMER_ABSTIME)` and measure the wake-up lateness (cyclictest's
     /// figure), at the plant's real-time setup.
@@ -351,6 +376,26 @@ fn real_main() -> anyhow::Result<()> {
         Command::Sim(args) => simulate(&args),
         Command::Throughput(args) => throughput(&args),
         Command::Plant(args) => describe_plant(&args),
+        Command::Latency {
+            run,
+            wait,
+            out,
+            round_trips,
+        } => {
+            let mut cfg = load(&run)?;
+            if let Some(w) = wait {
+                cfg.pipeline.controller.wait = w;
+                cfg.pipeline.plant.wait = w;
+            }
+            let report = shaketable::latency::measure(&cfg, &out, round_trips)?;
+            print!("{}", report.table());
+            println!(
+                "written: {}/latency.json, *.hgrm, latency.png",
+                out.display()
+            );
+            Ok(())
+        }
+        Command::PingPeer { kind, id, n } => shaketable::latency::baseline::peer(kind, &id, n),
         Command::Info { file } => {
             print!("{}", shaketable::replay::info(&file)?);
             Ok(())

@@ -11,7 +11,7 @@ use shaketable_tests::procs::*;
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
 #[type_name("shaketable/v0/Sensor")]
 struct SensorV0 {
-    words: [u64; 13],
+    words: [u64; 14],
 }
 
 #[test]

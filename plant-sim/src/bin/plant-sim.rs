@@ -308,6 +308,7 @@ fn realtime(
     digest: &mut DriveDigest,
 ) -> anyhow::Result<()> {
     let (mut applied, mut consecutive, mut run) = (0.0f64, 0u32, 0u64);
+    let mut drive_receive_ns = 0u64;
     for k in 0..cycles {
         if runtime::stop::requested() {
             report.interrupted = true;
@@ -324,6 +325,8 @@ fn realtime(
         let mut s = sensor(k, &m, applied, report.deadline_misses);
         s.scheduled_ns = scheduled;
         s.wake_ns = wake_ns;
+        s.drive_receive_ns = drive_receive_ns;
+        drive_receive_ns = 0;
         if consecutive > 0 {
             s.flags |= flags::HELD;
         }
@@ -339,9 +342,9 @@ fn realtime(
         report.stale_drives += stale;
         match got {
             Waited::Got(d) => {
-                clock
-                    .latency
-                    .push(monotonic_ns().saturating_sub(s.publish_ns));
+                let got_ns = monotonic_ns();
+                clock.latency.push(got_ns.saturating_sub(s.publish_ns));
+                drive_receive_ns = got_ns;
                 applied = d.drive;
                 consecutive = 0;
                 run = 0;

@@ -1,0 +1,262 @@
+//! The floors: a ping-pong between two processes, pinned to CPUs 0 and 1 like the loop's
+//! plant and controller, through a bare iceoryx2 publish–subscribe pair (busy poll) and
+//! through a Unix datagram socket (blocking receive). The round trip is measured on the
+//! pinging side.
+
+use std::os::unix::net::UnixDatagram;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use anyhow::Context;
+use hdrhistogram::Histogram;
+use iceoryx2::prelude::*;
+use runtime::clock::monotonic_ns;
+
+/// Which transport.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Kind {
+    /// iceoryx2 publish–subscribe, both sides spinning.
+    Iceoryx2,
+    /// Unix datagram socket, blocking receive.
+    UnixDatagram,
+}
+
+impl Kind {
+    /// Report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Iceoryx2 => "iceoryx2_ping_pong",
+            Kind::UnixDatagram => "unix_datagram_ping_pong",
+        }
+    }
+}
+
+/// One baseline: round trips, ns.
+#[derive(Debug, Clone)]
+pub struct Baseline {
+    /// The transport.
+    pub kind: Kind,
+    /// Round-trip times, ns.
+    pub hist: Histogram<u64>,
+}
+
+const WARMUP: u64 = 1_000;
+
+fn pin(cpu: usize) {
+    if let Some(c) = runtime::rt::core_ids().into_iter().find(|c| c.id == cpu) {
+        let _ = runtime::rt::pin_to(c);
+    }
+}
+
+fn names(id: &str) -> (String, String) {
+    (
+        format!("shaketable/{id}/ping"),
+        format!("shaketable/{id}/pong"),
+    )
+}
+
+fn sockets(id: &str) -> (PathBuf, PathBuf) {
+    let d = std::env::temp_dir();
+    (
+        d.join(format!("shaketable-{id}-ping.sock")),
+        d.join(format!("shaketable-{id}-pong.sock")),
+    )
+}
+
+/// Measures `n` round trips of `kind` against a peer process (`shaketable ping-peer`).
+pub fn ping_pong(kind: Kind, n: u64) -> anyhow::Result<Baseline> {
+    let id = format!("pp{}-{}", std::process::id(), monotonic_ns() % 1_000_000);
+    let exe = std::env::current_exe()?;
+    let total = n + WARMUP;
+    let mut hist = Histogram::new_with_bounds(1, 100_000_000_000, 3)?;
+    // This thread is pinned after the peer is started (a child inherits the mask).
+    match kind {
+        Kind::Iceoryx2 => {
+            set_log_level_from_env_or(LogLevel::Error);
+            let node = NodeBuilder::new()
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<ipc::Service>()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let (ping, pong) = names(&id);
+            let ping = node
+                .service_builder(
+                    &ping
+                        .as_str()
+                        .try_into()
+                        .map_err(|e| anyhow::anyhow!("{e:?}"))?,
+                )
+                .publish_subscribe::<u64>()
+                .open_or_create()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let pong = node
+                .service_builder(
+                    &pong
+                        .as_str()
+                        .try_into()
+                        .map_err(|e| anyhow::anyhow!("{e:?}"))?,
+                )
+                .publish_subscribe::<u64>()
+                .open_or_create()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let tx = ping
+                .publisher_builder()
+                .create()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let rx = pong
+                .subscriber_builder()
+                .create()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let mut peer = spawn_peer(&exe, kind, &id, total)?;
+            pin(0);
+            // The peer is connected when it has subscribed.
+            let t0 = monotonic_ns();
+            while ping.dynamic_config().number_of_subscribers() == 0
+                || pong.dynamic_config().number_of_publishers() == 0
+            {
+                anyhow::ensure!(
+                    monotonic_ns() - t0 < 30_000_000_000,
+                    "ping-peer never connected"
+                );
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            for i in 0..total {
+                let t = monotonic_ns();
+                tx.send_copy(i).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                loop {
+                    if let Some(s) = rx.receive().map_err(|e| anyhow::anyhow!("{e:?}"))?
+                        && *s == i
+                    {
+                        break;
+                    }
+                    core::hint::spin_loop();
+                }
+                if i >= WARMUP {
+                    let _ = hist.record((monotonic_ns() - t).max(1));
+                }
+            }
+            let _ = peer.wait();
+        }
+        Kind::UnixDatagram => {
+            let (a, b) = sockets(&id);
+            let _ = std::fs::remove_file(&a);
+            let sock = UnixDatagram::bind(&a).context("bind ping socket")?;
+            let mut peer = spawn_peer(&exe, kind, &id, total)?;
+            pin(0);
+            let t0 = monotonic_ns();
+            while !b.exists() {
+                anyhow::ensure!(
+                    monotonic_ns() - t0 < 30_000_000_000,
+                    "ping-peer never bound"
+                );
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            sock.connect(&b)?;
+            let mut buf = [0u8; 8];
+            for i in 0..total {
+                let t = monotonic_ns();
+                sock.send(&i.to_le_bytes())?;
+                sock.recv(&mut buf)?;
+                if i >= WARMUP {
+                    let _ = hist.record((monotonic_ns() - t).max(1));
+                }
+            }
+            let _ = peer.wait();
+            let _ = std::fs::remove_file(&a);
+        }
+    }
+    Ok(Baseline { kind, hist })
+}
+
+fn spawn_peer(
+    exe: &std::path::Path,
+    kind: Kind,
+    id: &str,
+    n: u64,
+) -> anyhow::Result<std::process::Child> {
+    let kind = match kind {
+        Kind::Iceoryx2 => "iceoryx2",
+        Kind::UnixDatagram => "unix-datagram",
+    };
+    Command::new(exe)
+        .args([
+            "ping-peer",
+            "--kind",
+            kind,
+            "--id",
+            id,
+            "--n",
+            &n.to_string(),
+        ])
+        .stdin(Stdio::null())
+        .spawn()
+        .context("cannot start the ping-pong peer")
+}
+
+/// The peer side: answers `n` pings, pinned to CPU 1.
+pub fn peer(kind: Kind, id: &str, n: u64) -> anyhow::Result<()> {
+    pin(1);
+    match kind {
+        Kind::Iceoryx2 => {
+            set_log_level_from_env_or(LogLevel::Error);
+            let node = NodeBuilder::new()
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<ipc::Service>()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let (ping, pong) = names(id);
+            let ping = node
+                .service_builder(
+                    &ping
+                        .as_str()
+                        .try_into()
+                        .map_err(|e| anyhow::anyhow!("{e:?}"))?,
+                )
+                .publish_subscribe::<u64>()
+                .open_or_create()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let pong = node
+                .service_builder(
+                    &pong
+                        .as_str()
+                        .try_into()
+                        .map_err(|e| anyhow::anyhow!("{e:?}"))?,
+                )
+                .publish_subscribe::<u64>()
+                .open_or_create()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let rx = ping
+                .subscriber_builder()
+                .create()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let tx = pong
+                .publisher_builder()
+                .create()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let mut answered = 0;
+            let t0 = monotonic_ns();
+            while answered < n {
+                if let Some(s) = rx.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+                    tx.send_copy(*s).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                    answered += 1;
+                } else {
+                    core::hint::spin_loop();
+                    anyhow::ensure!(monotonic_ns() - t0 < 600_000_000_000, "ping-pong timed out");
+                }
+            }
+        }
+        Kind::UnixDatagram => {
+            let (a, b) = sockets(id);
+            let _ = std::fs::remove_file(&b);
+            let sock = UnixDatagram::bind(&b)?;
+            sock.connect(&a)?;
+            sock.set_read_timeout(Some(Duration::from_secs(60)))?;
+            let mut buf = [0u8; 8];
+            for _ in 0..n {
+                sock.recv(&mut buf)?;
+                sock.send(&buf)?;
+            }
+            let _ = std::fs::remove_file(&b);
+        }
+    }
+    Ok(())
+}
