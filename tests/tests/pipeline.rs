@@ -120,9 +120,11 @@ fn realtime_run_identifies_the_resonances_through_the_processes() {
         "no coefficient set reached the controller: {s:?}"
     );
     let p = s.pipeline.as_ref().unwrap();
-    assert_eq!(
-        p.notch_sets_published,
-        s.notch_sets_applied + s.notch_sets_rejected
+    // Latest value wins: a set superseded before its cycle, or named for a cycle after the
+    // run's end, is never applied.
+    assert!(
+        s.notch_sets_applied + s.notch_sets_rejected <= p.notch_sets_published,
+        "{p:?}"
     );
     // The libraries' loop at 2 kHz ends 0.0 / 0.4 Hz off (shaketable sim, same config);
     // deadline misses perturb the blocks (measured with the other tests running at the
