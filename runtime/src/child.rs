@@ -16,8 +16,8 @@ pub struct ChildArgs {
     pub report: Option<PathBuf>,
 }
 
-/// Logging to stderr (`RUST_LOG` overrides `info`), stop handlers, and the config text.
-pub fn start(args: &ChildArgs) -> anyhow::Result<String> {
+/// Logging to stderr; `RUST_LOG` overrides `info`.
+pub fn init_logging() {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -25,6 +25,11 @@ pub fn start(args: &ChildArgs) -> anyhow::Result<String> {
         )
         .with_writer(std::io::stderr)
         .init();
+}
+
+/// Logging, stop handlers, and the config text.
+pub fn start(args: &ChildArgs) -> anyhow::Result<String> {
+    init_logging();
     crate::stop::install();
     std::fs::read_to_string(&args.config)
         .map_err(|e| anyhow::anyhow!("cannot read config {}: {e}", args.config.display()))

@@ -73,32 +73,7 @@ pub fn ping_pong(kind: Kind, n: u64) -> anyhow::Result<Baseline> {
     // This thread is pinned after the peer is started (a child inherits the mask).
     match kind {
         Kind::Iceoryx2 => {
-            set_log_level_from_env_or(LogLevel::Error);
-            let node = NodeBuilder::new()
-                .signal_handling_mode(SignalHandlingMode::Disabled)
-                .create::<ipc::Service>()
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            let (ping, pong) = names(&id);
-            let ping = node
-                .service_builder(
-                    &ping
-                        .as_str()
-                        .try_into()
-                        .map_err(|e| anyhow::anyhow!("{e:?}"))?,
-                )
-                .publish_subscribe::<u64>()
-                .open_or_create()
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            let pong = node
-                .service_builder(
-                    &pong
-                        .as_str()
-                        .try_into()
-                        .map_err(|e| anyhow::anyhow!("{e:?}"))?,
-                )
-                .publish_subscribe::<u64>()
-                .open_or_create()
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let (_node, ping, pong) = open_pair(&id)?;
             let tx = ping
                 .publisher_builder()
                 .create()
@@ -168,6 +143,32 @@ pub fn ping_pong(kind: Kind, n: u64) -> anyhow::Result<Baseline> {
     Ok(Baseline { kind, hist })
 }
 
+/// The two u64 services of a ping-pong, and the node that holds them.
+type PingPong = (
+    Node<ipc::Service>,
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, u64, ()>,
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, u64, ()>,
+);
+
+fn open_pair(id: &str) -> anyhow::Result<PingPong> {
+    let e = |e: &dyn std::fmt::Debug| anyhow::anyhow!("{e:?}");
+    set_log_level_from_env_or(LogLevel::Error);
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|x| e(&x))?;
+    let (ping, pong) = names(id);
+    let open = |name: String| {
+        let service_name: ServiceName = name.as_str().try_into().map_err(|x| e(&x))?;
+        node.service_builder(&service_name)
+            .publish_subscribe::<u64>()
+            .open_or_create()
+            .map_err(|x| e(&x))
+    };
+    let (ping, pong) = (open(ping)?, open(pong)?);
+    Ok((node, ping, pong))
+}
+
 fn spawn_peer(
     exe: &std::path::Path,
     kind: Kind,
@@ -198,32 +199,7 @@ pub fn peer(kind: Kind, id: &str, n: u64) -> anyhow::Result<()> {
     pin(1);
     match kind {
         Kind::Iceoryx2 => {
-            set_log_level_from_env_or(LogLevel::Error);
-            let node = NodeBuilder::new()
-                .signal_handling_mode(SignalHandlingMode::Disabled)
-                .create::<ipc::Service>()
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            let (ping, pong) = names(id);
-            let ping = node
-                .service_builder(
-                    &ping
-                        .as_str()
-                        .try_into()
-                        .map_err(|e| anyhow::anyhow!("{e:?}"))?,
-                )
-                .publish_subscribe::<u64>()
-                .open_or_create()
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            let pong = node
-                .service_builder(
-                    &pong
-                        .as_str()
-                        .try_into()
-                        .map_err(|e| anyhow::anyhow!("{e:?}"))?,
-                )
-                .publish_subscribe::<u64>()
-                .open_or_create()
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let (_node, ping, pong) = open_pair(id)?;
             let rx = ping
                 .subscriber_builder()
                 .create()
