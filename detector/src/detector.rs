@@ -1,7 +1,12 @@
 //! The resonance detector: up to four trackers in a cascade (tracker i sees the signal after
-//! notches at the estimates of trackers before it), the excitation plan they ask for, and the
-//! notch sets (eqs 33–34) it publishes — only when an estimate moved by more than a threshold,
-//! and at most once per `min_publish_interval_s`.
+//! wide notches at the tone centres of every other tracker), the excitation plan they ask for,
+//! and the notch sets (eqs 33–34) it publishes — only when an estimate moved by more than a
+//! threshold, and at most once per `min_publish_interval_s`.
+//!
+//! The cascade is two-sided, not only "after the trackers before it": a tracker measures the
+//! valve drive's power at its tones, and a neighbour's tones are in the drive with whatever
+//! amplitude that neighbour needs (large near an anti-resonance). Through the band-pass alone
+//! they biased the eq 35 estimate at 45 Hz by −0.45 Hz; notched out, by −0.08 Hz.
 
 use protocol::{ExcitationPlan, MAX_NOTCHES, NotchSet};
 use serde::{Deserialize, Serialize};
@@ -380,12 +385,21 @@ impl Detector {
         plan
     }
 
+    /// Gives every tracker notches at the tone centres of all the others.
     fn update_cascade(&mut self) {
-        let mut before = [0.0; MAX_NOTCHES];
-        for i in 0..self.trackers.len() {
-            let period = self.settings.period_s;
-            self.trackers[i].set_cascade(&before[..i], period);
-            before[i] = self.trackers[i].centre_hz();
+        let period = self.settings.period_s;
+        let n = self.trackers.len();
+        let mut centres = [0.0; MAX_NOTCHES];
+        for (c, t) in centres.iter_mut().zip(&self.trackers) {
+            *c = t.centre_hz();
+        }
+        for i in 0..n {
+            let mut others = [0.0; MAX_NOTCHES - 1];
+            let rest = centres[..i].iter().chain(&centres[i + 1..n]);
+            for (o, c) in others.iter_mut().zip(rest) {
+                *o = *c;
+            }
+            self.trackers[i].set_cascade(&others[..n - 1], period);
         }
     }
 

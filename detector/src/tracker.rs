@@ -5,8 +5,10 @@
 //! signal: over a whole beat period λ* of eq 30 is exact. From λ* and the block's mean
 //! square the tracker recovers the power at each tone, of the response and of the valve
 //! drive alike; their ratio is the plant's |H|² at the tone, independent of the loop around
-//! it. With the points of two tone positions it fits the mode's 1/|H|² and takes its
-//! minimum as the estimate. The tones
+//! it. With the points of two tone positions it fits the mode's 1/|H|²; the fit gives the
+//! peak's shape (its sharpness, ~1/(4ζ²)), and the estimate is the vertex of that shape
+//! through the newest pair alone, so that a pair measured before the resonance moved does
+//! not pull the estimate (during a drift the older pair is one block stale). The tones
 //! move only when the estimate leaves them by more than a quarter spacing; after a move the
 //! block starts with a settling time that is not measured (the plant's response to the new
 //! tones, the band-pass and the cascade must settle first).
@@ -108,6 +110,9 @@ pub struct Tracker {
     held_blocks: u64,
     points: [(f64, f64); 4],
     point_count: usize,
+    /// Sharpness of the peak, q = (α/γ_min)·v*² of the fit (≈ 1/(4ζ²) for one mode);
+    /// NaN until the first fit.
+    shape_q: f64,
 }
 
 impl Tracker {
@@ -156,6 +161,7 @@ impl Tracker {
             held_blocks: 0,
             points: [(0.0, 0.0); 4],
             point_count: 0,
+            shape_q: f64::NAN,
         }
     }
 
@@ -399,22 +405,37 @@ impl Tracker {
         }
     }
 
-    /// The estimate. With points at two tone positions: the minimum of a least-squares
-    /// quadratic in u = f² through 1/P — exact for one mode, whose
-    /// 1/|H(jω)|² = (ω⁴ − 2ω_n²(1 − 2ζ²)ω² + ω_n⁴)/K is least at ω² = ω_n²(1 − 2ζ²).
-    /// Before that, or when the fit has no minimum nearby: a mean-shift step c + b δ
-    /// towards the stronger tone.
-    fn next_estimate(&self, tones: [(f64, f64); 2]) -> f64 {
+    /// The estimate. With points at two tone positions, a least-squares quadratic in
+    /// v = (f/c)² through 1/P — exact for one mode, whose
+    /// 1/|H(jω)|² = (ω⁴ − 2ω_n²(1 − 2ζ²)ω² + ω_n⁴)/K is least at ω² = ω_n²(1 − 2ζ²) —
+    /// updates the peak's shape (smoothed over fits); the estimate is the vertex of that
+    /// shape through the newest pair ([`pair_vertex`]). Before the first fit, or when
+    /// neither lands nearby: a mean-shift step c + b δ towards the stronger tone.
+    fn next_estimate(&mut self, tones: [(f64, f64); 2]) -> f64 {
         let c = self.centre_hz;
         let (pl, pu) = (tones[0].1, tones[1].1);
         let shift = c + 0.5 * self.spacing_hz * (pu - pl) / (pu + pl);
         let fitted = (self.point_count == 4)
             .then(|| fit_peak(&self.points, c))
             .flatten();
-        match fitted {
-            Some(f) if (f - c).abs() <= 2.0 * self.spacing_hz => f,
-            _ => shift,
+        if let Some(fit) = fitted {
+            self.shape_q = if self.shape_q.is_finite() {
+                0.5 * (self.shape_q + fit.shape_q)
+            } else {
+                fit.shape_q
+            };
         }
+        let near = |f: &f64| (f - c).abs() <= 2.0 * self.spacing_hz;
+        let v_prev = (self.estimate_hz / c).powi(2);
+        let from_pair = self
+            .shape_q
+            .is_finite()
+            .then(|| pair_vertex(tones, c, self.shape_q / (v_prev * v_prev)))
+            .flatten()
+            .filter(near);
+        from_pair
+            .or(fitted.map(|fit| fit.peak_hz).filter(near))
+            .unwrap_or(shift)
     }
 
     /// The two tones at the centre ∓ δ (δ = spacing / 2), phases 0 and π/2.
@@ -430,9 +451,17 @@ impl Tracker {
     }
 }
 
-/// Least-squares fit of 1/P = α v² + β v + γ, v = (f/c)², through `points`; returns the
-/// frequency of the minimum of 1/P (the peak of P) if the parabola opens upwards.
-fn fit_peak(points: &[(f64, f64); 4], c: f64) -> Option<f64> {
+/// A fitted peak: where it is and how sharp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PeakFit {
+    peak_hz: f64,
+    /// q = (α/γ_min)·v*², dimensionless.
+    shape_q: f64,
+}
+
+/// Least-squares fit of 1/P = α v² + β v + γ = α (v − v*)² + γ_min, v = (f/c)², through
+/// `points`; the peak of P if the parabola opens upwards above zero.
+fn fit_peak(points: &[(f64, f64); 4], c: f64) -> Option<PeakFit> {
     let scale = points.iter().map(|p| 1.0 / p.1).sum::<f64>() / 4.0;
     let mut m = nalgebra::Matrix3::<f64>::zeros();
     let mut r = nalgebra::Vector3::<f64>::zeros();
@@ -443,12 +472,104 @@ fn fit_peak(points: &[(f64, f64); 4], c: f64) -> Option<f64> {
         r += row * (1.0 / (p * scale));
     }
     let x = m.lu().solve(&r)?;
-    let (alpha, beta) = (x[0], x[1]);
+    let (alpha, beta, gamma) = (x[0], x[1], x[2]);
     if alpha.is_nan() || alpha <= 0.0 {
         return None;
     }
     let v_star = -beta / (2.0 * alpha);
+    let gamma_min = gamma - alpha * v_star * v_star;
+    let fit = PeakFit {
+        peak_hz: c * v_star.max(0.0).sqrt(),
+        shape_q: alpha / gamma_min * v_star * v_star,
+    };
+    (v_star > 0.0 && gamma_min > 0.0 && fit.peak_hz.is_finite() && fit.shape_q.is_finite())
+        .then_some(fit)
+}
+
+/// The vertex v* of 1/P = γ (r (v − v*)² + 1), v = (f/c)², through the two tones of one
+/// block, given the sharpness r (γ cancels in the ratio ρ = P₋/P₊ of the two powers).
+///
+/// With a = v₋ − v* and d = v₊ − v₋: r(1 − ρ) a² + 2 r d a + r d² + 1 − ρ = 0; of its two
+/// roots the one whose vertex is nearer the pair's middle.
+fn pair_vertex(tones: [(f64, f64); 2], c: f64, r: f64) -> Option<f64> {
+    let v_lo = (tones[0].0 / c).powi(2);
+    let d = (tones[1].0 / c).powi(2) - v_lo;
+    let rho = tones[0].1 / tones[1].1;
+    let (qa, qb, qc) = (r * (1.0 - rho), 2.0 * r * d, r * d * d + 1.0 - rho);
+    let a = if qa.abs() <= 1e-12 * qb.abs() {
+        -qc / qb
+    } else {
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc.is_nan() || disc < 0.0 {
+            return None;
+        }
+        let roots = [
+            (-qb + disc.sqrt()) / (2.0 * qa),
+            (-qb - disc.sqrt()) / (2.0 * qa),
+        ];
+        let middle = -0.5 * d;
+        if (roots[0] - middle).abs() <= (roots[1] - middle).abs() {
+            roots[0]
+        } else {
+            roots[1]
+        }
+    };
+    let v_star = v_lo - a;
     (v_star > 0.0)
         .then(|| c * v_star.sqrt())
         .filter(|f| f.is_finite())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 1/|H|² of one mode ω_n, ζ (unit gain), at f.
+    fn inverse_power(f: f64, fn_hz: f64, zeta: f64) -> f64 {
+        let (w, wn) = (f * f, fn_hz * fn_hz);
+        (wn - w).powi(2) + (2.0 * zeta * fn_hz * f).powi(2)
+    }
+
+    /// Closed form of one mode's |H| peak: f_n √(1 − 2ζ²).
+    fn peak_hz(fn_hz: f64, zeta: f64) -> f64 {
+        fn_hz * (1.0 - 2.0 * zeta * zeta).sqrt()
+    }
+
+    #[test]
+    fn fit_and_pair_vertex_find_one_modes_peak_in_closed_form() {
+        let (fn_hz, zeta) = (42.0, 0.035);
+        let p = |f: f64| 1.0 / inverse_power(f, fn_hz, zeta);
+        let points = [39.0, 43.0, 40.0, 44.0].map(|f| (f, p(f)));
+        let fit = fit_peak(&points, 41.5).unwrap();
+        assert!((fit.peak_hz - peak_hz(fn_hz, zeta)).abs() < 1e-9, "{fit:?}");
+        // q = v*² / (4ζ²(1 − ζ²)) in units of the peak: exactly, with v = (f/c)².
+        let v_star = (peak_hz(fn_hz, zeta) / 41.5).powi(2);
+        let v_n = (fn_hz / 41.5).powi(2);
+        let q = v_star * v_star / (4.0 * zeta * zeta * (1.0 - zeta * zeta) * v_n * v_n);
+        assert!(
+            (fit.shape_q / q - 1.0).abs() < 1e-9,
+            "{} vs {q}",
+            fit.shape_q
+        );
+        // One pair, anywhere around the peak, with that sharpness gives the same vertex.
+        for c in [40.0, 41.2, 42.0, 43.5] {
+            let tones = [(c - 2.0, p(c - 2.0)), (c + 2.0, p(c + 2.0))];
+            let r = fit.shape_q / (v_star * 41.5 * 41.5 / (c * c)).powi(2);
+            let f = pair_vertex(tones, c, r).unwrap();
+            assert!((f - peak_hz(fn_hz, zeta)).abs() < 1e-9, "c {c}: {f}");
+        }
+    }
+
+    #[test]
+    fn pair_vertex_of_a_balanced_pair_is_its_middle_and_bad_input_gives_none() {
+        let tones = [(40.0, 1.0), (44.0, 1.0)];
+        let f = pair_vertex(tones, 42.0, 50.0).unwrap();
+        let middle = 42.0 * (0.5 * ((40.0f64 / 42.0).powi(2) + (44.0f64 / 42.0).powi(2))).sqrt();
+        assert!((f - middle).abs() < 1e-12, "{f} vs {middle}");
+        assert_eq!(
+            pair_vertex([(40.0, f64::NAN), (44.0, 1.0)], 42.0, 50.0),
+            None
+        );
+        assert!(fit_peak(&[(40.0, 1.0); 4], 42.0).is_none());
+    }
 }

@@ -163,15 +163,14 @@ fn sine_3_hz_tracking_is_not_degraded_by_the_notches() {
     }
 }
 
-#[test]
-fn drifting_resonance_39_to_45_hz_is_tracked_within_1_5_hz() {
-    // The issue asks 1 Hz; measured worst 1.16 Hz (the estimate lags the 0.6 Hz/s ramp by
-    // one settle-and-measure block, 0.55 s). The bound states what holds; README has both.
+/// Worst |estimate − truth| from 2 s on, with the eq 35 39 Hz mode ramping to 45 Hz over
+/// 10 s from `ramp_at_s`.
+fn drift_worst_error_hz(ramp_at_s: f64) -> f64 {
     let mut cfg = identification("paper-eq35", 14.0);
     cfg.plant.schedule = vec![plant_sim::schedule::DriftEvent {
         param: plant_sim::schedule::DriftParam::PoleFrequency,
         index: 0,
-        at_s: 2.0,
+        at_s: ramp_at_s,
         to: 45.0,
         ramp_s: 10.0,
     }];
@@ -181,17 +180,37 @@ fn drifting_resonance_39_to_45_hz_is_tracked_within_1_5_hz() {
     let mut worst: f64 = 0.0;
     for i in 1..=(cfg.cycles() / step) {
         sim.run(step, |_| {});
-        let t = i as f64 * 0.1;
-        if t >= 2.0 {
+        if i as f64 * 0.1 >= 2.0 {
             let truth = sim.plant().resonance_peaks_hz(cfg.truth_derivative())[0];
             let est = sim.detector().estimates_hz().next().unwrap();
             worst = worst.max((est - truth).abs());
         }
     }
+    worst
+}
+
+#[test]
+fn drifting_resonance_39_to_45_hz_is_tracked_within_1_hz() {
+    // The estimate moves in steps one settle-and-measure block (0.55 s) behind the
+    // 0.6 Hz/s ramp, so the worst error depends on where the ramp starts against the block
+    // clock: the issue's case (ramp from 2 s) must hold 1 Hz, and 13 start phases over one
+    // block and more 1.1 Hz (measured: up to 1.006 Hz).
+    let issue_case = drift_worst_error_hz(2.0);
+    let phases: Vec<f64> = (0..13)
+        .map(|k| drift_worst_error_hz(1.8 + 0.1 * k as f64))
+        .collect();
+    let max = phases.iter().copied().fold(0.0, f64::max);
+    let mut sorted = phases.clone();
+    sorted.sort_by(f64::total_cmp);
     eprintln!(
-        "RESULT drift 39 -> 45 Hz over 10 s: worst |estimate - truth| {worst:.3} Hz after 2 s"
+        "RESULT drift 39 -> 45 Hz over 10 s: worst |estimate - truth| {issue_case:.3} Hz after 2 s (ramp from 2 s); over 13 ramp starts 1.8..3.0 s: median {:.3}, max {max:.3} Hz",
+        sorted[6]
     );
-    assert!(worst <= 1.5, "worst tracking error {worst:.3} Hz");
+    assert!(issue_case <= 1.0, "worst tracking error {issue_case:.3} Hz");
+    assert!(
+        max <= 1.1,
+        "worst tracking error over start phases {phases:?}"
+    );
 }
 
 #[test]
