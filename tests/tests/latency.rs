@@ -56,6 +56,37 @@ fn a_short_latency_run_writes_a_consistent_report() {
         "{} + {misses}",
         count("loop")
     );
+    // Every miss the recording shows is given exactly one cause, and a miss is a cycle
+    // without a loop figure.
+    let causes = &json["miss_causes"];
+    let classified: u64 = [
+        "plant_woke_late",
+        "no_drive",
+        "controller_late",
+        "delivery_late",
+    ]
+    .iter()
+    .map(|k| causes[*k].as_u64().unwrap())
+    .sum();
+    assert!(
+        count("loop") + classified < 5_000 && classified <= misses,
+        "{causes} vs {misses} misses, {} loops",
+        count("loop")
+    );
+    let keys: Vec<&str> = json["baselines"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b["key"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        keys,
+        [
+            "iceoryx2_ping_pong",
+            "iceoryx2_ping_pong_paced",
+            "unix_datagram_ping_pong"
+        ]
+    );
     for f in figures.iter().chain(json["baselines"].as_array().unwrap()) {
         let v: Vec<u64> = [
             "min_ns", "p50_ns", "p90_ns", "p99_ns", "p999_ns", "p9999_ns", "max_ns",

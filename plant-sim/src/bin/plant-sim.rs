@@ -53,7 +53,18 @@ struct Ports {
     /// Ground truth, ten times a second.
     truth: Pub<PlantTruth>,
     truth_every: u64,
-    wakers: Wakers,
+    /// Event-waiting peers in the loop (the controller): woken as the sensor goes out.
+    wake_in_loop: Wakers,
+    /// Event-waiting peers off the loop (the recorder): in real time woken only once the
+    /// drive is in, so that their notification (a system call) is not in the loop latency.
+    wake_after: Wakers,
+}
+
+impl Ports {
+    fn wake_all(&self) {
+        self.wake_in_loop.wake();
+        self.wake_after.wake();
+    }
 }
 
 /// Lockstep keeps the recorder within this many cycles (a quarter of its 4096-sample
@@ -87,12 +98,17 @@ fn run(args: &Args) -> anyhow::Result<()> {
         },
         truth: ports::publisher(&bus.topic::<PlantTruth>(Topic::Truth)?)?,
         truth_every: (common.rate_hz / 10.0).round().max(1.0) as u64,
-        wakers: Wakers::default(),
+        wake_in_loop: Wakers::default(),
+        wake_after: Wakers::default(),
     };
     for peer in [Role::Controller, Role::Recorder] {
         let on = peer != Role::Recorder || pipeline.record;
         if on && pipeline.process(peer).wait_for(pipeline.mode) == WaitStrategy::Event {
-            p.wakers.push(ports::notifier(&bus.wake(peer)?)?);
+            let n = ports::notifier(&bus.wake(peer)?)?;
+            match peer {
+                Role::Controller => p.wake_in_loop.push(n),
+                _ => p.wake_after.push(n),
+            }
         }
     }
     let wake = bus.wake(Role::Plant)?;
@@ -163,7 +179,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
         ..Sensor::default()
     };
     ports::send(&p.sensor, stop)?;
-    p.wakers.wake();
+    p.wake_all();
     outcome?;
     report.resonances_true_hz = plant.resonance_peaks_hz(args.truth_derivative);
     report.resonances_natural_hz = plant
@@ -241,7 +257,7 @@ fn lockstep(
         let mut s = sensor(k, &m, applied, 0);
         s.publish_ns = monotonic_ns();
         ports::send(&p.sensor, s)?;
-        p.wakers.wake();
+        p.wake_all();
         let mut stale = 0;
         match waiter.until(None, || drive_for(&p.drive, k, &mut stale))? {
             Waited::Got(d) => applied = d.drive,
@@ -335,7 +351,7 @@ fn realtime(
         }
         s.publish_ns = monotonic_ns();
         ports::send(&p.sensor, s)?;
-        p.wakers.wake();
+        p.wake_in_loop.wake();
         let deadline = scheduled + clock.deadline_ns;
         let mut stale = 0;
         let got = waiter.until(Some(deadline), || drive_for(&p.drive, k, &mut stale))?;
@@ -365,6 +381,7 @@ fn realtime(
                 return Ok(());
             }
         }
+        p.wake_after.wake();
         plant.step(applied);
         digest.push(applied);
         report.last_applied_drive = applied;
@@ -422,7 +439,7 @@ fn replay(
         s.wake_ns = monotonic_ns();
         s.publish_ns = monotonic_ns();
         ports::send(&p.sensor, s)?;
-        p.wakers.wake();
+        p.wake_all();
         let deadline = due + 50_000_000;
         let mut stale = 0;
         match waiter.until(Some(deadline), || drive_for(&p.drive, i as u64, &mut stale))? {

@@ -131,22 +131,103 @@ pub fn loop_series(r: &Recording) -> Vec<(u64, u64)> {
         .collect()
 }
 
-/// Deadline misses and the longest run of consecutive misses (HELD flags).
-pub fn misses(r: &Recording) -> (u64, u64) {
-    let mut total = 0;
-    let (mut run, mut longest) = (0u64, 0u64);
-    for s in r
+/// Why each deadline miss happened, from the timestamps of the missed cycle k (a miss is a
+/// cycle after which the plant went on without Drive(k)).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct MissCauses {
+    /// The plant itself woke after the deadline (the machine's wake-up latency).
+    pub plant_woke_late: u64,
+    /// Drive(k) is not in the recording: the controller skipped cycle k (it saw a newer
+    /// sensor first) or the recorder lost it.
+    pub no_drive: u64,
+    /// The controller published Drive(k) after the deadline.
+    pub controller_late: u64,
+    /// Drive(k) went out before the deadline but the plant did not see it in time (the
+    /// plant was preempted while it waited).
+    pub delivery_late: u64,
+}
+
+impl MissCauses {
+    /// All misses classified.
+    pub fn total(&self) -> u64 {
+        self.plant_woke_late + self.no_drive + self.controller_late + self.delivery_late
+    }
+}
+
+/// Classifies every miss; `deadline_ns` is the deadline after the scheduled wake-up.
+pub fn miss_causes(r: &Recording, deadline_ns: u64) -> MissCauses {
+    let sensors: Vec<_> = r
         .sensors
         .iter()
         .filter(|s| s.flags & protocol::flags::STOP == 0)
-    {
-        total = total.max(s.deadline_misses);
-        if s.flags & protocol::flags::HELD != 0 {
-            run += 1;
-            longest = longest.max(run);
-        } else {
-            run = 0;
+        .collect();
+    let drive_at: std::collections::HashMap<u64, u64> = r
+        .drives
+        .iter()
+        .filter(|d| d.flags & protocol::flags::STOP == 0)
+        .map(|d| (d.cycle, d.publish_ns))
+        .collect();
+    let mut c = MissCauses::default();
+    for w in sensors.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if b.cycle != a.cycle + 1 || b.drive_receive_ns > 0 || a.scheduled_ns == 0 {
+            continue;
+        }
+        let deadline = a.scheduled_ns + deadline_ns;
+        match drive_at.get(&a.cycle) {
+            _ if a.publish_ns >= deadline => c.plant_woke_late += 1,
+            None => c.no_drive += 1,
+            Some(&p) if p >= deadline => c.controller_late += 1,
+            Some(_) => c.delivery_late += 1,
         }
     }
-    (total, longest)
+    c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::{Drive, Sensor};
+
+    #[test]
+    fn each_kind_of_miss_is_named() {
+        let sensor = |cycle: u64, publish_ns: u64, drive_receive_ns: u64| Sensor {
+            cycle,
+            scheduled_ns: cycle * 100,
+            wake_ns: publish_ns,
+            publish_ns,
+            drive_receive_ns,
+            ..Sensor::default()
+        };
+        let drive = |cycle: u64, publish_ns: u64| Drive {
+            cycle,
+            publish_ns,
+            ..Drive::default()
+        };
+        // Deadline 80 ns after each scheduled wake-up (cycle k at 100 k).
+        let r = Recording {
+            // A miss in cycle k shows as Sensor(k + 1) without a drive receive time.
+            sensors: vec![
+                sensor(1, 101, 0), // k 1: Drive(1) published at 190 (late)
+                sensor(2, 285, 0), // k 2: the plant published at 285 (woke late)
+                sensor(3, 305, 0), // k 3: no Drive(3)
+                sensor(4, 405, 0), // k 4: Drive(4) at 410, not seen
+                sensor(5, 505, 0), // k 5: received (Sensor(6) has it)
+                sensor(6, 605, 560),
+            ],
+            drives: vec![drive(1, 190), drive(2, 290), drive(4, 410), drive(5, 510)],
+            ..Recording::default()
+        };
+        let c = miss_causes(&r, 80);
+        assert_eq!(
+            c,
+            MissCauses {
+                plant_woke_late: 1,
+                no_drive: 1,
+                controller_late: 1,
+                delivery_late: 1,
+            }
+        );
+        assert_eq!(c.total(), 4);
+    }
 }

@@ -1,7 +1,9 @@
 //! The floors: a ping-pong between two processes, pinned to CPUs 0 and 1 like the loop's
 //! plant and controller, through a bare iceoryx2 publish–subscribe pair (busy poll) and
 //! through a Unix datagram socket (blocking receive). The round trip is measured on the
-//! pinging side.
+//! pinging side. The iceoryx2 pair runs twice: back to back (the floor), and paced at the
+//! loop's rate with the plant's wake-up (sleep to `spin` before the start, then spin), which
+//! shows what a round trip costs when it starts from a sleeping core as the loop's does.
 
 use std::os::unix::net::UnixDatagram;
 use std::path::PathBuf;
@@ -37,8 +39,29 @@ impl Kind {
 pub struct Baseline {
     /// The transport.
     pub kind: Kind,
+    /// Round trips started at this rate (None: back to back), with the plant's wake-up.
+    pub pacing: Option<Pacing>,
     /// Round-trip times, ns.
     pub hist: Histogram<u64>,
+}
+
+impl Baseline {
+    /// Report name.
+    pub fn name(&self) -> &'static str {
+        match (self.kind, self.pacing) {
+            (Kind::Iceoryx2, Some(_)) => "iceoryx2_ping_pong_paced",
+            (k, _) => k.name(),
+        }
+    }
+}
+
+/// Round trips started at absolute times k·period, as the plant wakes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pacing {
+    /// Start-to-start period, ns.
+    pub period_ns: u64,
+    /// Sleep until this long before the start, then spin, ns.
+    pub spin_ns: u64,
 }
 
 const WARMUP: u64 = 1_000;
@@ -64,8 +87,9 @@ fn sockets(id: &str) -> (PathBuf, PathBuf) {
     )
 }
 
-/// Measures `n` round trips of `kind` against a peer process (`shaketable ping-peer`).
-pub fn ping_pong(kind: Kind, n: u64) -> anyhow::Result<Baseline> {
+/// Measures `n` round trips of `kind` against a peer process (`shaketable ping-peer`);
+/// `pacing` applies to iceoryx2 only.
+pub fn ping_pong(kind: Kind, n: u64, pacing: Option<Pacing>) -> anyhow::Result<Baseline> {
     let id = format!("pp{}-{}", std::process::id(), monotonic_ns() % 1_000_000);
     let exe = std::env::current_exe()?;
     let total = n + WARMUP;
@@ -95,7 +119,15 @@ pub fn ping_pong(kind: Kind, n: u64) -> anyhow::Result<Baseline> {
                 );
                 std::thread::sleep(Duration::from_millis(1));
             }
+            let start = monotonic_ns() + 1_000_000;
             for i in 0..total {
+                if let Some(pace) = pacing {
+                    let due = start + i * pace.period_ns;
+                    runtime::clock::sleep_until_ns(due.saturating_sub(pace.spin_ns));
+                    while monotonic_ns() < due {
+                        core::hint::spin_loop();
+                    }
+                }
                 let t = monotonic_ns();
                 tx.send_copy(i).map_err(|e| anyhow::anyhow!("{e:?}"))?;
                 loop {
@@ -140,7 +172,8 @@ pub fn ping_pong(kind: Kind, n: u64) -> anyhow::Result<Baseline> {
             let _ = std::fs::remove_file(&a);
         }
     }
-    Ok(Baseline { kind, hist })
+    let pacing = pacing.filter(|_| kind == Kind::Iceoryx2);
+    Ok(Baseline { kind, pacing, hist })
 }
 
 /// The two u64 services of a ping-pong, and the node that holds them.

@@ -1,7 +1,8 @@
 //! `shaketable latency`: the real process set in real time, measured per cycle from the
 //! timestamps its messages carry (read back from the run's recording), beside two
 //! baselines measured in the same run on the same cores: a bare iceoryx2 ping-pong between
-//! two processes (the floor) and a Unix datagram socket ping-pong.
+//! two processes (the floor), the same paced at the loop's rate, and a Unix datagram socket
+//! ping-pong.
 
 pub mod analyse;
 pub mod baseline;
@@ -23,9 +24,17 @@ pub fn measure(cfg: &RunConfig, out_dir: &Path, round_trips: u64) -> anyhow::Res
     std::fs::create_dir_all(out_dir)
         .with_context(|| format!("cannot create {}", out_dir.display()))?;
     let mut baselines = Vec::new();
-    for kind in [baseline::Kind::Iceoryx2, baseline::Kind::UnixDatagram] {
+    let paced = baseline::Pacing {
+        period_ns: (1e9 / cfg.rate_hz).round() as u64,
+        spin_ns: (cfg.pipeline.wake_spin_us * 1e3) as u64,
+    };
+    for (kind, pacing) in [
+        (baseline::Kind::Iceoryx2, None),
+        (baseline::Kind::Iceoryx2, Some(paced)),
+        (baseline::Kind::UnixDatagram, None),
+    ] {
         // On a thread of its own: its pinning must not pass to the processes started later.
-        let b = std::thread::spawn(move || baseline::ping_pong(kind, round_trips))
+        let b = std::thread::spawn(move || baseline::ping_pong(kind, round_trips, pacing))
             .join()
             .map_err(|_| anyhow::anyhow!("the baseline thread panicked"))??;
         baselines.push(b);
@@ -58,7 +67,10 @@ pub fn measure(cfg: &RunConfig, out_dir: &Path, round_trips: u64) -> anyhow::Res
     let summary = summary?;
     let recording = crate::replay::load(&mcap)?;
     let figures = analyse::figures(&recording);
-    let report = LatencyReport::new(&cfg, &summary, figures, baselines);
+    let deadline_ns = (cfg.pipeline.deadline_fraction / cfg.rate_hz * 1e9).round() as u64;
+    let causes = analyse::miss_causes(&recording, deadline_ns);
+    let mut report = LatencyReport::new(&cfg, &summary, figures, baselines);
+    report.miss_causes = causes;
     report.write(out_dir)?;
     plot::png(
         &report,

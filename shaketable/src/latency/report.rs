@@ -82,6 +82,8 @@ pub struct LatencyReport {
     pub deadline_misses: u64,
     /// Longest run of consecutive misses.
     pub longest_miss_run: u64,
+    /// Why the misses seen in the recording happened.
+    pub miss_causes: super::analyse::MissCauses,
     /// The pipeline's figures.
     pub figures: Vec<Stats>,
     /// The baselines (round trips).
@@ -90,6 +92,8 @@ pub struct LatencyReport {
     pub loop_p50_over_floor_p50: f64,
     /// Loop latency p99 / iceoryx2 ping-pong round trip p99.
     pub loop_p99_over_floor_p99: f64,
+    /// Loop latency p50 / paced iceoryx2 ping-pong round trip p50.
+    pub loop_p50_over_paced_p50: f64,
     /// The real-time setup each process got.
     pub rt: Vec<(String, runtime::rt::RtReport)>,
     /// Kernel release.
@@ -123,10 +127,20 @@ impl LatencyReport {
             .collect();
         let baselines: Vec<Stats> = baselines
             .iter()
-            .map(|b| Stats::of(b.kind.name(), "round trip between two processes", &b.hist))
+            .map(|b| {
+                let what = if b.pacing.is_some() {
+                    "round trip between two processes, started at the loop rate from sleep"
+                } else {
+                    "round trip between two processes"
+                };
+                Stats::of(b.name(), what, &b.hist)
+            })
             .collect();
         let loop_fig = figures.iter().find(|f| f.key == "loop");
         let floor = baselines.iter().find(|b| b.key == "iceoryx2_ping_pong");
+        let paced = baselines
+            .iter()
+            .find(|b| b.key == "iceoryx2_ping_pong_paced");
         let ratio = |a: Option<u64>, b: Option<u64>| match (a, b) {
             (Some(a), Some(b)) if b > 0 => a as f64 / b as f64,
             _ => f64::NAN,
@@ -158,8 +172,10 @@ impl LatencyReport {
             controller_wait: format!("{:?}", cfg.pipeline.controller.wait).to_lowercase(),
             deadline_misses: s.deadline_misses,
             longest_miss_run: p.longest_miss_run,
+            miss_causes: Default::default(),
             loop_p50_over_floor_p50: ratio(loop_fig.map(|f| f.p50_ns), floor.map(|f| f.p50_ns)),
             loop_p99_over_floor_p99: ratio(loop_fig.map(|f| f.p99_ns), floor.map(|f| f.p99_ns)),
+            loop_p50_over_paced_p50: ratio(loop_fig.map(|f| f.p50_ns), paced.map(|f| f.p50_ns)),
             figures,
             baselines,
             rt: p.rt,
@@ -180,6 +196,14 @@ impl LatencyReport {
             self.deadline_misses,
             self.longest_miss_run
         );
+        let c = &self.miss_causes;
+        if c.total() > 0 {
+            let _ = writeln!(
+                t,
+                "misses by cause: plant woke after the deadline {}, controller skipped the cycle {}, drive published late {}, drive on time but seen late {}",
+                c.plant_woke_late, c.no_drive, c.controller_late, c.delivery_late
+            );
+        }
         let _ = writeln!(
             t,
             "{:<26} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}   (µs)",
@@ -203,8 +227,12 @@ impl LatencyReport {
         }
         let _ = writeln!(
             t,
-            "loop / iceoryx2 floor: p50 {:.2}x, p99 {:.2}x | kernel {} | CPU {}",
-            self.loop_p50_over_floor_p50, self.loop_p99_over_floor_p99, self.kernel, self.cpu
+            "loop / iceoryx2 floor: p50 {:.2}x, p99 {:.2}x | loop / paced floor: p50 {:.2}x | kernel {} | CPU {}",
+            self.loop_p50_over_floor_p50,
+            self.loop_p99_over_floor_p99,
+            self.loop_p50_over_paced_p50,
+            self.kernel,
+            self.cpu
         );
         for (who, rt) in &self.rt {
             let _ = writeln!(
