@@ -84,6 +84,7 @@ fn a_short_latency_run_writes_a_consistent_report() {
         [
             "iceoryx2_ping_pong",
             "iceoryx2_ping_pong_paced",
+            "iceoryx2_ping_pong_paced_3_subscribers",
             "unix_datagram_ping_pong"
         ]
     );

@@ -1,9 +1,11 @@
 //! The floors: a ping-pong between two processes, pinned to CPUs 0 and 1 like the loop's
 //! plant and controller, through a bare iceoryx2 publish–subscribe pair (busy poll) and
 //! through a Unix datagram socket (blocking receive). The round trip is measured on the
-//! pinging side. The iceoryx2 pair runs twice: back to back (the floor), and paced at the
-//! loop's rate with the plant's wake-up (sleep to `spin` before the start, then spin), which
-//! shows what a round trip costs when it starts from a sleeping core as the loop's does.
+//! pinging side. The iceoryx2 pair runs three times: back to back (the floor); paced at the
+//! loop's rate with the plant's wake-up (sleep to `spin` before the start, then spin), as
+//! the loop's round trip starts; and paced with two more (idle) subscribers on each of its
+//! services, as the loop's Sensor and Drive each have three (controller or plant, detector,
+//! recorder). The last is the loop's shape without its computation.
 
 use std::os::unix::net::UnixDatagram;
 use std::path::PathBuf;
@@ -41,6 +43,8 @@ pub struct Baseline {
     pub kind: Kind,
     /// Round trips started at this rate (None: back to back), with the plant's wake-up.
     pub pacing: Option<Pacing>,
+    /// Idle subscribers added to each service (iceoryx2 only).
+    pub extra_subscribers: usize,
     /// Round-trip times, ns.
     pub hist: Histogram<u64>,
 }
@@ -48,9 +52,11 @@ pub struct Baseline {
 impl Baseline {
     /// Report name.
     pub fn name(&self) -> &'static str {
-        match (self.kind, self.pacing) {
-            (Kind::Iceoryx2, Some(_)) => "iceoryx2_ping_pong_paced",
-            (k, _) => k.name(),
+        match (self.kind, self.pacing, self.extra_subscribers) {
+            (Kind::Iceoryx2, None, 0) => "iceoryx2_ping_pong",
+            (Kind::Iceoryx2, Some(_), 0) => "iceoryx2_ping_pong_paced",
+            (Kind::Iceoryx2, _, _) => "iceoryx2_ping_pong_paced_3_subscribers",
+            (k, _, _) => k.name(),
         }
     }
 }
@@ -88,8 +94,13 @@ fn sockets(id: &str) -> (PathBuf, PathBuf) {
 }
 
 /// Measures `n` round trips of `kind` against a peer process (`shaketable ping-peer`);
-/// `pacing` applies to iceoryx2 only.
-pub fn ping_pong(kind: Kind, n: u64, pacing: Option<Pacing>) -> anyhow::Result<Baseline> {
+/// `pacing` and `extra_subscribers` apply to iceoryx2 only.
+pub fn ping_pong(
+    kind: Kind,
+    n: u64,
+    pacing: Option<Pacing>,
+    extra_subscribers: usize,
+) -> anyhow::Result<Baseline> {
     let id = format!("pp{}-{}", std::process::id(), monotonic_ns() % 1_000_000);
     let exe = std::env::current_exe()?;
     let total = n + WARMUP;
@@ -106,6 +117,18 @@ pub fn ping_pong(kind: Kind, n: u64, pacing: Option<Pacing>) -> anyhow::Result<B
                 .subscriber_builder()
                 .create()
                 .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            // Idle: never read (their queues overflow, the publisher reclaims the oldest).
+            let mut idle = Vec::with_capacity(2 * extra_subscribers);
+            for _ in 0..extra_subscribers {
+                for service in [&ping, &pong] {
+                    idle.push(
+                        service
+                            .subscriber_builder()
+                            .create()
+                            .map_err(|e| anyhow::anyhow!("{e:?}"))?,
+                    );
+                }
+            }
             let mut peer = spawn_peer(&exe, kind, &id, total)?;
             pin(0);
             // The peer is connected when it has subscribed.
@@ -172,8 +195,13 @@ pub fn ping_pong(kind: Kind, n: u64, pacing: Option<Pacing>) -> anyhow::Result<B
             let _ = std::fs::remove_file(&a);
         }
     }
-    let pacing = pacing.filter(|_| kind == Kind::Iceoryx2);
-    Ok(Baseline { kind, pacing, hist })
+    let ipc = kind == Kind::Iceoryx2;
+    Ok(Baseline {
+        kind,
+        pacing: pacing.filter(|_| ipc),
+        extra_subscribers: if ipc { extra_subscribers } else { 0 },
+        hist,
+    })
 }
 
 /// The two u64 services of a ping-pong, and the node that holds them.

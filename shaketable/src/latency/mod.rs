@@ -1,8 +1,8 @@
 //! `shaketable latency`: the real process set in real time, measured per cycle from the
 //! timestamps its messages carry (read back from the run's recording), beside two
 //! baselines measured in the same run on the same cores: a bare iceoryx2 ping-pong between
-//! two processes (the floor), the same paced at the loop's rate, and a Unix datagram socket
-//! ping-pong.
+//! two processes (the floor), the same paced at the loop's rate, paced with the loop's three
+//! subscribers per service, and a Unix datagram socket ping-pong.
 
 pub mod analyse;
 pub mod baseline;
@@ -28,13 +28,14 @@ pub fn measure(cfg: &RunConfig, out_dir: &Path, round_trips: u64) -> anyhow::Res
         period_ns: (1e9 / cfg.rate_hz).round() as u64,
         spin_ns: (cfg.pipeline.wake_spin_us * 1e3) as u64,
     };
-    for (kind, pacing) in [
-        (baseline::Kind::Iceoryx2, None),
-        (baseline::Kind::Iceoryx2, Some(paced)),
-        (baseline::Kind::UnixDatagram, None),
+    for (kind, pacing, extra) in [
+        (baseline::Kind::Iceoryx2, None, 0),
+        (baseline::Kind::Iceoryx2, Some(paced), 0),
+        (baseline::Kind::Iceoryx2, Some(paced), 2),
+        (baseline::Kind::UnixDatagram, None, 0),
     ] {
         // On a thread of its own: its pinning must not pass to the processes started later.
-        let b = std::thread::spawn(move || baseline::ping_pong(kind, round_trips, pacing))
+        let b = std::thread::spawn(move || baseline::ping_pong(kind, round_trips, pacing, extra))
             .join()
             .map_err(|_| anyhow::anyhow!("the baseline thread panicked"))??;
         baselines.push(b);

@@ -78,6 +78,8 @@ pub struct LatencyReport {
     pub cycles: u64,
     /// The controller's wait strategy.
     pub controller_wait: String,
+    /// The plant's wait strategy (for the drive).
+    pub plant_wait: String,
     /// Deadline misses.
     pub deadline_misses: u64,
     /// Longest run of consecutive misses.
@@ -94,6 +96,8 @@ pub struct LatencyReport {
     pub loop_p99_over_floor_p99: f64,
     /// Loop latency p50 / paced iceoryx2 ping-pong round trip p50.
     pub loop_p50_over_paced_p50: f64,
+    /// Loop latency p50 / paced three-subscriber iceoryx2 ping-pong round trip p50.
+    pub loop_p50_over_loop_shaped_p50: f64,
     /// The real-time setup each process got.
     pub rt: Vec<(String, runtime::rt::RtReport)>,
     /// Kernel release.
@@ -128,10 +132,12 @@ impl LatencyReport {
         let baselines: Vec<Stats> = baselines
             .iter()
             .map(|b| {
-                let what = if b.pacing.is_some() {
-                    "round trip between two processes, started at the loop rate from sleep"
-                } else {
-                    "round trip between two processes"
+                let what = match (b.pacing.is_some(), b.extra_subscribers) {
+                    (false, _) => "round trip between two processes",
+                    (true, 0) => {
+                        "round trip between two processes, started at the loop rate from sleep"
+                    }
+                    (true, _) => "the same, with the loop's three subscribers on each service",
                 };
                 Stats::of(b.name(), what, &b.hist)
             })
@@ -141,6 +147,9 @@ impl LatencyReport {
         let paced = baselines
             .iter()
             .find(|b| b.key == "iceoryx2_ping_pong_paced");
+        let shaped = baselines
+            .iter()
+            .find(|b| b.key == "iceoryx2_ping_pong_paced_3_subscribers");
         let ratio = |a: Option<u64>, b: Option<u64>| match (a, b) {
             (Some(a), Some(b)) if b > 0 => a as f64 / b as f64,
             _ => f64::NAN,
@@ -170,12 +179,17 @@ impl LatencyReport {
             rate_hz: cfg.rate_hz,
             cycles: s.cycles,
             controller_wait: format!("{:?}", cfg.pipeline.controller.wait).to_lowercase(),
+            plant_wait: format!("{:?}", cfg.pipeline.plant.wait).to_lowercase(),
             deadline_misses: s.deadline_misses,
             longest_miss_run: p.longest_miss_run,
             miss_causes: Default::default(),
             loop_p50_over_floor_p50: ratio(loop_fig.map(|f| f.p50_ns), floor.map(|f| f.p50_ns)),
             loop_p99_over_floor_p99: ratio(loop_fig.map(|f| f.p99_ns), floor.map(|f| f.p99_ns)),
             loop_p50_over_paced_p50: ratio(loop_fig.map(|f| f.p50_ns), paced.map(|f| f.p50_ns)),
+            loop_p50_over_loop_shaped_p50: ratio(
+                loop_fig.map(|f| f.p50_ns),
+                shaped.map(|f| f.p50_ns),
+            ),
             figures,
             baselines,
             rt: p.rt,
@@ -189,10 +203,11 @@ impl LatencyReport {
     /// The table.
     pub fn table(&self) -> String {
         let mut t = format!(
-            "latency at {} Hz, {} cycles, controller wait {} | deadline misses {} (longest run {})\n",
+            "latency at {} Hz, {} cycles, wait: controller {}, plant {} | deadline misses {} (longest run {})\n",
             self.rate_hz,
             self.cycles,
             self.controller_wait,
+            self.plant_wait,
             self.deadline_misses,
             self.longest_miss_run
         );
@@ -206,14 +221,14 @@ impl LatencyReport {
         }
         let _ = writeln!(
             t,
-            "{:<26} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}   (µs)",
+            "{:<38} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}   (µs)",
             "figure", "count", "min", "p50", "p90", "p99", "p99.9", "p99.99", "max"
         );
         let us = |v: u64| format!("{:.2}", v as f64 * 1e-3);
         for f in self.figures.iter().chain(&self.baselines) {
             let _ = writeln!(
                 t,
-                "{:<26} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
+                "{:<38} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
                 f.key,
                 f.count,
                 us(f.min_ns),
@@ -227,10 +242,11 @@ impl LatencyReport {
         }
         let _ = writeln!(
             t,
-            "loop / iceoryx2 floor: p50 {:.2}x, p99 {:.2}x | loop / paced floor: p50 {:.2}x | kernel {} | CPU {}",
+            "loop / iceoryx2 floor: p50 {:.2}x, p99 {:.2}x | p50 / paced: {:.2}x | p50 / paced with 3 subscribers: {:.2}x | kernel {} | CPU {}",
             self.loop_p50_over_floor_p50,
             self.loop_p99_over_floor_p99,
             self.loop_p50_over_paced_p50,
+            self.loop_p50_over_loop_shaped_p50,
             self.kernel,
             self.cpu
         );
