@@ -1,7 +1,9 @@
 //! `recorder`: subscribes to every service of the run and writes one MCAP file.
 //!
-//! Receiving (this thread) and writing (its own thread, pinned to the recorder's CPU, zstd
-//! inline) are joined by a bounded crossbeam channel. In real time nothing waits on the
+//! Receiving (this thread) and writing (its own thread, zstd inline), both pinned to the
+//! recorder's CPU — by default the plant's CPU 0, which leaves CPU 1 to the spinning
+//! controller alone (unpinned, the receive thread also ran on CPU 1: 1 482–1 738 misses in
+//! 10⁵ cycles against 731–993 pinned) — are joined by a bounded crossbeam channel. In real time nothing waits on the
 //! recorder: a full iceoryx2 buffer drops its oldest sample and a full channel drops the
 //! message, and both are counted as gaps (in the file and the report). In lockstep the
 //! plant waits for the recorder's progress, so the recording is complete.
@@ -106,14 +108,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
             None
         }
     };
-    let rt = rt::apply(
-        "recorder",
-        &runtime::ProcessConfig {
-            cpu: None,
-            ..me.clone()
-        },
-        pipeline.mode,
-    );
+    let rt = rt::apply("recorder", &me, pipeline.mode);
 
     let mut counts = [StreamCount::default(); Topic::ALL.len()];
     let mut dropped = 0u64;
