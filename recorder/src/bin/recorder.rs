@@ -108,7 +108,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
             None
         }
     };
-    let rt = rt::apply("recorder", &me, pipeline.mode);
+    let rt = rt::apply("recorder", me, pipeline.mode);
 
     let mut counts = [StreamCount::default(); Topic::ALL.len()];
     let mut dropped = 0u64;
