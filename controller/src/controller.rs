@@ -50,8 +50,11 @@ pub struct ControllerConfig {
     pub tvc: TvcConfig,
     /// Apply the detector's notch sets (false: the loop without adaptive notches).
     pub notches_enabled: bool,
-    /// A section is accepted only with every pole radius ≤ 1 − this margin.
-    pub notch_pole_margin: f64,
+    /// A section is accepted only if each of its poles decays at least this fast, 1/s: pole
+    /// radius ≤ exp(−σ T). A rate-independent margin (10 /s is a radius margin of 1e-3 at
+    /// 10 kHz and 5e-4 at 20 kHz); an eq 34 notch of width ξ at f decays at ≈ ξ·2πf
+    /// (19.6 /s for ξ 0.08 at 39 Hz). A fixed radius margin rejected that notch at 20 kHz.
+    pub notch_min_pole_decay_per_s: f64,
     /// Advance the feedforward by the notch cascade's low-frequency delay.
     pub compensate_notch_delay: bool,
     /// Drive limit, normalised valve command (≤ 1).
@@ -69,7 +72,7 @@ impl Default for ControllerConfig {
             input_filter: InputFilterConfig::default(),
             tvc: TvcConfig::default(),
             notches_enabled: true,
-            notch_pole_margin: 1e-3,
+            notch_min_pole_decay_per_s: 10.0,
             compensate_notch_delay: true,
             drive_limit: 1.0,
             max_acceleration_m_s2: 200.0,
@@ -107,10 +110,10 @@ impl ControllerConfig {
             1e4,
         )?;
         check(
-            "controller.notch_pole_margin",
-            self.notch_pole_margin,
+            "controller.notch_min_pole_decay_per_s",
+            self.notch_min_pole_decay_per_s,
             0.0,
-            0.5,
+            1e5,
         )?;
         check("controller.drive_limit", self.drive_limit, 0.0, 1.0)?;
         check(
@@ -199,7 +202,7 @@ impl Controller {
             reference,
             input_filter: InputFilter::new(&cfg.input_filter, period_s),
             velocity: VelocityBlend::new(cfg.tvc.velocity_crossover_hz, period_s),
-            notches: NotchCascade::new(cfg.notch_pole_margin),
+            notches: NotchCascade::new(1.0 - (-cfg.notch_min_pole_decay_per_s * period_s).exp()),
             excitation: ExcitationSynth::new(period_s),
             safe_stop: false,
             cfg: cfg.clone(),

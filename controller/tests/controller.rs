@@ -11,17 +11,10 @@ use std::f64::consts::TAU;
 
 const T: f64 = 1e-4;
 
-/// Eq 22 written out here (the controller only runs coefficients, it does not design them).
+/// Eq 22 written out here at 10 kHz (the controller only runs coefficients, it does not
+/// design them).
 fn notch(f_hz: f64, xi: f64, a: f64) -> BiquadCoeffs {
-    let o = (std::f64::consts::PI * f_hz * T).tan();
-    let d = 1.0 + 2.0 * xi * o + o * o;
-    BiquadCoeffs {
-        alpha2: (1.0 + 2.0 * xi * a * o + o * o) / d,
-        alpha1: 2.0 * (o * o - 1.0) / d,
-        alpha0: (1.0 - 2.0 * xi * a * o + o * o) / d,
-        beta1: 2.0 * (o * o - 1.0) / d,
-        beta0: (1.0 - 2.0 * xi * o + o * o) / d,
-    }
+    notch_at(f_hz, xi, a, T)
 }
 
 fn set(centres: &[f64], effective_cycle: u64) -> NotchSet {
@@ -187,4 +180,56 @@ fn df1_state_is_the_signal_history() {
         assert_eq!(st.process(&BiquadCoeffs::IDENTITY, x), x);
     }
     assert_eq!(st.last_output(), 3.0);
+}
+
+/// Eq 22 at sample period `t_s`.
+fn notch_at(f_hz: f64, xi: f64, a: f64, t_s: f64) -> BiquadCoeffs {
+    let o = (std::f64::consts::PI * f_hz * t_s).tan();
+    let d = 1.0 + 2.0 * xi * o + o * o;
+    BiquadCoeffs {
+        alpha2: (1.0 + 2.0 * xi * a * o + o * o) / d,
+        alpha1: 2.0 * (o * o - 1.0) / d,
+        alpha0: (1.0 - 2.0 * xi * a * o + o * o) / d,
+        beta1: 2.0 * (o * o - 1.0) / d,
+        beta0: (1.0 - 2.0 * xi * o + o * o) / d,
+    }
+}
+
+#[test]
+fn the_stability_margin_is_a_decay_rate_so_the_default_notch_passes_at_any_loop_rate() {
+    // The paper's 39 Hz mode, default width ξ 0.08 and depth 0.02: its poles decay at
+    // -ln(r)/T ≈ 19.6 /s whatever the rate, above the default 10 /s. (A radius margin of
+    // 1e-3 rejected it at 20 kHz, where r = 0.99902.)
+    let cfg = ControllerConfig {
+        reference: ReferenceKind::None,
+        ..ControllerConfig::default()
+    };
+    for rate_hz in [1_000.0, 10_000.0, 20_000.0, 50_000.0] {
+        let t = 1.0 / rate_hz;
+        let section = notch_at(39.0, 0.08, 0.02, t);
+        let decay_per_s = -section.pole_radius().ln() / t;
+        assert!(
+            (decay_per_s - 19.6).abs() < 0.3,
+            "{rate_hz} Hz: {decay_per_s}"
+        );
+        let mut c = Controller::new(&cfg, t, None).unwrap();
+        let mut s = NotchSet {
+            count: 1,
+            ..NotchSet::default()
+        };
+        s.sections[0] = section;
+        assert_eq!(c.propose_notches(&s), Ok(()), "{rate_hz} Hz");
+        // A section decaying at 5 /s is refused at every rate.
+        let r: f64 = (-5.0 * t).exp();
+        s.sections[0] = BiquadCoeffs {
+            beta1: -2.0 * r * (TAU * 39.0 * t).cos(),
+            beta0: r * r,
+            ..section
+        };
+        assert_eq!(
+            c.propose_notches(&s),
+            Err(Rejection::Unstable),
+            "{rate_hz} Hz"
+        );
+    }
 }

@@ -230,3 +230,18 @@ fn sim_is_deterministic_and_counts_notch_sets() {
     assert!(a.notch_sets_applied >= 2, "{a:?}");
     assert_eq!(a.notch_sets_rejected, 0);
 }
+
+#[test]
+fn every_notch_set_is_applied_at_1_10_and_20_khz() {
+    // The stability margin is a decay rate, not a radius: a radius margin of 1e-3 rejected
+    // the default 39 Hz notch at 20 kHz (applied 1, rejected 2 in the default run).
+    for rate_hz in [1_000.0, 10_000.0, 20_000.0] {
+        let mut cfg = identification("paper-eq35", 3.0);
+        cfg.rate_hz = rate_hz;
+        let mut s = Simulation::new(&cfg).unwrap();
+        s.run(cfg.cycles(), |_| {});
+        let sum = s.summary();
+        assert!(sum.notch_sets_applied >= 2, "{rate_hz} Hz: {sum:?}");
+        assert_eq!(sum.notch_sets_rejected, 0, "{rate_hz} Hz: {sum:?}");
+    }
+}
