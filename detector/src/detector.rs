@@ -399,7 +399,7 @@ impl Detector {
             for (o, c) in others.iter_mut().zip(rest) {
                 *o = *c;
             }
-            self.trackers[i].set_cascade(&others[..n - 1], period);
+            self.trackers[i].set_cascade(&others[..n.saturating_sub(1)], period);
         }
     }
 
