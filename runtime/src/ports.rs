@@ -14,6 +14,9 @@ use protocol::services::{Role, Topic, topic_service, wake_service};
 
 /// A publisher of `T`.
 pub type Pub<T> = iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>;
+/// A loaned, not yet written sample of `T`: taken before a deadline, written and sent after.
+pub type Loan<T> =
+    iceoryx2::sample_mut_uninit::SampleMutUninit<ipc::Service, core::mem::MaybeUninit<T>, ()>;
 /// A subscriber of `T`.
 pub type Sub<T> = iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>;
 /// A publish–subscribe service of `T`.
@@ -160,9 +163,20 @@ pub fn subscriber<T: Debug + ZeroCopySend + 'static>(
 /// Publishes a copy of `value` (a fixed-size copy into the loaned shared-memory sample).
 #[inline]
 pub fn send<T: Debug + ZeroCopySend + Copy + 'static>(p: &Pub<T>, value: T) -> anyhow::Result<()> {
-    let sample = p
-        .loan_uninit()
-        .map_err(|e| anyhow::anyhow!("loan failed: {e:?}"))?;
+    send_loaned(loan(p)?, value)
+}
+
+/// Loans a sample to write later (the loan's cost then falls before the deadline).
+pub fn loan<T: Debug + ZeroCopySend + Copy + 'static>(p: &Pub<T>) -> anyhow::Result<Loan<T>> {
+    p.loan_uninit()
+        .map_err(|e| anyhow::anyhow!("loan failed: {e:?}"))
+}
+
+/// Writes `value` into a loaned sample and sends it.
+pub fn send_loaned<T: Debug + ZeroCopySend + Copy + 'static>(
+    sample: Loan<T>,
+    value: T,
+) -> anyhow::Result<()> {
     sample
         .write_payload(value)
         .send()

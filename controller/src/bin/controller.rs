@@ -105,6 +105,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut t = Totals::default();
     let lockstep = pipeline.mode == Mode::Lockstep;
     loop {
+        // The Drive sample is taken while waiting, not between the sensor and the send.
+        let slot = ports::loan(&p.drive)?;
         let got = waiter.until(None, || {
             if lockstep {
                 ports::next(&p.sensor)
@@ -124,7 +126,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 flags: flags::STOP,
                 ..Drive::default()
             };
-            ports::send(&p.drive, stop)?;
+            ports::send_loaned(slot, stop)?;
             p.wakers.wake();
             break;
         }
@@ -165,7 +167,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
             tvc: out.tvc,
             acceleration_m_s2: s.acceleration_m_s2,
         };
-        ports::send(&p.drive, d)?;
+        ports::send_loaned(slot, d)?;
         p.wakers.wake();
         t.digest.push(out.drive);
         if k >= report_from {

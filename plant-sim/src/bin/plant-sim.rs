@@ -331,6 +331,8 @@ fn realtime(
             return Ok(());
         }
         let scheduled = clock.scheduled(k);
+        // The shared-memory sample is taken before the wake-up, not between sample and send.
+        let slot = ports::loan(&p.sensor)?;
         sleep_until_ns(scheduled.saturating_sub(clock.spin_ns));
         while monotonic_ns() < scheduled {
             core::hint::spin_loop();
@@ -350,7 +352,7 @@ fn realtime(
             s.flags |= flags::RAMP_DOWN;
         }
         s.publish_ns = monotonic_ns();
-        ports::send(&p.sensor, s)?;
+        ports::send_loaned(slot, s)?;
         p.wake_in_loop.wake();
         let deadline = scheduled + clock.deadline_ns;
         let mut stale = 0;
