@@ -79,6 +79,16 @@ pub fn shaketable(args: &[&str], timeout_s: u64) -> Output {
     wait_output(child, timeout_s)
 }
 
+/// Asserts that a launcher run exited 0, showing its stderr if it did not.
+#[track_caller]
+pub fn assert_ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 /// Waits for `child` up to `timeout_s` (then kills it and panics).
 pub fn wait_output(mut child: Child, timeout_s: u64) -> Output {
     let t0 = Instant::now();

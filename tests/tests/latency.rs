@@ -28,11 +28,7 @@ fn a_short_latency_run_writes_a_consistent_report() {
         ],
         600,
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(
         table.contains("wake_jitter") && table.contains("iceoryx2_ping_pong"),

@@ -53,21 +53,13 @@ fn lockstep_100k_cycles_equal_the_reference_simulation_bit_for_bit() {
         ],
         600,
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let sim = summary(&sim_json);
     let mut digests = Vec::new();
     for i in 0..2 {
         let test = format!("lockstep{i}");
         let out = run(&dir, &test, &config, &[]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_ok(&out);
         let s = summary(&dir.join(format!("{test}.json")));
         assert_eq!(s.mode, "lockstep");
         assert_eq!(s.cycles, 100_000);
@@ -107,11 +99,7 @@ fn realtime_run_identifies_the_resonances_through_the_processes() {
     cfg.pipeline.controller.wait = runtime::WaitStrategy::Yield;
     let config = write_config(&dir, &cfg);
     let out = run(&dir, "realtime", &config, &[]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let s = summary(&dir.join("realtime.json"));
     assert_eq!(s.mode, "realtime");
     assert_eq!(s.cycles, 12_000);
@@ -215,11 +203,7 @@ fn sigterm_stops_cleanly_and_the_summary_is_still_written() {
     std::thread::sleep(std::time::Duration::from_millis(1500));
     kill(child.id() as i32, libc::SIGTERM);
     let out = wait_output(child, 60);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("drive digest"), "{stdout}");
     let s = summary(&json);
@@ -267,11 +251,7 @@ fn a_sigkilled_run_leaves_nothing_that_blocks_the_next_one() {
         ],
         300,
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
 }
 
 #[test]
@@ -310,11 +290,7 @@ fn two_runs_at_once_do_not_see_each_other() {
             let dir = dir.clone();
             std::thread::spawn(move || {
                 let out = run(&dir, t, &c, &[]);
-                assert!(
-                    out.status.success(),
-                    "{}",
-                    String::from_utf8_lossy(&out.stderr)
-                );
+                assert_ok(&out);
                 summary(&dir.join(format!("{t}.json"))).drive_digest
             })
         })

@@ -46,11 +46,7 @@ fn record(test: &str, cycles: u64) -> (PathBuf, PathBuf) {
         ],
         600,
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     (mcap, json)
 }
 
@@ -94,11 +90,7 @@ fn info_and_verify_on_a_lockstep_recording_and_a_tampered_copy() {
         "{text}"
     );
     let out = shaketable(&["replay", mcap.to_str().unwrap(), "--verify"], 300);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     assert!(String::from_utf8_lossy(&out.stdout).contains("20000 cycles"));
 
     // The same file with the drive of cycle 12 345 changed by one ulp.
@@ -201,11 +193,7 @@ fn a_realtime_recording_republished_drives_a_live_controller_and_detector() {
         ],
         300,
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let recorded = recorder::reader::read(&std::fs::read(&mcap).unwrap()).unwrap();
     let n = recorded.sensors.iter().filter(|s| s.flags & 1 == 0).count() as u64;
     assert_eq!(n, 4_000, "a real-time recording at 2 kHz for 2 s");
@@ -222,11 +210,7 @@ fn a_realtime_recording_republished_drives_a_live_controller_and_detector() {
         ],
         300,
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let s = summary(&json);
     // Every recorded sample went out and the live controller answered it.
     assert_eq!(s.cycles, n);

@@ -109,25 +109,12 @@ pub fn ping_pong(
     match kind {
         Kind::Iceoryx2 => {
             let (_node, ping, pong) = open_pair(&id)?;
-            let tx = ping
-                .publisher_builder()
-                .create()
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            let rx = pong
-                .subscriber_builder()
-                .create()
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let (tx, rx) = (publisher(&ping)?, subscriber(&pong)?);
             // Idle: never read (their queues overflow, the publisher reclaims the oldest).
             let mut idle = Vec::with_capacity(2 * extra_subscribers);
             for _ in 0..extra_subscribers {
-                for service in [&ping, &pong] {
-                    idle.push(
-                        service
-                            .subscriber_builder()
-                            .create()
-                            .map_err(|e| anyhow::anyhow!("{e:?}"))?,
-                    );
-                }
+                idle.push(subscriber(&ping)?);
+                idle.push(subscriber(&pong)?);
             }
             let mut peer = spawn_peer(&exe, kind, &id, total)?;
             pin(0);
@@ -205,11 +192,7 @@ pub fn ping_pong(
 }
 
 /// The two u64 services of a ping-pong, and the node that holds them.
-type PingPong = (
-    Node<ipc::Service>,
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, u64, ()>,
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, u64, ()>,
-);
+type PingPong = (Node<ipc::Service>, U64Service, U64Service);
 
 fn open_pair(id: &str) -> anyhow::Result<PingPong> {
     let e = |e: &dyn std::fmt::Debug| anyhow::anyhow!("{e:?}");
@@ -228,6 +211,26 @@ fn open_pair(id: &str) -> anyhow::Result<PingPong> {
     };
     let (ping, pong) = (open(ping)?, open(pong)?);
     Ok((node, ping, pong))
+}
+
+/// One side's u64 service of a ping-pong.
+type U64Service =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, u64, ()>;
+
+fn publisher(
+    s: &U64Service,
+) -> anyhow::Result<iceoryx2::port::publisher::Publisher<ipc::Service, u64, ()>> {
+    s.publisher_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("{e:?}"))
+}
+
+fn subscriber(
+    s: &U64Service,
+) -> anyhow::Result<iceoryx2::port::subscriber::Subscriber<ipc::Service, u64, ()>> {
+    s.subscriber_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("{e:?}"))
 }
 
 fn spawn_peer(
@@ -261,14 +264,7 @@ pub fn peer(kind: Kind, id: &str, n: u64) -> anyhow::Result<()> {
     match kind {
         Kind::Iceoryx2 => {
             let (_node, ping, pong) = open_pair(id)?;
-            let rx = ping
-                .subscriber_builder()
-                .create()
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            let tx = pong
-                .publisher_builder()
-                .create()
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let (rx, tx) = (subscriber(&ping)?, publisher(&pong)?);
             let mut answered = 0;
             let t0 = monotonic_ns();
             while answered < n {
