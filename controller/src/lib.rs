@@ -11,7 +11,8 @@
 //!
 //! Plain structs, configuration apart from state, no I/O and no allocation per cycle.
 
-pub mod biquad;
+/// The biquad section (from the shared DSP crate).
+pub use dsp::biquad;
 pub mod controller;
 pub mod excitation;
 pub mod input_filter;

@@ -4,8 +4,8 @@
 
 use std::hint::black_box;
 
-use controller::biquad::Df1State;
 use criterion::{Criterion, criterion_group, criterion_main};
+use dsp::biquad::Df1State;
 use shaketable_detector::design::bandpass;
 use shaketable_detector::tracker::ModeConfig;
 use shaketable_detector::{Detector, DetectorConfig, DetectorInput};

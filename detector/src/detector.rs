@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::design::{NotchDesign, notch_eq34};
 use crate::fir_lms::hz_to_lambda;
 use crate::tracker::{ModeConfig, Tracker, TrackerSettings};
+pub use crate::weighting::{InputWeighting, Weighting};
 
 /// A configuration the detector cannot run with; names the field.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -23,81 +24,6 @@ pub struct DetectorConfigError {
     pub field: String,
     /// What is wrong.
     pub reason: String,
-}
-
-/// Which motion the trackers look at: the acceleration is weighted by (ω_ref/jω)ⁿ so that
-/// the peaks they find are those of the table's displacement (n = 2) or velocity (n = 1)
-/// response — the shape the tracking loop sees (eq 35's TVC tracks displacement; the
-/// valve-controlled actuator integrates its drive into velocity).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum InputWeighting {
-    /// The measured acceleration as it is.
-    Acceleration,
-    /// One integration: velocity response peaks.
-    Velocity,
-    /// Two integrations: displacement response peaks.
-    Displacement,
-}
-
-impl InputWeighting {
-    /// n, the number of integrations; the plant's truth uses derivative order 2 − n.
-    pub fn integrations(self) -> i32 {
-        match self {
-            Self::Acceleration => 0,
-            Self::Velocity => 1,
-            Self::Displacement => 2,
-        }
-    }
-}
-
-/// Leaky integrators that realise the weighting: one-pole low-passes at 5 Hz scaled so that
-/// each is about ω_ref/jω (ω_ref = 2π·50 Hz) in the band. The pole is high enough that the
-/// start-up transient dies in 0.1 s; the trackers divide out the exact difference between
-/// this filter and the ideal (ω_ref/ω)ⁿ at each tone ([`Weighting::power_correction`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Weighting {
-    n: usize,
-    k: f64,
-    gain: f64,
-    period_s: f64,
-    y: [f64; 2],
-}
-
-const WEIGHT_POLE_HZ: f64 = 5.0;
-const WEIGHT_REF_HZ: f64 = 50.0;
-
-impl Weighting {
-    /// The weighting `w` at `period_s`.
-    pub fn new(w: InputWeighting, period_s: f64) -> Self {
-        let k = 1.0 - (-core::f64::consts::TAU * WEIGHT_POLE_HZ * period_s).exp();
-        Self {
-            n: w.integrations() as usize,
-            k,
-            gain: WEIGHT_REF_HZ / WEIGHT_POLE_HZ,
-            period_s,
-            y: [0.0; 2],
-        }
-    }
-
-    /// |ideal|² / |actual|² at `f_hz`, ideal = (ω_ref/ω)ⁿ, actual = (g k/(1 − (1−k)z⁻¹))ⁿ.
-    pub fn power_correction(&self, f_hz: f64) -> f64 {
-        let w = core::f64::consts::TAU * f_hz * self.period_s;
-        let p = 1.0 - self.k;
-        let actual = (self.gain * self.k).powi(2) / (1.0 - 2.0 * p * w.cos() + p * p);
-        let ideal = (WEIGHT_REF_HZ / f_hz).powi(2);
-        (ideal / actual).powi(self.n as i32)
-    }
-
-    #[inline]
-    fn apply(&mut self, x: f64) -> f64 {
-        let mut v = x;
-        for y in self.y[..self.n].iter_mut() {
-            *y += self.k * (v - *y);
-            v = *y * self.gain;
-        }
-        v
-    }
 }
 
 /// `[detector]`.

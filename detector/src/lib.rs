@@ -5,9 +5,11 @@
 //! Plain structs, configuration apart from state, no I/O and no allocation per cycle.
 
 pub mod anf;
-pub mod design;
+/// The notch design of eqs 22 and 33–34 (from the shared DSP crate).
+pub use dsp::design;
 pub mod detector;
 pub mod fir_lms;
 pub mod tracker;
+pub mod weighting;
 
 pub use detector::{Detector, DetectorConfig, DetectorConfigError, DetectorInput, DetectorOutput};

@@ -13,7 +13,7 @@
 //! block starts with a settling time that is not measured (the plant's response to the new
 //! tones, the band-pass and the cascade must settle first).
 
-use controller::biquad::Df1State;
+use dsp::biquad::Df1State;
 use protocol::{BiquadCoeffs, ExcitationComponent, MAX_NOTCHES};
 use serde::{Deserialize, Serialize};
 
@@ -48,7 +48,7 @@ pub enum Estimator {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackerSettings {
     /// The input weighting (its exact gain is divided out of the tone powers).
-    pub weighting: crate::detector::Weighting,
+    pub weighting: crate::weighting::Weighting,
     /// Sample period T, s.
     pub period_s: f64,
     /// Default tone spacing, Hz.

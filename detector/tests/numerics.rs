@@ -1,9 +1,9 @@
 //! The detector's equations against independent computations.
 
-use controller::biquad::response;
 use detector::anf::SinCosAnf;
 use detector::design::{NotchDesign, notch_eq22, notch_eq34, omega_c_from_lambda};
 use detector::fir_lms::{BlockLambda, FirLms, hz_to_lambda, lambda_to_hz, optimal_lambda};
+use dsp::biquad::response;
 use shaketable_detector as detector;
 use std::f64::consts::TAU;
 

@@ -10,6 +10,7 @@
 //!
 //! Pure and deterministic: no I/O, no clock, no allocation per cycle.
 
+pub mod drive_policy;
 pub mod error;
 pub mod hydraulic;
 pub mod plant;
@@ -19,6 +20,7 @@ pub mod sensors;
 pub mod tf;
 pub mod truth;
 
+pub use drive_policy::DrivePolicy;
 pub use error::ConfigError;
 pub use plant::{Fault, ModelKind, Plant, PlantConfig};
 pub use sensors::Measurements;

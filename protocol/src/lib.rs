@@ -7,6 +7,7 @@
 //! against another version opens the same service with another type name, and iceoryx2
 //! refuses the connection (`IncompatibleTypes`).
 
+#[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
 pub mod messages;
@@ -25,8 +26,12 @@ pub const MAX_EXCITATION: usize = 64;
 /// Coefficients of one biquad section, eq 21 normalised to a leading denominator of 1:
 /// H(z) = (α₂ + α₁ z⁻¹ + α₀ z⁻²) / (1 + β₁ z⁻¹ + β₀ z⁻²).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("shaketable/v1/BiquadCoeffs")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/BiquadCoeffs")
+)]
 pub struct BiquadCoeffs {
     /// α₂ (b0), the z² numerator coefficient of eq 21.
     pub alpha2: f64,
@@ -79,8 +84,12 @@ impl BiquadCoeffs {
 /// A whole notch cascade, applied at once at `effective_cycle` (eq 21 sections, eq 34
 /// coefficients). Sections past `count` are ignored.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("shaketable/v1/NotchSet")]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/NotchSet")
+)]
 pub struct NotchSet {
     /// Cycle k from which the set applies.
     pub effective_cycle: u64,
@@ -110,8 +119,12 @@ impl NotchSet {
 
 /// One excitation component a cos(ωkT + θ) of eq 23.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("shaketable/v1/ExcitationComponent")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/ExcitationComponent")
+)]
 pub struct ExcitationComponent {
     /// Frequency ω/2π, Hz.
     pub f_hz: f64,
@@ -125,8 +138,12 @@ pub struct ExcitationComponent {
 /// Components keep their running phase across plans (slot i continues slot i), so a
 /// re-centred plan does not jump.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("shaketable/v1/ExcitationPlan")]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/ExcitationPlan")
+)]
 pub struct ExcitationPlan {
     /// Cycle k from which the plan applies.
     pub effective_cycle: u64,

@@ -2,6 +2,7 @@
 //! CLOCK_MONOTONIC time it was published, and echoes the publish time of the message it
 //! answers, so each hop's latency can be computed afterwards from a recording.
 
+#[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::{ExcitationPlan, MAX_NOTCHES, NotchSet};
@@ -22,8 +23,12 @@ pub mod flags {
 
 /// Sensor(k): the transducers at t = kT, plant → controller, detector, recorder.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("shaketable/v1/Sensor")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/Sensor")
+)]
 pub struct Sensor {
     /// Cycle index k.
     pub cycle: u64,
@@ -60,8 +65,12 @@ pub struct Sensor {
 
 /// Drive(k): the valve command for [kT, (k+1)T], controller → plant, detector, recorder.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("shaketable/v1/Drive")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/Drive")
+)]
 pub struct Drive {
     /// Cycle index k (the Sensor(k) it answers).
     pub cycle: u64,
@@ -95,8 +104,12 @@ pub struct Drive {
 
 /// A notch coefficient set, detector → controller (latest value wins).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("shaketable/v1/NotchCommand")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/NotchCommand")
+)]
 pub struct NotchCommand {
     /// Detector cycle that produced it.
     pub cycle: u64,
@@ -110,8 +123,12 @@ pub struct NotchCommand {
 
 /// An excitation plan (eq 23), detector → controller.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("shaketable/v1/ExcitationCommand")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/ExcitationCommand")
+)]
 pub struct ExcitationCommand {
     /// Detector cycle that produced it.
     pub cycle: u64,
@@ -126,8 +143,12 @@ pub struct ExcitationCommand {
 /// The detector's progress and estimates, detector → controller (lockstep), plant
 /// (start-up), recorder.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("shaketable/v1/DetectorStatus")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/DetectorStatus")
+)]
 pub struct DetectorStatus {
     /// Cycles processed: every cycle below this one is done, its sets and plans published.
     pub next_cycle: u64,
@@ -168,8 +189,12 @@ impl Default for ExcitationPlan {
 /// The recorder's progress, recorder → plant (lockstep waits on it so the recording is
 /// complete), recorder.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("shaketable/v1/RecorderStatus")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/RecorderStatus")
+)]
 pub struct RecorderStatus {
     /// Sensor samples up to this cycle are in the recorder's hands.
     pub next_cycle: u64,
@@ -182,8 +207,12 @@ pub struct RecorderStatus {
 /// The plant's ground truth: its resonances at `cycle` (natural frequency and damping of
 /// each mode), plant → recorder, ten times a second.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("shaketable/v1/PlantTruth")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/PlantTruth")
+)]
 pub struct PlantTruth {
     /// The cycle it describes.
     pub cycle: u64,
@@ -198,3 +227,66 @@ pub struct PlantTruth {
     /// Damping ratio per mode.
     pub zeta: [f64; MAX_NOTCHES],
 }
+
+/// Bits of [`CycleRecord::contents`].
+pub mod contents {
+    /// `sensor` holds Sensor(cycle).
+    pub const SENSOR: u32 = 1;
+    /// `drive` holds a Drive (Drive(cycle), or a late drive the plant discarded).
+    pub const DRIVE: u32 = 2;
+}
+
+/// The plant's tap: one cycle as the plant saw it, plant → detector, recorder (and later
+/// monitors). Published once Drive(k) is in or its deadline passed, so the loop's two hops
+/// keep one subscriber each and nobody off the loop is on its critical path. A drive that
+/// came after its deadline is forwarded in a record of its own (`contents` = DRIVE only).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/CycleRecord")
+)]
+pub struct CycleRecord {
+    /// Cycle index k.
+    pub cycle: u64,
+    /// CLOCK_MONOTONIC at publish, ns.
+    pub publish_ns: u64,
+    /// [`contents`] bits: which of `sensor` and `drive` hold data.
+    pub contents: u32,
+    /// [`flags`] bits (STOP: the run ends).
+    pub flags: u32,
+    /// The drive the plant applies over [kT, (k+1)T] (Drive(k), or held or ramped).
+    pub applied_drive: f64,
+    /// Sensor(k) as published.
+    pub sensor: Sensor,
+    /// Drive(k) as received (zero when it did not come in time).
+    pub drive: Drive,
+}
+
+/// A message of the graph: its topic (which fixes its service, its channel in a recording
+/// and its place in the topology). `bytemuck::Pod`: every bit pattern is a valid value and
+/// there is no padding, which is what lets its bytes be its CDR body.
+pub trait Message: bytemuck::Pod + core::fmt::Debug + 'static {
+    /// The topic that carries it.
+    const TOPIC: crate::services::Topic;
+}
+
+macro_rules! message {
+    ($($t:ty => $topic:ident),* $(,)?) => {
+        $(impl Message for $t {
+            const TOPIC: crate::services::Topic = crate::services::Topic::$topic;
+        })*
+    };
+}
+
+message!(
+    Sensor => Sensor,
+    Drive => Drive,
+    NotchCommand => Notch,
+    ExcitationCommand => Excitation,
+    DetectorStatus => Status,
+    RecorderStatus => Recorder,
+    PlantTruth => Truth,
+    CycleRecord => Tap,
+);

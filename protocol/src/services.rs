@@ -4,9 +4,9 @@
 /// The pipeline's publish–subscribe topics.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Topic {
-    /// [`crate::Sensor`], plant → controller, recorder.
+    /// [`crate::Sensor`], plant → controller (a loop hop).
     Sensor,
-    /// [`crate::Drive`], controller → plant, detector, recorder.
+    /// [`crate::Drive`], controller → plant (a loop hop).
     Drive,
     /// [`crate::NotchCommand`], detector → controller, recorder.
     Notch,
@@ -18,11 +18,25 @@ pub enum Topic {
     Recorder,
     /// [`crate::PlantTruth`], plant → recorder.
     Truth,
+    /// [`crate::CycleRecord`], plant → detector, recorder: the loop's tap.
+    Tap,
 }
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 7] = [
+    pub const ALL: [Topic; 8] = [
+        Topic::Sensor,
+        Topic::Drive,
+        Topic::Notch,
+        Topic::Excitation,
+        Topic::Status,
+        Topic::Recorder,
+        Topic::Truth,
+        Topic::Tap,
+    ];
+
+    /// The channels of a recording (the tap's contents go to `/sensor` and `/drive`).
+    pub const RECORDED: [Topic; 7] = [
         Topic::Sensor,
         Topic::Drive,
         Topic::Notch,
@@ -42,6 +56,7 @@ impl Topic {
             Topic::Status => "status",
             Topic::Recorder => "recorder",
             Topic::Truth => "truth",
+            Topic::Tap => "tap",
         }
     }
 }

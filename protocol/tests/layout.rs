@@ -21,6 +21,9 @@ fn every_type_name_carries_the_protocol_version() {
         type_name::<DetectorStatus>(),
         type_name::<NotchSet>(),
         type_name::<ExcitationPlan>(),
+        type_name::<CycleRecord>(),
+        type_name::<PlantTruth>(),
+        type_name::<RecorderStatus>(),
     ] {
         assert!(name.starts_with(&prefix), "{name} lacks {prefix}");
     }
@@ -46,6 +49,11 @@ fn sizes_are_sums_of_fields_without_holes() {
         size_of::<DetectorStatus>(),
         6 * 8 + 2 * 4 + 3 * MAX_NOTCHES * 8
     );
+    assert_eq!(
+        size_of::<CycleRecord>(),
+        2 * 8 + 2 * 4 + 8 + size_of::<Sensor>() + size_of::<Drive>()
+    );
+    assert_eq!(offset_of!(CycleRecord, sensor), 32);
     assert_eq!(offset_of!(Sensor, displacement_m), 56);
     assert_eq!(offset_of!(Drive, drive), 40);
     for a in [
@@ -54,6 +62,24 @@ fn sizes_are_sums_of_fields_without_holes() {
         align_of::<NotchCommand>(),
     ] {
         assert_eq!(a, 8);
+    }
+}
+
+#[test]
+fn every_message_names_its_own_topic_once() {
+    use services::Topic;
+    let topics = [
+        Sensor::TOPIC,
+        Drive::TOPIC,
+        NotchCommand::TOPIC,
+        ExcitationCommand::TOPIC,
+        DetectorStatus::TOPIC,
+        RecorderStatus::TOPIC,
+        PlantTruth::TOPIC,
+        CycleRecord::TOPIC,
+    ];
+    for t in Topic::ALL {
+        assert_eq!(topics.iter().filter(|x| **x == t).count(), 1, "{t:?}");
     }
 }
 

@@ -81,7 +81,7 @@ fn bench(c: &mut Criterion) {
             for k in 0..N {
                 publisher.send_copy(sensor(k)).unwrap();
                 let s = subscriber.receive().unwrap().unwrap();
-                w.write(Topic::Sensor, s.publish_ns, &*s).unwrap();
+                w.write(s.publish_ns, &*s).unwrap();
             }
             w.finish("recorder", &BTreeMap::new()).unwrap();
         })

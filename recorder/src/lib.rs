@@ -4,6 +4,7 @@
 
 pub mod reader;
 pub mod schema;
+pub mod sink;
 pub mod writer;
 
 /// Counts messages of one stream and the cycles missing from it.
@@ -44,7 +45,8 @@ mod tests {
             (Topic::Recorder, size_of::<protocol::RecorderStatus>()),
             (Topic::Truth, size_of::<protocol::PlantTruth>()),
         ];
-        for (t, n) in sizes {
+        let tap = (Topic::Tap, size_of::<protocol::CycleRecord>());
+        for (t, n) in sizes.into_iter().chain([tap]) {
             let (_, text) = schema::schema(t);
             assert_eq!(schema::schema_size(&text), Some(n), "{t:?}");
         }

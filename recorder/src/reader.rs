@@ -83,7 +83,9 @@ pub fn read(bytes: &[u8]) -> Result<Recording, ReadError> {
         use mcap::records::Record;
         match rec {
             Record::Channel(c) => {
-                let t = Topic::ALL.into_iter().find(|t| channel_name(*t) == c.topic);
+                let t = Topic::RECORDED
+                    .into_iter()
+                    .find(|t| channel_name(*t) == c.topic);
                 topics.insert(c.id, t);
             }
             Record::Message { header, data } => {
@@ -101,6 +103,7 @@ pub fn read(bytes: &[u8]) -> Result<Recording, ReadError> {
                         .is_some(),
                     Topic::Recorder => from_cdr::<protocol::RecorderStatus>(&data).is_some(),
                     Topic::Truth => from_cdr(&data).map(|m| r.truth.push(m)).is_some(),
+                    Topic::Tap => from_cdr::<protocol::CycleRecord>(&data).is_some(),
                 };
                 if !ok {
                     r.undecodable += 1;

@@ -4,6 +4,7 @@
 //! aligned to its size relative to the body start; every message here is a sequence of
 //! naturally aligned little-endian fields with explicit padding, which is exactly that.
 
+use protocol::Message;
 use protocol::services::Topic;
 
 const BIQUAD: &str =
@@ -61,37 +62,34 @@ pub fn schema(topic: Topic) -> (&'static str, String) {
             "shaketable_msgs/msg/RecorderStatus",
             "uint64 next_cycle\nuint64 publish_ns\nuint64 gaps\n".into(),
         ),
+        Topic::Tap => (
+            "shaketable_msgs/msg/CycleRecord",
+            format!(
+                "uint64 cycle\nuint64 publish_ns\nuint32 contents\nuint32 flags\nfloat64 applied_drive\n\
+                 shaketable_msgs/Sensor sensor\nshaketable_msgs/Drive drive\n\
+                 {SEP}MSG: shaketable_msgs/Sensor\n{}{SEP}MSG: shaketable_msgs/Drive\n{}",
+                schema(Topic::Sensor).1,
+                schema(Topic::Drive).1
+            ),
+        ),
     }
 }
 
 /// Little-endian CDR encapsulation header.
 pub const CDR_HEADER: [u8; 4] = [0, 1, 0, 0];
 
-/// The CDR body of a `#[repr(C)]` message: header + its bytes.
-pub fn cdr<T: Copy>(value: &T, out: &mut Vec<u8>) {
+/// The CDR body of a message: header + its bytes. A [`Message`] is `bytemuck::Pod` (no
+/// padding, every byte initialised), checked by the compiler, so its bytes are its body.
+pub fn cdr<T: Message>(value: &T, out: &mut Vec<u8>) {
     out.clear();
     out.extend_from_slice(&CDR_HEADER);
-    // SAFETY: T is a #[repr(C)] message of plain integers and floats with explicit
-    // padding (protocol's layout test): every byte is initialised.
-    let bytes = unsafe {
-        std::slice::from_raw_parts((value as *const T).cast::<u8>(), std::mem::size_of::<T>())
-    };
-    out.extend_from_slice(bytes);
+    out.extend_from_slice(bytemuck::bytes_of(value));
 }
 
-/// The message of a CDR body, if it has the header and the exact size.
-pub fn from_cdr<T: Copy + Default>(body: &[u8]) -> Option<T> {
-    let n = std::mem::size_of::<T>();
-    if body.len() != n + 4 || body[..4] != CDR_HEADER {
-        return None;
-    }
-    let mut v = T::default();
-    // SAFETY: T is plain old data (integers and floats, every bit pattern valid) and the
-    // source has exactly size_of::<T>() bytes.
-    unsafe {
-        std::ptr::copy_nonoverlapping(body[4..].as_ptr(), (&mut v as *mut T).cast::<u8>(), n);
-    }
-    Some(v)
+/// The message of a CDR body, if it has the header and the exact size (any alignment).
+pub fn from_cdr<T: Message>(body: &[u8]) -> Option<T> {
+    let rest = body.strip_prefix(&CDR_HEADER)?;
+    bytemuck::try_pod_read_unaligned(rest).ok()
 }
 
 /// Size in bytes of a ros2msg definition (fixed-size fields and arrays only), following

@@ -6,6 +6,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
 
+use protocol::Message;
 use protocol::services::Topic;
 
 use crate::schema::{cdr, schema};
@@ -32,9 +33,9 @@ pub enum WriteError {
 /// An open recording.
 pub struct RecordingWriter {
     w: mcap::Writer<BufWriter<File>>,
-    channels: [u16; Topic::ALL.len()],
-    sequence: [u32; Topic::ALL.len()],
-    messages: [u64; Topic::ALL.len()],
+    channels: [u16; Topic::RECORDED.len()],
+    sequence: [u32; Topic::RECORDED.len()],
+    messages: [u64; Topic::RECORDED.len()],
     buf: Vec<u8>,
     last_flush_ns: u64,
 }
@@ -47,9 +48,12 @@ impl std::fmt::Debug for RecordingWriter {
     }
 }
 
-/// Position of `topic` in [`Topic::ALL`].
+/// Position of `topic` in [`Topic::RECORDED`] (the tap, never recorded as itself, maps to 0).
 pub fn topic_index(topic: Topic) -> usize {
-    Topic::ALL.iter().position(|t| *t == topic).unwrap_or(0)
+    Topic::RECORDED
+        .iter()
+        .position(|t| *t == topic)
+        .unwrap_or(0)
 }
 
 /// The MCAP topic name of a pipeline topic.
@@ -73,8 +77,8 @@ impl RecordingWriter {
             // threads that could land on the loop's cores.
             .compression_threads(0)
             .create(BufWriter::with_capacity(1 << 20, file))?;
-        let mut channels = [0; Topic::ALL.len()];
-        for (i, t) in Topic::ALL.iter().enumerate() {
+        let mut channels = [0; Topic::RECORDED.len()];
+        for (i, t) in Topic::RECORDED.iter().enumerate() {
             let (name, text) = schema(*t);
             let sid = w.add_schema(name, "ros2msg", text.as_bytes())?;
             channels[i] = w.add_channel(sid, &channel_name(*t), "cdr", &BTreeMap::new())?;
@@ -86,21 +90,16 @@ impl RecordingWriter {
         Ok(Self {
             w,
             channels,
-            sequence: [0; Topic::ALL.len()],
-            messages: [0; Topic::ALL.len()],
+            sequence: [0; Topic::RECORDED.len()],
+            messages: [0; Topic::RECORDED.len()],
             buf: Vec::with_capacity(2048),
             last_flush_ns: 0,
         })
     }
 
     /// Writes one message (log time = its publish time).
-    pub fn write<T: Copy>(
-        &mut self,
-        topic: Topic,
-        publish_ns: u64,
-        msg: &T,
-    ) -> Result<(), WriteError> {
-        let i = topic_index(topic);
+    pub fn write<T: Message>(&mut self, publish_ns: u64, msg: &T) -> Result<(), WriteError> {
+        let i = topic_index(T::TOPIC);
         cdr(msg, &mut self.buf);
         self.sequence[i] = self.sequence[i].wrapping_add(1);
         self.messages[i] += 1;
@@ -123,8 +122,8 @@ impl RecordingWriter {
         Ok(())
     }
 
-    /// Messages written per topic (in [`Topic::ALL`] order).
-    pub fn messages(&self) -> [u64; Topic::ALL.len()] {
+    /// Messages written per topic (in [`Topic::RECORDED`] order).
+    pub fn messages(&self) -> [u64; Topic::RECORDED.len()] {
         self.messages
     }
 

@@ -6,7 +6,6 @@
 use std::collections::BTreeMap;
 
 use proptest::prelude::*;
-use protocol::services::Topic;
 use protocol::{Drive, Sensor};
 use shaketable_recorder::reader::read;
 use shaketable_recorder::writer::RecordingWriter;
@@ -24,14 +23,14 @@ fn recording() -> (Vec<u8>, Vec<Sensor>) {
             acceleration_m_s2: (k as f64).sin(),
             ..Sensor::default()
         };
-        w.write(Topic::Sensor, s.publish_ns, &s).unwrap();
+        w.write(s.publish_ns, &s).unwrap();
         let d = Drive {
             cycle: k,
             publish_ns: s.publish_ns + 10,
             drive: (k as f64).cos(),
             ..Drive::default()
         };
-        w.write(Topic::Drive, d.publish_ns, &d).unwrap();
+        w.write(d.publish_ns, &d).unwrap();
         sensors.push(s);
         if k % 700 == 0 {
             // Several chunks.

@@ -3,21 +3,31 @@
 //!
 //! - [`config`]: the `[pipeline]` table (mode, wait strategies, real-time setup per process)
 //!   and reading one table out of the run's TOML;
-//! - [`ports`]: the iceoryx2 node, services and ports, with the quality of service every
-//!   process must agree on;
+//! - [`topology`]: the process graph as data (who publishes, who subscribes, buffers,
+//!   wake-ups, the loop's hops);
+//! - [`process`]: the [`process::Process`] trait and the one skeleton every process runs;
+//! - [`ports`]: the iceoryx2 node and the typed ports the topology gives a role;
 //! - [`wait`]: the `spin`, `yield` and `event` wait strategies;
 //! - [`clock`], [`rt`], [`stop`]: CLOCK_MONOTONIC, real-time setup, SIGINT/SIGTERM;
 //! - [`report`], [`stats`]: what each process writes at exit for the launcher's summary;
-//! - [`child`]: the command line every process binary takes.
+//! - [`child`]: the command line every process binary takes;
+//! - [`backpressure`]: lockstep's bound on how far the plant runs ahead of the recorder.
 
+pub mod backpressure;
 pub mod child;
 pub mod clock;
 pub mod config;
 pub mod ports;
+pub mod process;
 pub mod report;
 pub mod rt;
 pub mod stats;
 pub mod stop;
+pub mod topology;
 pub mod wait;
 
 pub use config::{Mode, PipelineConfig, ProcessConfig, WaitStrategy};
+
+/// The versions of the crates the pipeline is built on, as Cargo.lock pins them (written
+/// into every recording's metadata).
+pub const CRATES: &str = env!("SHAKETABLE_CRATES");

@@ -58,66 +58,55 @@ impl ErrorStats {
     }
 }
 
-/// A latency histogram of fixed 100 ns bins up to 1 ms (and one overflow bin), allocated
-/// once: pushing never allocates.
+/// A latency histogram (HDR: 3 significant digits from 1 ns to 60 s), allocated once:
+/// pushing never allocates, and every quantile is right whatever the value (a value past
+/// the top saturates at 60 s).
 #[derive(Debug, Clone)]
 pub struct LatencyHistogram {
-    bins: Box<[u64]>,
-    count: u64,
-    max_ns: u64,
+    h: hdrhistogram::Histogram<u64>,
 }
 
-const BIN_NS: u64 = 100;
-const BINS: usize = 10_000;
+/// The largest value recorded exactly, ns.
+const HIGHEST_NS: u64 = 60_000_000_000;
 
 impl Default for LatencyHistogram {
     fn default() -> Self {
-        Self {
-            bins: vec![0; BINS + 1].into_boxed_slice(),
-            count: 0,
-            max_ns: 0,
-        }
+        let mut h = hdrhistogram::Histogram::new_with_bounds(1, HIGHEST_NS, 3)
+            .expect("bounds 1 ns .. 60 s, 3 digits are valid");
+        h.auto(false);
+        Self { h }
     }
 }
 
 impl LatencyHistogram {
-    /// Adds one latency, ns.
+    /// Adds one latency, ns (0 counts as 1 ns).
     #[inline]
     pub fn push(&mut self, ns: u64) {
-        let i = ((ns / BIN_NS) as usize).min(BINS);
-        self.bins[i] += 1;
-        self.count += 1;
-        self.max_ns = self.max_ns.max(ns);
+        self.h.saturating_record(ns.max(1));
     }
 
     /// Values pushed.
     pub fn count(&self) -> u64 {
-        self.count
+        self.h.len()
     }
 
-    /// Largest value, ns.
+    /// Largest value, ns (within the histogram's 0.1 % resolution).
     pub fn max_ns(&self) -> u64 {
-        self.max_ns
+        if self.h.is_empty() { 0 } else { self.h.max() }
     }
 
-    /// The `q`-quantile (0..=1), ns: the upper edge of its bin (0 when empty).
+    /// The `q`-quantile (0..=1), ns (0 when empty).
     pub fn quantile_ns(&self, q: f64) -> u64 {
-        if self.count == 0 {
-            return 0;
+        if self.h.is_empty() {
+            0
+        } else {
+            self.h.value_at_quantile(q.clamp(0.0, 1.0))
         }
-        let target = ((q.clamp(0.0, 1.0) * self.count as f64).ceil() as u64).max(1);
-        let mut seen = 0;
-        for (i, &n) in self.bins.iter().enumerate() {
-            seen += n;
-            if seen >= target {
-                return if i == BINS {
-                    self.max_ns
-                } else {
-                    (i as u64 + 1) * BIN_NS
-                };
-            }
-        }
-        self.max_ns
+    }
+
+    /// The histogram itself (for `.hgrm` output and merging).
+    pub fn hdr(&self) -> &hdrhistogram::Histogram<u64> {
+        &self.h
     }
 }
 
@@ -126,18 +115,33 @@ mod tests {
     use super::*;
 
     #[test]
-    fn quantiles_of_a_known_set() {
+    fn quantiles_of_a_known_set_within_the_stated_resolution() {
         let mut h = LatencyHistogram::default();
         for ns in 1..=1000u64 {
             h.push(ns * 1000); // 1..1000 µs, uniform
         }
         assert_eq!(h.count(), 1000);
-        // 500th value is 500 µs: its bin's upper edge.
-        assert_eq!(h.quantile_ns(0.5), 500_100);
-        assert_eq!(h.quantile_ns(0.99), 990_100);
-        assert_eq!(h.max_ns(), 1_000_000);
-        // Past 1 ms: the overflow bin reports the maximum.
-        h.push(5_000_000);
-        assert_eq!(h.quantile_ns(1.0), 5_000_000);
+        let near = |got: u64, want: u64| (got as f64 - want as f64).abs() <= want as f64 * 1e-3;
+        // The 500th of 1000 values is 500 µs; the 990th, 990 µs.
+        assert!(near(h.quantile_ns(0.5), 500_000), "{}", h.quantile_ns(0.5));
+        assert!(
+            near(h.quantile_ns(0.99), 990_000),
+            "{}",
+            h.quantile_ns(0.99)
+        );
+        assert!(near(h.max_ns(), 1_000_000));
+        // Past 1 ms every quantile is still its own value, not the maximum.
+        for ms in [2u64, 3, 5, 8] {
+            h.push(ms * 1_000_000);
+        }
+        assert!(
+            near(h.quantile_ns(0.999), 5_000_000),
+            "{}",
+            h.quantile_ns(0.999)
+        );
+        assert!(near(h.max_ns(), 8_000_000));
+        let before = h.hdr().distinct_values();
+        h.push(u64::MAX);
+        assert!(h.hdr().distinct_values() >= before, "no resize, saturates");
     }
 }

@@ -12,7 +12,7 @@ use iceoryx2::prelude::*;
 
 use crate::WaitStrategy;
 use crate::clock::monotonic_ns;
-use crate::ports::{Listener, Notifier};
+use crate::ports::Listener;
 
 /// The WaitSet type.
 pub type Waitset = WaitSet<ipc::Service>;
@@ -28,12 +28,26 @@ pub enum Waited<T> {
     Stop,
 }
 
+/// What went wrong with a WaitSet; the iceoryx2 error is the source.
+#[derive(Debug, thiserror::Error)]
+pub enum WaitError {
+    /// It could not be created.
+    #[error("cannot create a WaitSet")]
+    Create(#[source] iceoryx2::waitset::WaitSetCreateError),
+    /// The wake-up listener could not be attached.
+    #[error("cannot attach the wake-up listener")]
+    Attach(#[source] iceoryx2::waitset::WaitSetAttachmentError),
+    /// A wait failed.
+    #[error("WaitSet wait failed")]
+    Wait(#[source] iceoryx2::waitset::WaitSetRunError),
+}
+
 /// A WaitSet that leaves SIGINT/SIGTERM to [`crate::stop`].
-pub fn waitset() -> anyhow::Result<Waitset> {
+pub fn waitset() -> Result<Waitset, WaitError> {
     WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("cannot create a WaitSet: {e:?}"))
+        .map_err(WaitError::Create)
 }
 
 /// Waits between polls with one strategy.
@@ -66,14 +80,14 @@ impl<'a> Waiter<'a> {
     /// Polls `poll` until it gives a value, CLOCK_MONOTONIC passes `deadline_ns`, or a stop
     /// is requested.
     #[inline]
-    pub fn until<T>(
+    pub fn until<T, E: Into<anyhow::Error>>(
         &self,
         deadline_ns: Option<u64>,
-        mut poll: impl FnMut() -> anyhow::Result<Option<T>>,
+        mut poll: impl FnMut() -> Result<Option<T>, E>,
     ) -> anyhow::Result<Waited<T>> {
         let mut spins: u32 = 0;
         loop {
-            if let Some(v) = poll()? {
+            if let Some(v) = poll().map_err(Into::into)? {
                 return Ok(Waited::Got(v));
             }
             spins = spins.wrapping_add(1);
@@ -96,7 +110,7 @@ impl<'a> Waiter<'a> {
         }
     }
 
-    fn sleep(&self, deadline_ns: Option<u64>) -> anyhow::Result<()> {
+    fn sleep(&self, deadline_ns: Option<u64>) -> Result<(), WaitError> {
         let now = monotonic_ns();
         let left = deadline_ns.map_or(MAX_SLEEP_NS, |d| d.saturating_sub(now));
         let timeout = Duration::from_nanos(left.clamp(1, MAX_SLEEP_NS));
@@ -110,29 +124,8 @@ impl<'a> Waiter<'a> {
                 },
                 timeout,
             )
-            .map_err(|e| anyhow::anyhow!("WaitSet wait failed: {e:?}"))?;
+            .map_err(WaitError::Wait)?;
         Ok(())
-    }
-}
-
-/// The notifiers of the processes that wait with `event` for what this process publishes.
-#[derive(Debug, Default)]
-pub struct Wakers {
-    notifiers: Vec<Notifier>,
-}
-
-impl Wakers {
-    /// Adds `n` (call only for a peer whose strategy is `event`).
-    pub fn push(&mut self, n: Notifier) {
-        self.notifiers.push(n);
-    }
-
-    /// Wakes every such peer (no-op when there is none).
-    #[inline]
-    pub fn wake(&self) {
-        for n in &self.notifiers {
-            let _ = n.notify();
-        }
     }
 }
 
@@ -163,12 +156,12 @@ pub fn attach<'w, 'l>(
     waitset: &'w Waitset,
     listener: &'l Listener,
     strategy: WaitStrategy,
-) -> anyhow::Result<Option<WaitSetGuard<'w, 'l, ipc::Service>>> {
+) -> Result<Option<WaitSetGuard<'w, 'l, ipc::Service>>, WaitError> {
     if strategy != WaitStrategy::Event {
         return Ok(None);
     }
     waitset
         .attach_notification(listener)
         .map(Some)
-        .map_err(|e| anyhow::anyhow!("cannot attach the wake-up listener: {e:?}"))
+        .map_err(WaitError::Attach)
 }

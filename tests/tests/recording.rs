@@ -99,20 +99,17 @@ fn info_and_verify_on_a_lockstep_recording_and_a_tampered_copy() {
     let mut w =
         recorder::writer::RecordingWriter::create(&tampered, &r.metadata["shaketable"]).unwrap();
     for s in &r.sensors {
-        w.write(protocol::services::Topic::Sensor, s.publish_ns, s)
-            .unwrap();
+        w.write(s.publish_ns, s).unwrap();
     }
     for d in &r.drives {
         let mut d = *d;
         if d.cycle == 12_345 {
             d.drive = f64::from_bits(d.drive.to_bits() + 1);
         }
-        w.write(protocol::services::Topic::Drive, d.publish_ns, &d)
-            .unwrap();
+        w.write(d.publish_ns, &d).unwrap();
     }
     for c in &r.notches {
-        w.write(protocol::services::Topic::Notch, c.publish_ns, c)
-            .unwrap();
+        w.write(c.publish_ns, c).unwrap();
     }
     w.finish("recorder", &Default::default()).unwrap();
     let out = shaketable(&["replay", tampered.to_str().unwrap(), "--verify"], 300);

@@ -1,0 +1,185 @@
+//! The controller process: [`controller::Controller`] on the graph's ports.
+//!
+//! Waits for Sensor(k), applies every coefficient set and excitation plan the detector has
+//! published (each takes effect at the cycle it names), computes Drive(k) and publishes it.
+//! Real time never waits for the detector; lockstep waits until the detector has finished
+//! cycle k − 1, which makes the run equal `shaketable sim` bit for bit.
+
+use controller::{Controller, ControllerConfig, Feedback};
+use protocol::services::Role;
+use protocol::{DetectorStatus, Drive, ExcitationCommand, NotchCommand, Sensor, flags};
+use runtime::clock::monotonic_ns;
+use runtime::ports::{Bus, In, Out, PortError};
+use runtime::process::{Flow, Process, RunContext};
+use runtime::report::ControllerReport;
+use runtime::rt::RtReport;
+use runtime::stats::{DriveDigest, ErrorStats};
+use runtime::wait::{Waited, Waiter};
+
+/// The controller process.
+#[derive(Debug)]
+pub struct ControllerProcess {
+    ctl: Controller,
+    sensor: In<Sensor>,
+    drive: Out<Drive>,
+    notch: In<NotchCommand>,
+    excitation: In<ExcitationCommand>,
+    /// The detector's progress (lockstep only).
+    status: Option<In<DetectorStatus>>,
+    detector_next_cycle: u64,
+    report_from: u64,
+    digest: DriveDigest,
+    errors: ErrorStats,
+    report: ControllerReport,
+}
+
+impl Process for ControllerProcess {
+    const ROLE: Role = Role::Controller;
+    type Args = ();
+    type Report = ControllerReport;
+
+    fn open(run: &RunContext, _: (), bus: &Bus) -> anyhow::Result<Self> {
+        let cfg: ControllerConfig = run.section("controller")?;
+        let history =
+            controller::reference::load_history(&cfg.reference).map_err(anyhow::Error::msg)?;
+        let rate_hz = run.common.rate_hz;
+        Ok(Self {
+            ctl: Controller::new(&cfg, 1.0 / rate_hz, history)?,
+            sensor: bus.subscriber()?,
+            drive: bus.publisher()?,
+            notch: bus.subscriber()?,
+            excitation: bus.subscriber()?,
+            status: match bus
+                .graph()
+                .subscription(protocol::services::Topic::Status, Role::Controller)
+            {
+                Some(_) => Some(bus.subscriber()?),
+                None => None,
+            },
+            detector_next_cycle: 0,
+            report_from: (run.common.report_after_s * rate_hz).round() as u64,
+            digest: DriveDigest::default(),
+            errors: ErrorStats::default(),
+            report: ControllerReport::default(),
+        })
+    }
+
+    fn cycle(&mut self, waiter: &Waiter) -> anyhow::Result<Flow> {
+        // The Drive sample is taken while waiting, not between the sensor and the send.
+        let slot = self.drive.loan()?;
+        let lockstep = self.status.is_some();
+        let (sensor, skipped) = (&self.sensor, &mut self.report.sensors_skipped);
+        let got = waiter.until(None, || {
+            if lockstep {
+                sensor.next()
+            } else {
+                newest(sensor, skipped)
+            }
+        })?;
+        let Waited::Got(s) = got else {
+            return Ok(Flow::Done);
+        };
+        let receive_ns = monotonic_ns();
+        if s.flags & flags::STOP != 0 {
+            let stop = Drive {
+                cycle: s.cycle,
+                publish_ns: monotonic_ns(),
+                flags: flags::STOP,
+                ..Drive::default()
+            };
+            self.drive.send_loaned(slot, stop)?;
+            return Ok(Flow::Done);
+        }
+        let k = s.cycle;
+        if let Some(status) = &self.status {
+            // Everything the detector derived from cycles before k is in the queues.
+            let next = &mut self.detector_next_cycle;
+            let got = waiter.until(None, || {
+                if let Some(st) = status.latest()? {
+                    *next = st.next_cycle;
+                }
+                Ok::<_, PortError>((*next >= k).then_some(()))
+            })?;
+            if got != Waited::Got(()) {
+                return Ok(Flow::Done);
+            }
+        }
+        self.apply_detector_output(k)?;
+        let fb = Feedback {
+            displacement_m: s.displacement_m,
+            acceleration_m_s2: s.acceleration_m_s2,
+        };
+        let out = self.ctl.step(k, &fb);
+        let d = Drive {
+            cycle: k,
+            publish_ns: monotonic_ns(),
+            sensor_publish_ns: s.publish_ns,
+            receive_ns,
+            flags: if out.safe_stop { flags::SAFE_STOP } else { 0 },
+            notch_sequence: self.ctl.notches().active().sequence as u32,
+            drive: out.drive,
+            reference_m_s2: out.reference.a_m_s2,
+            reference_velocity_m_s: out.reference.v_m_s,
+            reference_displacement_m: out.reference.d_m,
+            tracking_error_m_s2: out.tracking_error_m_s2,
+            excitation: out.excitation,
+            tvc: out.tvc,
+            acceleration_m_s2: s.acceleration_m_s2,
+        };
+        self.drive.send_loaned(slot, d)?;
+        self.digest.push(out.drive);
+        if k >= self.report_from {
+            self.errors.push(out.tracking_error_m_s2);
+        }
+        self.report.cycles += 1;
+        Ok(Flow::Continue)
+    }
+
+    fn report(self, rt: RtReport) -> ControllerReport {
+        let n = self.ctl.notches();
+        let report = ControllerReport {
+            drive_digest: self.digest.hex(),
+            notch_sets_applied: n.applied(),
+            notch_sets_rejected: n.rejected(),
+            tracking_error_max_m_s2: self.errors.max_abs(),
+            tracking_error_rms_m_s2: self.errors.rms(),
+            safe_stop: self.ctl.safe_stop(),
+            rt,
+            ..self.report
+        };
+        tracing::info!(cycles = report.cycles, digest = %report.drive_digest, "controller: done");
+        report
+    }
+}
+
+impl ControllerProcess {
+    /// Proposes every plan and set that arrived, in order (each applies at its own cycle).
+    fn apply_detector_output(&mut self, k: u64) -> Result<(), PortError> {
+        while let Some(c) = self.excitation.next()? {
+            self.ctl.propose_excitation(&c.plan);
+        }
+        while let Some(c) = self.notch.next()? {
+            if c.set.effective_cycle < k {
+                self.report.notch_sets_late += 1;
+            }
+            // A rejected set is counted by the cascade; the last good set stays.
+            let _ = self.ctl.propose_notches(&c.set);
+        }
+        Ok(())
+    }
+}
+
+/// The newest sensor sample, counting the older ones skipped (real-time catch-up).
+fn newest(sub: &In<Sensor>, skipped: &mut u64) -> Result<Option<Sensor>, PortError> {
+    let mut last: Option<Sensor> = None;
+    while let Some(s) = sub.next()? {
+        if last.is_some() && s.flags & flags::STOP == 0 {
+            *skipped += 1;
+        }
+        last = Some(s);
+        if s.flags & flags::STOP != 0 {
+            break;
+        }
+    }
+    Ok(last)
+}

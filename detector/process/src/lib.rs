@@ -1,0 +1,267 @@
+//! The detector process: [`detector::Detector`] on the graph's ports.
+//!
+//! Its input is the plant's tap, one [`CycleRecord`] per cycle published once the drive is
+//! in: the acceleration of Sensor(k), the reference of Drive(k) (the last one if Drive(k)
+//! was late) and the drive the plant really applied over cycle k (held or ramped on a miss).
+//! It publishes notch sets and excitation plans that take effect at the cycle they name, and
+//! its status. Never in the loop's critical path: in real time the controller applies
+//! whatever has arrived; in lockstep the controller waits for its status.
+
+use detector::{Detector, DetectorConfig, DetectorInput};
+use protocol::services::Role;
+use protocol::{
+    CycleRecord, DetectorStatus, ExcitationCommand, MAX_NOTCHES, NotchCommand, contents, flags,
+};
+use runtime::clock::monotonic_ns;
+use runtime::ports::{Bus, In, Out, PortError};
+use runtime::process::{Flow, Process, RunContext};
+use runtime::report::DetectorReport;
+use runtime::rt::RtReport;
+use runtime::wait::{Waited, Waiter};
+
+/// The detector process.
+#[derive(Debug)]
+pub struct DetectorProcess {
+    det: Detector,
+    tap: In<CycleRecord>,
+    notch: Out<NotchCommand>,
+    excitation: Out<ExcitationCommand>,
+    status: Out<DetectorStatus>,
+    lockstep: bool,
+    status_every: u64,
+    inputs: Inputs,
+    report: DetectorReport,
+}
+
+impl Process for DetectorProcess {
+    const ROLE: Role = Role::Detector;
+    type Args = ();
+    type Report = DetectorReport;
+
+    fn open(run: &RunContext, _: (), bus: &Bus) -> anyhow::Result<Self> {
+        let cfg: DetectorConfig = run.section("detector")?;
+        Ok(Self {
+            det: Detector::new(&cfg, run.common.rate_hz)?,
+            tap: bus.subscriber()?,
+            notch: bus.publisher()?,
+            excitation: bus.publisher()?,
+            status: bus.publisher()?,
+            lockstep: run.mode() == runtime::Mode::Lockstep,
+            status_every: u64::from(run.pipeline.status_every_cycles.max(1)),
+            inputs: Inputs::default(),
+            report: DetectorReport::default(),
+        })
+    }
+
+    /// The initial plan, and the first status (the plant starts cycle 0 on it).
+    fn start(&mut self, _: &Waiter) -> anyhow::Result<()> {
+        let plan = self.det.initial_plan();
+        self.excitation.send(ExcitationCommand {
+            publish_ns: monotonic_ns(),
+            plan,
+            ..ExcitationCommand::default()
+        })?;
+        self.report.plans_published += 1;
+        self.publish_status(0, 0)?;
+        Ok(())
+    }
+
+    fn cycle(&mut self, waiter: &Waiter) -> anyhow::Result<Flow> {
+        let (tap, inputs, gaps) = (&self.tap, &mut self.inputs, &mut self.report.gaps);
+        let got = waiter.until(None, || {
+            Ok::<_, PortError>(tap.next()?.map(|r| inputs.take(&r, gaps)))
+        })?;
+        let step = match got {
+            Waited::Got(s) => s,
+            Waited::Timeout | Waited::Stop => return Ok(Flow::Done),
+        };
+        let Some((k, x, drive_ns)) = step.input else {
+            return Ok(if step.stop {
+                Flow::Done
+            } else {
+                Flow::Continue
+            });
+        };
+        let out = self.det.step(k, &x);
+        let emitted = out.notch_set.is_some() || out.plan.is_some();
+        if let Some(set) = out.notch_set {
+            self.notch.send(NotchCommand {
+                cycle: k,
+                publish_ns: monotonic_ns(),
+                drive_publish_ns: drive_ns,
+                set,
+            })?;
+            self.report.notch_sets_published += 1;
+        }
+        if let Some(plan) = out.plan {
+            self.excitation.send(ExcitationCommand {
+                cycle: k,
+                publish_ns: monotonic_ns(),
+                drive_publish_ns: drive_ns,
+                plan,
+            })?;
+            self.report.plans_published += 1;
+        }
+        self.report.cycles += 1;
+        // Lockstep: the controller waits for this before cycle k + 1.
+        if self.lockstep || emitted || (k + 1).is_multiple_of(self.status_every) {
+            self.publish_status(k + 1, drive_ns)?;
+        }
+        Ok(if step.stop {
+            Flow::Done
+        } else {
+            Flow::Continue
+        })
+    }
+
+    /// A last status flagged STOP: the recorder then knows nothing more comes from here.
+    fn stop(&mut self) -> anyhow::Result<()> {
+        self.publish_status_flagged(self.report.cycles, 0, flags::STOP)?;
+        Ok(())
+    }
+
+    fn report(self, rt: RtReport) -> DetectorReport {
+        let report = DetectorReport {
+            resonances_estimated_hz: self.det.estimates_hz().collect(),
+            rt,
+            ..self.report
+        };
+        tracing::info!(
+            cycles = report.cycles,
+            sets = report.notch_sets_published,
+            estimates = ?report.resonances_estimated_hz,
+            "detector: done"
+        );
+        report
+    }
+}
+
+impl DetectorProcess {
+    fn publish_status(&self, next_cycle: u64, drive_publish_ns: u64) -> Result<(), PortError> {
+        self.publish_status_flagged(next_cycle, drive_publish_ns, 0)
+    }
+
+    fn publish_status_flagged(
+        &self,
+        next_cycle: u64,
+        drive_publish_ns: u64,
+        flags: u32,
+    ) -> Result<(), PortError> {
+        let r = &self.report;
+        let mut s = DetectorStatus {
+            next_cycle,
+            publish_ns: monotonic_ns(),
+            drive_publish_ns,
+            gaps: r.gaps,
+            notch_sets: r.notch_sets_published,
+            plans: r.plans_published,
+            flags,
+            ..DetectorStatus::default()
+        };
+        for (i, t) in self.det.trackers().iter().take(MAX_NOTCHES).enumerate() {
+            s.estimate_hz[i] = t.estimate_hz();
+            s.centre_hz[i] = t.centre_hz();
+            s.amplitude[i] = t.amplitude();
+            s.count = i as u32 + 1;
+        }
+        self.status.send(s)
+    }
+}
+
+/// What one tap gave: the input for cycle k (with the Drive's publish time), and whether
+/// the stream ended.
+#[derive(Debug)]
+struct Step {
+    input: Option<(u64, DetectorInput, u64)>,
+    stop: bool,
+}
+
+/// Turns taps into the detector's inputs, keeping the last reference for a cycle whose
+/// drive was late, and counting the cycles missing from the stream.
+#[derive(Debug, Default)]
+struct Inputs {
+    next: Option<u64>,
+    reference_m_s2: f64,
+    drive_ns: u64,
+}
+
+impl Inputs {
+    fn take(&mut self, r: &CycleRecord, gaps: &mut u64) -> Step {
+        let stop = r.flags & flags::STOP != 0;
+        if stop || r.contents & contents::SENSOR == 0 {
+            // The end, or a late drive forwarded for the recording.
+            return Step { input: None, stop };
+        }
+        if let Some(n) = self.next {
+            *gaps += r.cycle.saturating_sub(n);
+        }
+        self.next = Some(r.cycle + 1);
+        if r.contents & contents::DRIVE != 0 {
+            self.reference_m_s2 = r.drive.reference_m_s2;
+            self.drive_ns = r.drive.publish_ns;
+        }
+        let x = DetectorInput {
+            acceleration_m_s2: r.sensor.acceleration_m_s2,
+            reference_m_s2: self.reference_m_s2,
+            drive: r.applied_drive,
+        };
+        Step {
+            input: Some((r.cycle, x, self.drive_ns)),
+            stop: false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::{Drive, Sensor};
+
+    fn tap(k: u64, with_drive: bool) -> CycleRecord {
+        CycleRecord {
+            cycle: k,
+            contents: contents::SENSOR | if with_drive { contents::DRIVE } else { 0 },
+            applied_drive: 0.1 * k as f64,
+            sensor: Sensor {
+                acceleration_m_s2: k as f64,
+                ..Sensor::default()
+            },
+            drive: Drive {
+                reference_m_s2: 10.0 + k as f64,
+                publish_ns: 100 + k,
+                ..Drive::default()
+            },
+            ..CycleRecord::default()
+        }
+    }
+
+    #[test]
+    fn a_late_drive_keeps_the_last_reference_and_gaps_are_counted() {
+        let (mut i, mut gaps) = (Inputs::default(), 0);
+        let a = i.take(&tap(0, true), &mut gaps).input.unwrap();
+        assert_eq!(
+            (a.0, a.1.reference_m_s2, a.1.drive, a.2),
+            (0, 10.0, 0.0, 100)
+        );
+        // Cycle 1's drive missed its deadline: the reference of cycle 0, the applied drive.
+        let b = i.take(&tap(1, false), &mut gaps).input.unwrap();
+        assert_eq!(
+            (b.1.reference_m_s2, b.1.drive, b.1.acceleration_m_s2),
+            (10.0, 0.1, 1.0)
+        );
+        // Cycles 2 and 3 never came.
+        i.take(&tap(4, true), &mut gaps);
+        assert_eq!(gaps, 2);
+        // A drive-only tap (a late drive for the recording) is no input.
+        let late = CycleRecord {
+            contents: contents::DRIVE,
+            ..tap(1, true)
+        };
+        assert!(i.take(&late, &mut gaps).input.is_none());
+        let stop = CycleRecord {
+            flags: flags::STOP,
+            ..tap(5, false)
+        };
+        assert!(i.take(&stop, &mut gaps).stop);
+    }
+}

@@ -1,0 +1,13 @@
+//! The signal processing the controller and the detector share, and nothing else: no I/O,
+//! no allocation, no IPC.
+//!
+//! - [`biquad`]: one biquad section in direct form I (state apart from coefficients), its
+//!   frequency response and DC group delay;
+//! - [`design`]: the notch of eq 22 from Ω_c, of eq 34 from the detector's λ*, eq 33, and
+//!   the band-pass the detector measures its tones through.
+//!
+//! The coefficient type itself, [`protocol::BiquadCoeffs`], is a protocol message field
+//! (the detector publishes it), so it lives in `protocol`.
+
+pub mod biquad;
+pub mod design;

@@ -1,0 +1,315 @@
+//! The plant process: the emulator library ([`plant_sim::Plant`]) on the graph's ports, and
+//! the loop's clock.
+//!
+//! Cycle k: sample at kT → publish Sensor(k) → wait for Drive(k) → publish the tap
+//! CycleRecord(k) for the readers off the loop → integrate the drive over [kT, (k+1)T].
+//! Real time wakes at absolute times kT and gives the drive until `deadline_fraction` of the
+//! period; what a late drive means for the valve is [`plant_sim::DrivePolicy`]. Lockstep has
+//! no clock: it steps when Drive(k) is there, and keeps the recorder within
+//! [`RecorderLead`]. `--replay` publishes a recording's sensors instead of simulating.
+
+mod realtime;
+mod replay;
+
+use plant_sim::{DrivePolicy, Measurements, Plant, PlantConfig};
+use protocol::services::Role;
+use protocol::{
+    CycleRecord, DetectorStatus, Drive, MAX_NOTCHES, PlantTruth, RecorderStatus, Sensor, contents,
+    flags,
+};
+use runtime::Mode;
+use runtime::backpressure::RecorderLead;
+use runtime::clock::monotonic_ns;
+use runtime::ports::{Bus, In, Out, PortError};
+use runtime::process::{Flow, Process, RunContext};
+use runtime::report::PlantReport;
+use runtime::rt::RtReport;
+use runtime::stats::DriveDigest;
+use runtime::wait::{Waited, Waiter};
+
+/// The plant's own arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct PlantArgs {
+    /// Derivative order of the response whose peaks are the ground truth (0 displacement,
+    /// 1 velocity, 2 acceleration).
+    #[arg(long, default_value_t = 2)]
+    pub truth_derivative: i32,
+    /// Publish this recording's sensor stream instead of simulating (hardware-in-the-loop
+    /// playback): original timing scaled by --speed; the drives are received, not applied.
+    #[arg(long)]
+    pub replay: Option<std::path::PathBuf>,
+    /// Playback speed for --replay (2: twice as fast).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+}
+
+/// The plant's ports.
+#[derive(Debug)]
+struct Ports {
+    sensor: Out<Sensor>,
+    drive: In<Drive>,
+    tap: Out<CycleRecord>,
+    truth: Out<PlantTruth>,
+    status: In<DetectorStatus>,
+    /// The recorder's progress (lockstep with a recorder only).
+    recorder: Option<In<RecorderStatus>>,
+}
+
+/// The plant process.
+#[derive(Debug)]
+pub struct PlantProcess {
+    plant: Plant,
+    mode: Mode,
+    p: Ports,
+    cycles: u64,
+    k: u64,
+    truth_every: u64,
+    truth_derivative: i32,
+    policy: DrivePolicy,
+    lead: RecorderLead,
+    clock: Option<realtime::Clock>,
+    replay: Option<replay::Replay>,
+    digest: DriveDigest,
+    report: PlantReport,
+    t0_ns: u64,
+}
+
+impl Process for PlantProcess {
+    const ROLE: Role = Role::Plant;
+    type Args = PlantArgs;
+    type Report = PlantReport;
+
+    fn open(run: &RunContext, args: PlantArgs, bus: &Bus) -> anyhow::Result<Self> {
+        let cfg: PlantConfig = run.section("plant")?;
+        let rate_hz = run.common.rate_hz;
+        let plant = Plant::new(&cfg, rate_hz)?;
+        let replay = match &args.replay {
+            Some(path) => Some(replay::Replay::load(path, args.speed)?),
+            None => None,
+        };
+        let p = Ports {
+            sensor: bus.publisher()?,
+            drive: bus.subscriber()?,
+            tap: bus.publisher()?,
+            truth: bus.publisher()?,
+            status: bus.subscriber()?,
+            recorder: match bus.graph().topic(protocol::services::Topic::Recorder) {
+                Some(_) => Some(bus.subscriber()?),
+                None => None,
+            },
+        };
+        let pl = &run.pipeline;
+        Ok(Self {
+            plant,
+            mode: pl.mode,
+            p,
+            cycles: replay.as_ref().map_or(run.common.cycles(), |r| r.len()),
+            k: 0,
+            truth_every: (rate_hz / 10.0).round().max(1.0) as u64,
+            truth_derivative: args.truth_derivative,
+            policy: DrivePolicy::new(pl.max_consecutive_misses, pl.ramp_down_s, rate_hz),
+            lead: RecorderLead::new(RecorderLead::DEFAULT_LEAD),
+            clock: (pl.mode == Mode::Realtime && replay.is_none())
+                .then(|| realtime::Clock::new(pl, rate_hz)),
+            replay,
+            digest: DriveDigest::default(),
+            report: PlantReport::default(),
+            t0_ns: 0,
+        })
+    }
+
+    /// The detector's first status: its initial excitation plan is then in the controller's
+    /// queue before cycle 0.
+    fn ready(&mut self) -> anyhow::Result<bool> {
+        Ok(self.p.status.latest()?.is_some())
+    }
+
+    fn start(&mut self, _waiter: &Waiter) -> anyhow::Result<()> {
+        tracing::info!(mode = ?self.mode, cycles = self.cycles, "plant-sim: cycle 0");
+        self.t0_ns = monotonic_ns();
+        if let Some(c) = &mut self.clock {
+            c.start(self.t0_ns);
+        }
+        Ok(())
+    }
+
+    fn cycle(&mut self, waiter: &Waiter) -> anyhow::Result<Flow> {
+        if self.k >= self.cycles {
+            return Ok(Flow::Done);
+        }
+        let flow = if self.replay.is_some() {
+            self.replay_cycle(waiter)?
+        } else if self.clock.is_some() {
+            self.realtime_cycle(waiter)?
+        } else {
+            self.lockstep_cycle(waiter)?
+        };
+        if flow == Flow::Done {
+            self.report.interrupted = true;
+        }
+        Ok(flow)
+    }
+
+    /// Whatever ended the loop, the others are told the run is over.
+    fn stop(&mut self) -> anyhow::Result<()> {
+        self.report.loop_ns = monotonic_ns().saturating_sub(self.t0_ns);
+        let stop = Sensor {
+            cycle: self.report.cycles,
+            publish_ns: monotonic_ns(),
+            flags: flags::STOP,
+            deadline_misses: self.report.deadline_misses,
+            applied_drive: self.report.last_applied_drive,
+            ..Sensor::default()
+        };
+        self.p.sensor.send(stop)?;
+        self.p.tap.send(CycleRecord {
+            cycle: stop.cycle,
+            publish_ns: stop.publish_ns,
+            contents: contents::SENSOR,
+            flags: flags::STOP,
+            applied_drive: stop.applied_drive,
+            sensor: stop,
+            drive: Drive::default(),
+        })?;
+        Ok(())
+    }
+
+    fn report(mut self, rt: RtReport) -> PlantReport {
+        let r = &mut self.report;
+        if let Some(c) = &self.clock {
+            c.fill(r);
+        }
+        if self.replay.is_none() {
+            r.deadline_misses = self.policy.misses();
+            r.longest_miss_run = self.policy.longest_run();
+            r.ramp_down_cycles = self.policy.ramp_down_cycles();
+        }
+        r.resonances_true_hz = self.plant.resonance_peaks_hz(self.truth_derivative);
+        r.resonances_natural_hz = self
+            .plant
+            .resonances()
+            .as_slice()
+            .iter()
+            .map(|m| m.f_hz)
+            .collect();
+        r.plant_fault = self.plant.fault().map(|f| format!("{f:?}"));
+        r.applied_drive_digest = self.digest.hex();
+        r.rt = rt;
+        tracing::info!(
+            cycles = r.cycles,
+            misses = r.deadline_misses,
+            interrupted = r.interrupted,
+            "plant-sim: done"
+        );
+        self.report
+    }
+}
+
+impl PlantProcess {
+    fn lockstep_cycle(&mut self, waiter: &Waiter) -> anyhow::Result<Flow> {
+        let k = self.k;
+        if let Some(rec) = &self.p.recorder
+            && self.lead.must_wait(k)
+        {
+            let lead = &mut self.lead;
+            let got = waiter.until(None, || {
+                if let Some(st) = rec.latest()? {
+                    lead.progress(st.next_cycle);
+                }
+                Ok::<_, PortError>((!lead.must_wait(k)).then_some(()))
+            })?;
+            if got != Waited::Got(()) {
+                return Ok(Flow::Done);
+            }
+        }
+        let m = self.plant.sample();
+        let mut s = sensor(k, &m, self.policy.applied(), 0);
+        s.publish_ns = monotonic_ns();
+        self.p.sensor.send(s)?;
+        let d = match waiter.until(None, || self.drive_for(k))? {
+            Waited::Got(d) => d,
+            Waited::Timeout | Waited::Stop => return Ok(Flow::Done),
+        };
+        let applied = self.policy.on_drive(d.drive);
+        self.p.tap.send(record(&s, Some(&d), applied))?;
+        self.finish_cycle(applied)
+    }
+
+    /// Steps the plant with `applied` and does the cycle's bookkeeping.
+    fn finish_cycle(&mut self, applied: f64) -> anyhow::Result<Flow> {
+        let k = self.k;
+        self.plant.step(applied);
+        self.digest.push(applied);
+        self.report.last_applied_drive = applied;
+        self.report.cycles = k + 1;
+        if k.is_multiple_of(self.truth_every) {
+            self.publish_truth(k)?;
+        }
+        self.k += 1;
+        Ok(Flow::Continue)
+    }
+
+    /// Drive(k) from the queue. Older drives came after their deadline: they are stale,
+    /// counted, and forwarded on the tap so that the recording still holds them.
+    fn drive_for(&mut self, k: u64) -> Result<Option<Drive>, PortError> {
+        while let Some(d) = self.p.drive.next()? {
+            if d.cycle == k {
+                return Ok(Some(d));
+            }
+            self.report.stale_drives += 1;
+            self.p.tap.send(CycleRecord {
+                cycle: d.cycle,
+                publish_ns: monotonic_ns(),
+                contents: contents::DRIVE,
+                drive: d,
+                ..CycleRecord::default()
+            })?;
+        }
+        Ok(None)
+    }
+
+    /// The plant's resonances now (cached by the model: a copy, no computation).
+    fn publish_truth(&self, k: u64) -> Result<(), PortError> {
+        let mut t = PlantTruth {
+            cycle: k,
+            publish_ns: monotonic_ns(),
+            ..PlantTruth::default()
+        };
+        let modes = self.plant.resonances().as_slice();
+        for (i, r) in modes.iter().take(MAX_NOTCHES).enumerate() {
+            t.natural_hz[i] = r.f_hz;
+            t.zeta[i] = r.zeta;
+            t.count = i as u32 + 1;
+        }
+        self.p.truth.send(t)
+    }
+}
+
+/// Sensor(k) from the measurements.
+fn sensor(k: u64, m: &Measurements, applied_drive: f64, misses: u64) -> Sensor {
+    Sensor {
+        cycle: k,
+        deadline_misses: misses,
+        displacement_m: m.displacement_m,
+        velocity_m_s: m.velocity_m_s,
+        acceleration_m_s2: m.acceleration_m_s2,
+        specimen_acceleration_m_s2: m.specimen_acceleration_m_s2,
+        load_pressure_pa: m.load_pressure_pa,
+        spool_a: m.spool_a,
+        applied_drive,
+        ..Sensor::default()
+    }
+}
+
+/// The tap of cycle k: its sensor, its drive if it came, the drive applied.
+fn record(s: &Sensor, d: Option<&Drive>, applied_drive: f64) -> CycleRecord {
+    CycleRecord {
+        cycle: s.cycle,
+        publish_ns: monotonic_ns(),
+        contents: contents::SENSOR | if d.is_some() { contents::DRIVE } else { 0 },
+        flags: 0,
+        applied_drive,
+        sensor: *s,
+        drive: d.copied().unwrap_or_default(),
+    }
+}

@@ -1,0 +1,259 @@
+//! The recorder process: every off-loop topic of the run into one MCAP file.
+//!
+//! The loop's cycles come from the plant's tap (one [`CycleRecord`] per cycle, after the
+//! drive is in) and are written as the `/sensor` and `/drive` channels, so the file is the
+//! same whatever carried them. Receiving (this thread) and writing (its own thread, zstd
+//! inline), both pinned to the recorder's CPU — by default the plant's CPU 0, which leaves
+//! CPU 1 to the spinning controller alone — are joined by a bounded crossbeam channel. In
+//! real time nothing waits on the recorder: a full iceoryx2 buffer drops its oldest sample
+//! and a full channel drops the message, both counted as gaps (in the file and the report).
+//! In lockstep the plant waits for the recorder's progress, so the recording is complete.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::thread::JoinHandle;
+
+use crossbeam::channel::{Sender, TrySendError, bounded};
+use protocol::services::{Role, Topic};
+use protocol::{
+    CycleRecord, DetectorStatus, ExcitationCommand, NotchCommand, PlantTruth, RecorderStatus,
+    contents, flags,
+};
+use recorder::StreamCount;
+use recorder::sink::{Item, write_loop};
+use recorder::writer::{RecordingWriter, topic_index};
+use runtime::clock::monotonic_ns;
+use runtime::ports::{Bus, In, Out};
+use runtime::process::{Flow, Process, RunContext};
+use runtime::report::RecorderReport;
+use runtime::rt::{self, RtReport};
+use runtime::wait::{Waited, Waiter};
+
+/// The recorder's own arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RecorderArgs {
+    /// The MCAP file to write.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// After the plant's stop, the detector's last messages are awaited this long at most.
+const DETECTOR_DRAIN_NS: u64 = 1_000_000_000;
+
+type Writer = JoinHandle<anyhow::Result<(u64, RtReport)>>;
+
+/// The recorder process.
+#[derive(Debug)]
+pub struct RecorderProcess {
+    tap: In<CycleRecord>,
+    status: In<DetectorStatus>,
+    notch: In<NotchCommand>,
+    excitation: In<ExcitationCommand>,
+    truth: In<PlantTruth>,
+    /// Progress for the plant's back-pressure (lockstep only).
+    progress: Option<Out<RecorderStatus>>,
+    lockstep: bool,
+    tx: Option<Sender<Item>>,
+    writer: Option<Writer>,
+    counts: [StreamCount; Topic::RECORDED.len()],
+    dropped: u64,
+    stop_seen_ns: Option<u64>,
+    detector_stopped: bool,
+    published_at: u64,
+}
+
+impl Process for RecorderProcess {
+    const ROLE: Role = Role::Recorder;
+    type Args = RecorderArgs;
+    type Report = RecorderReport;
+
+    fn open(run: &RunContext, args: RecorderArgs, bus: &Bus) -> anyhow::Result<Self> {
+        let (tx, writer) = match &args.out {
+            Some(path) => {
+                let w = RecordingWriter::create(path, &metadata(run))?;
+                let (tx, rx) = bounded::<Item>(1 << 16);
+                let (mode, setup) = (run.mode(), run.pipeline.process(Role::Recorder).clone());
+                let h = std::thread::spawn(move || {
+                    let got = rt::apply("recorder-writer", &setup, mode);
+                    Ok((write_loop(w, rx, monotonic_ns)?, got))
+                });
+                (Some(tx), Some(h))
+            }
+            None => (None, None),
+        };
+        Ok(Self {
+            tap: bus.subscriber()?,
+            status: bus.subscriber()?,
+            notch: bus.subscriber()?,
+            excitation: bus.subscriber()?,
+            truth: bus.subscriber()?,
+            progress: match bus.graph().topic(Topic::Recorder) {
+                Some(_) => Some(bus.publisher()?),
+                None => None,
+            },
+            lockstep: run.mode() == runtime::Mode::Lockstep,
+            tx,
+            writer,
+            counts: [StreamCount::default(); Topic::RECORDED.len()],
+            dropped: 0,
+            stop_seen_ns: None,
+            detector_stopped: false,
+            published_at: 0,
+        })
+    }
+
+    fn cycle(&mut self, waiter: &Waiter) -> anyhow::Result<Flow> {
+        let got = waiter.until(None, || {
+            let any = self.drain()?;
+            Ok::<_, anyhow::Error>(
+                (any || self.done() || self.stop_seen_ns.is_some()).then_some(()),
+            )
+        })?;
+        let sensors = self.counts[topic_index(Topic::Sensor)].messages;
+        let done = self.done();
+        if let Some(progress) = &self.progress
+            && (sensors >= self.published_at + 256 || done)
+        {
+            self.published_at = sensors;
+            let gaps = self.dropped + self.counts.iter().map(|c| c.gaps).sum::<u64>();
+            progress.send(RecorderStatus {
+                next_cycle: sensors,
+                publish_ns: monotonic_ns(),
+                gaps,
+            })?;
+        }
+        Ok(if done || got == Waited::Stop {
+            Flow::Done
+        } else {
+            Flow::Continue
+        })
+    }
+
+    fn report(mut self, rt: RtReport) -> RecorderReport {
+        let names: Vec<String> = Topic::RECORDED
+            .iter()
+            .map(|t| t.as_str().to_owned())
+            .collect();
+        let mut closing = BTreeMap::new();
+        for (n, c) in names.iter().zip(&self.counts) {
+            closing.insert(format!("{n}.messages"), c.messages.to_string());
+            closing.insert(format!("{n}.gaps"), c.gaps.to_string());
+        }
+        closing.insert("dropped_full_queue".to_owned(), self.dropped.to_string());
+        if let Some(tx) = self.tx.take() {
+            let _ = tx.send(Item::End(closing));
+        }
+        let mut report = RecorderReport {
+            messages: names
+                .iter()
+                .cloned()
+                .zip(self.counts.iter().map(|c| c.messages))
+                .collect(),
+            gaps: names
+                .iter()
+                .cloned()
+                .zip(self.counts.iter().map(|c| c.gaps))
+                .collect(),
+            dropped: self.dropped,
+            rt,
+            ..RecorderReport::default()
+        };
+        match self.writer.take().map(|h| h.join()) {
+            Some(Ok(Ok((written, got)))) => {
+                report.written = written;
+                report.writer_rt = got;
+            }
+            Some(Ok(Err(e))) => tracing::error!("recorder: the writer failed: {e:#}"),
+            Some(Err(_)) => tracing::error!("recorder: the writer thread panicked"),
+            None => {}
+        }
+        tracing::info!(?report.messages, ?report.gaps, "recorder: done");
+        report
+    }
+}
+
+impl RecorderProcess {
+    /// The run is over: the plant's stop is in, and the detector's (or it is overdue).
+    fn done(&self) -> bool {
+        self.stop_seen_ns
+            .is_some_and(|t| self.detector_stopped || monotonic_ns() > t + DETECTOR_DRAIN_NS)
+    }
+
+    /// Everything waiting in the subscribers to the writer; whether there was anything.
+    fn drain(&mut self) -> anyhow::Result<bool> {
+        let mut any = false;
+        while let Some(r) = self.tap.next()? {
+            any = true;
+            if r.contents & contents::SENSOR != 0 {
+                if r.flags & flags::STOP != 0 {
+                    self.stop_seen_ns.get_or_insert_with(monotonic_ns);
+                } else {
+                    self.counts[topic_index(Topic::Sensor)].push(r.cycle);
+                }
+                self.forward(Item::Sensor(r.sensor))?;
+            }
+            if r.contents & contents::DRIVE != 0 {
+                self.counts[topic_index(Topic::Drive)].push(r.drive.cycle);
+                self.forward(Item::Drive(r.drive))?;
+            }
+        }
+        while let Some(s) = self.status.next()? {
+            any = true;
+            self.detector_stopped |= s.flags & flags::STOP != 0;
+            self.counts[topic_index(Topic::Status)].messages += 1;
+            self.forward(Item::Status(s))?;
+        }
+        while let Some(c) = self.notch.next()? {
+            any = true;
+            self.counts[topic_index(Topic::Notch)].messages += 1;
+            self.forward(Item::Notch(c))?;
+        }
+        while let Some(t) = self.truth.next()? {
+            any = true;
+            self.counts[topic_index(Topic::Truth)].messages += 1;
+            self.forward(Item::Truth(t))?;
+        }
+        while let Some(c) = self.excitation.next()? {
+            any = true;
+            self.counts[topic_index(Topic::Excitation)].messages += 1;
+            self.forward(Item::Excitation(Box::new(c)))?;
+        }
+        Ok(any)
+    }
+
+    /// To the writer thread: blocking in lockstep (nothing is lost), dropped and counted in
+    /// real time when its queue is full (nothing waits).
+    fn forward(&mut self, item: Item) -> anyhow::Result<()> {
+        let Some(tx) = &self.tx else {
+            return Ok(());
+        };
+        if self.lockstep {
+            tx.send(item)
+                .map_err(|_| anyhow::anyhow!("the writer thread stopped"))?;
+        } else if let Err(TrySendError::Full(_)) = tx.try_send(item) {
+            self.dropped += 1;
+        }
+        Ok(())
+    }
+}
+
+/// The recording's `shaketable` metadata: the configuration, versions, run id, mode.
+fn metadata(run: &RunContext) -> BTreeMap<String, String> {
+    let mut m = BTreeMap::new();
+    m.insert("config".to_owned(), run.text.clone());
+    m.insert(
+        "protocol_version".to_owned(),
+        protocol::PROTOCOL_VERSION.to_string(),
+    );
+    m.insert(
+        "shaketable_version".to_owned(),
+        env!("CARGO_PKG_VERSION").to_owned(),
+    );
+    m.insert("crates".to_owned(), runtime::CRATES.to_owned());
+    m.insert("run_id".to_owned(), run.run_id.clone());
+    m.insert(
+        "mode".to_owned(),
+        format!("{:?}", run.mode()).to_lowercase(),
+    );
+    m
+}

@@ -1,0 +1,62 @@
+//! The writer thread's side of the recorder: the messages on their way to the file, and the
+//! loop that writes them with a flush at least once a second.
+
+use std::collections::BTreeMap;
+
+use crossbeam::channel::{Receiver, RecvTimeoutError};
+use protocol::{DetectorStatus, Drive, ExcitationCommand, NotchCommand, PlantTruth, Sensor};
+
+use crate::writer::{RecordingWriter, WriteError};
+
+/// One message on its way to the writer thread.
+#[derive(Debug)]
+pub enum Item {
+    /// A sensor sample.
+    Sensor(Sensor),
+    /// A drive.
+    Drive(Drive),
+    /// A notch command.
+    Notch(NotchCommand),
+    /// An excitation command (boxed: 1.6 kB).
+    Excitation(Box<ExcitationCommand>),
+    /// A detector status.
+    Status(DetectorStatus),
+    /// The plant's truth.
+    Truth(PlantTruth),
+    /// The end: the closing metadata (counts and gaps).
+    End(BTreeMap<String, String>),
+}
+
+/// Writes every item into `w` until [`Item::End`] or the channel closes, flushing at least
+/// once a second (`now_ns` is the clock); finishes the file. Returns the messages written.
+pub fn write_loop(
+    mut w: RecordingWriter,
+    rx: Receiver<Item>,
+    now_ns: impl Fn() -> u64,
+) -> Result<u64, WriteError> {
+    let mut closing = BTreeMap::new();
+    loop {
+        let item = match rx.recv_timeout(std::time::Duration::from_millis(200)) {
+            Ok(i) => Some(i),
+            Err(RecvTimeoutError::Timeout) => None,
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        match item {
+            Some(Item::Sensor(s)) => w.write(s.publish_ns, &s)?,
+            Some(Item::Drive(d)) => w.write(d.publish_ns, &d)?,
+            Some(Item::Notch(c)) => w.write(c.publish_ns, &c)?,
+            Some(Item::Excitation(c)) => w.write(c.publish_ns, &*c)?,
+            Some(Item::Status(s)) => w.write(s.publish_ns, &s)?,
+            Some(Item::Truth(t)) => w.write(t.publish_ns, &t)?,
+            Some(Item::End(c)) => {
+                closing = c;
+                break;
+            }
+            None => {}
+        }
+        w.flush_if_due(now_ns())?;
+    }
+    let n = w.messages().iter().sum();
+    w.finish("recorder", &closing)?;
+    Ok(n)
+}
