@@ -90,13 +90,8 @@ pub fn run(cfg: &RunConfig, launch: &Launch) -> anyhow::Result<Summary> {
     std::fs::write(&config_path, cfg.to_toml())
         .with_context(|| format!("cannot write {}", config_path.display()))?;
 
-    let mut roles = vec![Role::Detector, Role::Controller];
-    if cfg.pipeline.record {
-        roles.push(Role::Recorder);
-    }
-    roles.push(Role::Plant);
     let mut procs = Vec::new();
-    for role in roles {
+    for role in runtime::topology::Graph::of(&cfg.pipeline).roles() {
         match spawn(role, cfg, launch, &config_path) {
             Ok(p) => procs.push(p),
             Err(e) => {

@@ -61,6 +61,17 @@ struct ProcessArgs {
     run_id: Option<String>,
 }
 
+/// How `shaketable graph` prints.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum GraphFormat {
+    /// One line per edge.
+    Text,
+    /// A Mermaid flowchart (the README's picture).
+    Mermaid,
+    /// Graphviz DOT.
+    Dot,
+}
+
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Run the bench: plant-sim, controller, detector and recorder as separate processes
@@ -112,6 +123,22 @@ enum Command {
         /// Pin to this CPU.
         #[arg(long, default_value_t = 0)]
         cpu: usize,
+        /// Also write the result as JSON (cyclictest's `--json` layout) to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// The process graph: who publishes what to whom, buffers, wake-ups, the loop's hops.
+    Graph {
+        /// text, mermaid or dot.
+        #[arg(long, value_enum, default_value = "text")]
+        format: GraphFormat,
+        /// The graph of a lockstep run (the controller also waits on the detector's status;
+        /// the recorder paces the plant).
+        #[arg(long)]
+        lockstep: bool,
+        /// The graph of a run without the recorder.
+        #[arg(long)]
+        no_record: bool,
     },
     /// What a recording holds: duration, channels, counts, rates, gaps, config (works on a
     /// truncated file).
@@ -261,39 +288,6 @@ fn throughput(args: &RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn wake_jitter(rate: f64, cycles: u64, fifo: u8, cpu: usize) -> anyhow::Result<()> {
-    anyhow::ensure!(rate > 0.0 && rate <= 1e6, "--rate {rate}: 0 < rate <= 1e6");
-    let setup = runtime::ProcessConfig {
-        cpu: Some(cpu),
-        fifo_priority: fifo,
-        mlockall: true,
-        ..runtime::ProcessConfig::default()
-    };
-    let got = runtime::rt::apply("wake-jitter", &setup, runtime::Mode::Realtime);
-    let mut h = runtime::stats::LatencyHistogram::default();
-    let t0 = runtime::clock::monotonic_ns() + 1_000_000;
-    for k in 0..cycles {
-        let t = t0 + (k as f64 * 1e9 / rate).round() as u64;
-        runtime::clock::sleep_until_ns(t);
-        h.push(runtime::clock::monotonic_ns().saturating_sub(t));
-    }
-    let us = |q: f64| h.quantile_ns(q) as f64 * 1e-3;
-    println!(
-        "wake-up lateness, {cycles} wake-ups at {rate} Hz, CPU {:?}, SCHED_FIFO {:?}, mlockall {}:",
-        got.cpu, got.fifo_priority, got.mlockall
-    );
-    println!(
-        "  p50 {:.1} us  p90 {:.1} us  p99 {:.1} us  p99.9 {:.1} us  max {:.1} us  (period {:.1} us)",
-        us(0.5),
-        us(0.9),
-        us(0.99),
-        us(0.999),
-        h.max_ns() as f64 * 1e-3,
-        1e6 / rate
-    );
-    Ok(())
-}
-
 fn republish(
     file: &std::path::Path,
     speed: f64,
@@ -419,7 +413,39 @@ fn real_main() -> anyhow::Result<()> {
             cycles,
             fifo,
             cpu,
-        } => wake_jitter(rate, cycles, fifo, cpu),
+            json,
+        } => {
+            let setup = shaketable::jitter::Setup {
+                rate_hz: rate,
+                cycles,
+                fifo,
+                cpu,
+            };
+            shaketable::jitter::run(setup, json.as_deref())
+        }
+        Command::Graph {
+            format,
+            lockstep,
+            no_record,
+        } => {
+            let g = runtime::topology::Graph {
+                mode: if lockstep {
+                    runtime::Mode::Lockstep
+                } else {
+                    runtime::Mode::Realtime
+                },
+                record: !no_record,
+            };
+            print!(
+                "{}",
+                match format {
+                    GraphFormat::Text => g.text(),
+                    GraphFormat::Mermaid => g.mermaid(),
+                    GraphFormat::Dot => g.dot(),
+                }
+            );
+            Ok(())
+        }
         Command::Config {
             print_default,
             preset,

@@ -1,6 +1,7 @@
 //! Helpers for the end-to-end tests: run configurations and frequency-response estimates.
 
 pub mod procs;
+pub mod python;
 
 use shaketable::config::RunConfig;
 use shaketable::sim::Simulation;

@@ -147,6 +147,18 @@ fn sine_40_hz_tracking_error_with_and_without_notches() {
         "RESULT 40 Hz 3 m/s2 max error: eq35 {off:.3} -> {on:.3}, hydraulic {hoff:.3} -> {hon:.3} m/s2"
     );
     assert!(off > 3.0 * on, "40 Hz: {off:.3} -> {on:.3} m/s2");
+    // The hydraulic preset's gentle loop (displacement loop ~2 Hz) has no resonance near
+    // 40 Hz to remove; the notch at the 84 Hz mode must cost it little there (measured
+    // 1.01 -> 1.16 m/s2: its phase lag at 40 Hz) and the loop must follow the sine to within
+    // half its 3 m/s2 amplitude.
+    assert!(
+        hoff < 1.5 && hon < 1.5,
+        "hydraulic 40 Hz: {hoff:.3} -> {hon:.3} m/s2"
+    );
+    assert!(
+        hon < 1.25 * hoff,
+        "hydraulic 40 Hz: {hoff:.3} -> {hon:.3} m/s2"
+    );
 }
 
 #[test]

@@ -64,8 +64,15 @@ fn a_short_latency_run_writes_a_consistent_report() {
     .iter()
     .map(|k| causes[*k].as_u64().unwrap())
     .sum();
+    // The recorder lost no sensor message, so every miss shows in the recording.
+    let sensor_gaps = json["recorder_gaps"]["sensor"].as_u64().unwrap_or(0);
+    if sensor_gaps == 0 {
+        assert_eq!(classified, misses, "{causes} vs {misses} misses");
+    } else {
+        assert!(classified <= misses, "{causes} vs {misses} misses");
+    }
     assert!(
-        count("loop") + classified < 5_000 && classified <= misses,
+        count("loop") + classified <= 5_000,
         "{causes} vs {misses} misses, {} loops",
         count("loop")
     );

@@ -122,23 +122,16 @@ fn realtime_run_identifies_the_resonances_through_the_processes() {
         "RESULT realtime 2 kHz: true {:.3?} estimated {:.3?} Hz, {} sets, {} misses",
         s.resonances_true_hz, s.resonances_estimated_hz, s.notch_sets_applied, s.deadline_misses
     );
-    // A pipeline that cannot keep a 500 µs period fails outright; an overloaded machine
-    // (measured: 3 594 misses of 12 000 with two builds beside the tests) cannot judge the
-    // estimator, and says so instead of judging it.
+    // A pipeline that cannot keep a 500 µs period fails outright. The detector's input is
+    // the plant's tap (the drive really applied, held on a miss), so misses do not falsify
+    // what it identifies: the estimates are judged whatever the misses.
     assert!(
         s.deadline_misses < s.cycles / 4,
         "{} misses",
         s.deadline_misses
     );
-    if s.deadline_misses < s.cycles / 20 {
-        for (t, e) in s.resonances_true_hz.iter().zip(&s.resonances_estimated_hz) {
-            assert!((t - e).abs() < 1.0, "estimate {e} vs truth {t}; {s:?}");
-        }
-    } else {
-        eprintln!(
-            "NOTE: {} deadline misses of {}: the machine is overloaded, estimates not judged",
-            s.deadline_misses, s.cycles
-        );
+    for (t, e) in s.resonances_true_hz.iter().zip(&s.resonances_estimated_hz) {
+        assert!((t - e).abs() < 1.0, "estimate {e} vs truth {t}; {s:?}");
     }
     // The recorder saw the whole sensor stream.
     let sensors = p.recorded.iter().find(|(n, _)| n == "sensor").unwrap().1;

@@ -1,5 +1,5 @@
 //! Recordings: a real run's MCAP file read back by the official Python `mcap` library and
-//! its ROS 2 decoder (installed by `.ci/run` into `.venv`), `info`, `replay --verify`, and
+//! its ROS 2 decoder (provisioned on first use in `target/py-venv`), `info`, `replay --verify`, and
 //! damaged files.
 
 use std::path::{Path, PathBuf};
@@ -7,20 +7,7 @@ use std::path::{Path, PathBuf};
 use runtime::Mode;
 use shaketable::config::RunConfig;
 use shaketable_tests::procs::*;
-
-fn python() -> PathBuf {
-    if let Some(p) = std::env::var_os("SHAKETABLE_PYTHON") {
-        return PathBuf::from(p);
-    }
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-    let p = root.join(".venv/bin/python");
-    assert!(
-        p.exists(),
-        "{} missing: run .ci/run once, or `python3 -m venv .venv && .venv/bin/pip install mcap mcap-ros2-support`",
-        p.display()
-    );
-    p
-}
+use shaketable_tests::python::python;
 
 /// A lockstep run of `cycles` with a recording; (file, summary JSON).
 fn record(test: &str, cycles: u64) -> (PathBuf, PathBuf) {

@@ -159,6 +159,11 @@ impl Process for PlantProcess {
             flags: flags::STOP,
             deadline_misses: self.report.deadline_misses,
             applied_drive: self.report.last_applied_drive,
+            // Whether the last cycle's drive came: its miss is then classified like any other.
+            drive_receive_ns: self
+                .clock
+                .as_ref()
+                .map_or(0, realtime::Clock::last_receive_ns),
             ..Sensor::default()
         };
         self.p.sensor.send(stop)?;

@@ -50,6 +50,11 @@ impl Clock {
         self.start_ns + (k as f64 * 1e9 / self.rate_hz).round() as u64
     }
 
+    /// When the plant had the last drive in hand, ns (0: the last drive was missed).
+    pub(crate) fn last_receive_ns(&self) -> u64 {
+        self.drive_receive_ns
+    }
+
     /// The latency figures into the report.
     pub(crate) fn fill(&self, r: &mut PlantReport) {
         r.loop_latency_p50_ns = self.latency.quantile_ns(0.5);

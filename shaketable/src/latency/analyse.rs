@@ -154,13 +154,11 @@ impl MissCauses {
     }
 }
 
-/// Classifies every miss; `deadline_ns` is the deadline after the scheduled wake-up.
+/// Classifies every miss; `deadline_ns` is the deadline after the scheduled wake-up. A miss
+/// in cycle k shows in the next sensor message (no drive receive time), the plant's stop
+/// message for the last cycle.
 pub fn miss_causes(r: &Recording, deadline_ns: u64) -> MissCauses {
-    let sensors: Vec<_> = r
-        .sensors
-        .iter()
-        .filter(|s| s.flags & protocol::flags::STOP == 0)
-        .collect();
+    let sensors: Vec<_> = r.sensors.iter().collect();
     let drive_at: std::collections::HashMap<u64, u64> = r
         .drives
         .iter()
@@ -214,8 +212,20 @@ mod tests {
                 sensor(4, 405, 0), // k 4: Drive(4) at 410, not seen
                 sensor(5, 505, 0), // k 5: received (Sensor(6) has it)
                 sensor(6, 605, 560),
+                sensor(7, 705, 0), // k 6: Drive(6) not in the recording
+                // The plant's stop message: the last cycle (7) missed, Drive(7) late.
+                Sensor {
+                    flags: protocol::flags::STOP,
+                    ..sensor(8, 800, 0)
+                },
             ],
-            drives: vec![drive(1, 190), drive(2, 290), drive(4, 410), drive(5, 510)],
+            drives: vec![
+                drive(1, 190),
+                drive(2, 290),
+                drive(4, 410),
+                drive(5, 510),
+                drive(7, 790),
+            ],
             ..Recording::default()
         };
         let c = miss_causes(&r, 80);
@@ -223,11 +233,11 @@ mod tests {
             c,
             MissCauses {
                 plant_woke_late: 1,
-                no_drive: 1,
-                controller_late: 1,
+                no_drive: 2,
+                controller_late: 2,
                 delivery_late: 1,
             }
         );
-        assert_eq!(c.total(), 4);
+        assert_eq!(c.total(), 6);
     }
 }

@@ -86,6 +86,8 @@ pub struct LatencyReport {
     pub longest_miss_run: u64,
     /// Why the misses seen in the recording happened.
     pub miss_causes: super::analyse::MissCauses,
+    /// Messages the recorder lost, per topic (a lost sensor message hides its cycle's miss).
+    pub recorder_gaps: std::collections::BTreeMap<String, u64>,
     /// The pipeline's figures.
     pub figures: Vec<Stats>,
     /// The baselines (round trips).
@@ -183,6 +185,7 @@ impl LatencyReport {
             deadline_misses: s.deadline_misses,
             longest_miss_run: p.longest_miss_run,
             miss_causes: Default::default(),
+            recorder_gaps: p.recorder_gaps.iter().cloned().collect(),
             loop_p50_over_floor_p50: ratio(loop_fig.map(|f| f.p50_ns), floor.map(|f| f.p50_ns)),
             loop_p99_over_floor_p99: ratio(loop_fig.map(|f| f.p99_ns), floor.map(|f| f.p99_ns)),
             loop_p50_over_paced_p50: ratio(loop_fig.map(|f| f.p50_ns), paced.map(|f| f.p50_ns)),
