@@ -253,17 +253,21 @@ impl Bus {
         });
     }
 
+    fn not_in_graph<T: Message>(&self, dir: &'static str) -> PortError {
+        PortError::NotInGraph {
+            role: self.role.as_str(),
+            dir,
+            topic: T::TOPIC.as_str(),
+        }
+    }
+
     /// This role's publisher of `T`, waking every subscriber that waits on it with `event`.
     pub fn publisher<T: Message + ZeroCopySend>(&self) -> Result<Out<T>, PortError> {
         let spec = self
             .graph
             .topic(T::TOPIC)
             .filter(|t| t.publisher == self.role)
-            .ok_or(PortError::NotInGraph {
-                role: self.role.as_str(),
-                dir: "publish",
-                topic: T::TOPIC.as_str(),
-            })?;
+            .ok_or_else(|| self.not_in_graph::<T>("publish"))?;
         let svc = self.service::<T>()?;
         let port = svc
             .publisher_builder()
@@ -288,11 +292,7 @@ impl Bus {
         let s = self
             .graph
             .subscription(T::TOPIC, self.role)
-            .ok_or(PortError::NotInGraph {
-                role: self.role.as_str(),
-                dir: "subscribe",
-                topic: T::TOPIC.as_str(),
-            })?;
+            .ok_or_else(|| self.not_in_graph::<T>("subscribe"))?;
         let svc = self.service::<T>()?;
         let port = svc
             .subscriber_builder()

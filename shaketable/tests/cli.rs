@@ -44,3 +44,65 @@ fn the_printed_default_is_a_valid_config() {
     let cfg = shaketable::config::RunConfig::parse(&text).unwrap();
     assert_eq!(cfg, shaketable::config::RunConfig::default());
 }
+
+#[test]
+fn the_readme_picture_is_the_graph_the_processes_run() {
+    let out = shaketable(&["graph", "--format", "mermaid"]);
+    assert!(out.status.success());
+    let mermaid = String::from_utf8(out.stdout).unwrap();
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md"))
+        .expect("README.md");
+    let block = readme
+        .split("```mermaid\n")
+        .nth(1)
+        .and_then(|b| b.split("```").next())
+        .expect("the README has a mermaid block");
+    assert_eq!(
+        block, mermaid,
+        "README's picture is stale: paste `shaketable graph --format mermaid`"
+    );
+    // The text form names both loop hops and nothing else as LOOP.
+    let text = String::from_utf8(shaketable(&["graph"]).stdout).unwrap();
+    assert_eq!(text.matches("LOOP").count(), 2, "{text}");
+    let dot = String::from_utf8(shaketable(&["graph", "--format", "dot"]).stdout).unwrap();
+    assert!(dot.starts_with("digraph shaketable {"), "{dot}");
+}
+
+#[test]
+fn wake_jitter_writes_cyclictest_shaped_json() {
+    let dir = std::env::temp_dir().join(format!("shaketable-jitter-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("j.json");
+    // Priority 0: no SCHED_FIFO needed, so it runs anywhere.
+    let out = shaketable(&[
+        "wake-jitter",
+        "--cycles",
+        "2000",
+        "--fifo",
+        "0",
+        "--json",
+        p.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    let t = &v["thread"]["0"];
+    assert_eq!(t["cycles"], 2000);
+    let hist: u64 = t["histogram"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|c| c.as_u64().unwrap())
+        .sum();
+    assert_eq!(hist, 2000, "every wake-up is in the histogram");
+    let (min, p50, max) = (
+        t["min"].as_f64().unwrap(),
+        t["p50"].as_f64().unwrap(),
+        t["max"].as_f64().unwrap(),
+    );
+    assert!(min <= p50 && p50 <= max, "{t}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

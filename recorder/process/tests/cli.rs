@@ -1,20 +1,14 @@
-//! The recorder binary starts only with a readable config, and says so.
+//! The recorder binary starts only with a readable, valid config, and says what is wrong.
+
+#[path = "../../../tests/process_cli.rs"]
+mod process_cli;
 
 #[test]
 fn a_missing_config_is_a_clear_error() {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_recorder"))
-        .args([
-            "--run-id",
-            "cli-test",
-            "--config",
-            "/nonexistent/config.toml",
-        ])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("cannot read config /nonexistent/config.toml"),
-        "{err}"
-    );
+    process_cli::missing_config_is_named(env!("CARGO_BIN_EXE_recorder"));
+}
+
+#[test]
+fn a_config_without_the_top_level_keys_names_one() {
+    process_cli::missing_key_is_named(env!("CARGO_BIN_EXE_recorder"));
 }
