@@ -27,6 +27,8 @@ pub struct ControllerProcess {
     /// The detector's progress (lockstep only).
     status: Option<In<DetectorStatus>>,
     detector_next_cycle: u64,
+    /// A sensor sample younger than this (half a period) is the newest there is, ns.
+    fresh_ns: u64,
     report_from: u64,
     digest: DriveDigest,
     errors: ErrorStats,
@@ -57,6 +59,7 @@ impl Process for ControllerProcess {
                 None => None,
             },
             detector_next_cycle: 0,
+            fresh_ns: (0.5e9 / rate_hz) as u64,
             report_from: (run.common.report_after_s * rate_hz).round() as u64,
             digest: DriveDigest::default(),
             errors: ErrorStats::default(),
@@ -68,12 +71,16 @@ impl Process for ControllerProcess {
         // The Drive sample is taken while waiting, not between the sensor and the send.
         let slot = self.drive.loan()?;
         let lockstep = self.status.is_some();
-        let (sensor, skipped) = (&self.sensor, &mut self.report.sensors_skipped);
+        let (sensor, skipped, fresh) = (
+            &self.sensor,
+            &mut self.report.sensors_skipped,
+            self.fresh_ns,
+        );
         let got = waiter.until(None, || {
             if lockstep {
                 sensor.next()
             } else {
-                newest(sensor, skipped)
+                newest(sensor, skipped, fresh)
             }
         })?;
         let Waited::Got(s) = got else {
@@ -103,8 +110,8 @@ impl Process for ControllerProcess {
             if got != Waited::Got(()) {
                 return Ok(Flow::Done);
             }
+            self.apply_detector_output(k)?;
         }
-        self.apply_detector_output(k)?;
         let fb = Feedback {
             displacement_m: s.displacement_m,
             acceleration_m_s2: s.acceleration_m_s2,
@@ -127,6 +134,11 @@ impl Process for ControllerProcess {
             acceleration_m_s2: s.acceleration_m_s2,
         };
         self.drive.send_loaned(slot, d)?;
+        if !lockstep {
+            // Real time: what the detector sent is taken in once the drive is out, off the
+            // loop's critical path; a set for cycle k + 1 still applies at k + 1.
+            self.apply_detector_output(k + 1)?;
+        }
         self.digest.push(out.drive);
         if k >= self.report_from {
             self.errors.push(out.tracking_error_m_s2);
@@ -169,9 +181,18 @@ impl ControllerProcess {
     }
 }
 
-/// The newest sensor sample, counting the older ones skipped (real-time catch-up).
-fn newest(sub: &In<Sensor>, skipped: &mut u64) -> Result<Option<Sensor>, PortError> {
-    let mut last: Option<Sensor> = None;
+/// The newest sensor sample, counting the older ones skipped (real-time catch-up). A sample
+/// published less than `fresh_ns` ago is the newest (the plant publishes once a period), so
+/// the queue is drained only when the controller is behind.
+fn newest(sub: &In<Sensor>, skipped: &mut u64, fresh_ns: u64) -> Result<Option<Sensor>, PortError> {
+    let Some(first) = sub.next()? else {
+        return Ok(None);
+    };
+    if first.flags & flags::STOP != 0 || monotonic_ns().saturating_sub(first.publish_ns) < fresh_ns
+    {
+        return Ok(Some(first));
+    }
+    let mut last = Some(first);
     while let Some(s) = sub.next()? {
         if last.is_some() && s.flags & flags::STOP == 0 {
             *skipped += 1;
