@@ -23,16 +23,16 @@ pub struct ControllerConfigError {
     pub reason: String,
 }
 
-fn check(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), ControllerConfigError> {
-    if v.is_finite() && v >= lo && v <= hi {
-        Ok(())
-    } else {
-        Err(ControllerConfigError {
-            field: field.into(),
-            reason: format!("{v} must be finite and in [{lo:e}, {hi:e}]"),
-        })
+impl From<protocol::field::OutOfRange> for ControllerConfigError {
+    fn from(e: protocol::field::OutOfRange) -> Self {
+        Self {
+            reason: format!("{} must be {}", e.value, e.allowed),
+            field: e.field,
+        }
     }
 }
+
+use protocol::field::in_range as check;
 
 /// `[controller]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -104,16 +104,16 @@ impl Default for DetectorConfig {
     }
 }
 
-fn check(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), DetectorConfigError> {
-    if v.is_finite() && v >= lo && v <= hi {
-        Ok(())
-    } else {
-        Err(DetectorConfigError {
-            field: field.into(),
-            reason: format!("{v} must be finite and in [{lo:e}, {hi:e}]"),
-        })
+impl From<protocol::field::OutOfRange> for DetectorConfigError {
+    fn from(e: protocol::field::OutOfRange) -> Self {
+        Self {
+            reason: format!("{} must be {}", e.value, e.allowed),
+            field: e.field,
+        }
     }
 }
+
+use protocol::field::in_range as check;
 
 impl DetectorConfig {
     /// Checks every field against the loop rate.

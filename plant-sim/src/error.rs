@@ -33,41 +33,17 @@ impl ConfigError {
     }
 }
 
-/// Accepts `value` if it is finite and inside `[lo, hi]`.
-pub fn check_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<f64, ConfigError> {
-    if value.is_finite() && value >= lo && value <= hi {
-        Ok(value)
-    } else {
-        Err(ConfigError::OutOfRange {
-            field: field.to_owned(),
-            value,
-            allowed: format!("finite and in [{lo:e}, {hi:e}]"),
-        })
+impl From<protocol::field::OutOfRange> for ConfigError {
+    fn from(e: protocol::field::OutOfRange) -> Self {
+        Self::OutOfRange {
+            field: e.field,
+            value: e.value,
+            allowed: e.allowed,
+        }
     }
 }
 
-/// Accepts `value` if it is finite and strictly positive.
-pub fn check_positive(field: &str, value: f64) -> Result<f64, ConfigError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(ConfigError::OutOfRange {
-            field: field.to_owned(),
-            value,
-            allowed: "finite and > 0".to_owned(),
-        })
-    }
-}
-
-/// Accepts `value` if it is finite and not negative.
-pub fn check_non_negative(field: &str, value: f64) -> Result<f64, ConfigError> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(value)
-    } else {
-        Err(ConfigError::OutOfRange {
-            field: field.to_owned(),
-            value,
-            allowed: "finite and >= 0".to_owned(),
-        })
-    }
-}
+/// The one range check (`protocol::field`), under the names this crate uses.
+pub use protocol::field::{
+    in_range as check_range, non_negative as check_non_negative, positive as check_positive,
+};

@@ -10,6 +10,7 @@
 #[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
+pub mod field;
 pub mod messages;
 pub mod services;
 

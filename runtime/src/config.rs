@@ -127,34 +127,14 @@ impl Default for PipelineConfig {
     }
 }
 
-/// What is wrong with a `[pipeline]` table.
-#[derive(Debug, thiserror::Error)]
-pub enum PipelineConfigError {
-    /// A value outside its range.
-    #[error("pipeline.{field} = {value} is out of range ({allowed})")]
-    OutOfRange {
-        /// The key.
-        field: &'static str,
-        /// The value given.
-        value: f64,
-        /// The allowed range.
-        allowed: &'static str,
-    },
-}
+/// What is wrong with a `[pipeline]` table: a value outside its range, named.
+pub type PipelineConfigError = protocol::field::OutOfRange;
 
 impl PipelineConfig {
     /// Checks every value; the error names the key.
     pub fn validate(&self) -> Result<(), PipelineConfigError> {
-        let check = |field, value: f64, ok: bool, allowed| {
-            if ok {
-                Ok(())
-            } else {
-                Err(PipelineConfigError::OutOfRange {
-                    field,
-                    value,
-                    allowed,
-                })
-            }
+        let check = |field: &str, value: f64, ok: bool, allowed: &str| {
+            protocol::field::require(&format!("pipeline.{field}"), value, ok, allowed)
         };
         let f = self.deadline_fraction;
         check("deadline_fraction", f, f > 0.0 && f <= 1.0, "(0, 1]")?;

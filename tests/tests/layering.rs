@@ -1,0 +1,159 @@
+//! The layering the architecture promises, checked on the sources: the algorithm crates
+//! build without iceoryx2, mcap or clap, the detector does not depend on the controller, no
+//! module imports one that imports it, and every process binary is wiring only.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn cargo_tree(package: &str) -> String {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = std::process::Command::new(cargo)
+        .current_dir(root())
+        .args([
+            "tree",
+            "--offline",
+            "-e",
+            "normal",
+            "--prefix",
+            "none",
+            "-p",
+            package,
+        ])
+        .output()
+        .expect("cargo tree");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn the_algorithm_crates_are_pure() {
+    for package in [
+        "plant-sim",
+        "shaketable-controller",
+        "shaketable-detector",
+        "shaketable-dsp",
+        "shaketable-protocol",
+    ] {
+        let tree = cargo_tree(package);
+        let names: BTreeSet<&str> = tree
+            .lines()
+            .filter_map(|l| l.split_whitespace().next())
+            .collect();
+        for banned in ["iceoryx2", "mcap", "clap", "shaketable-runtime"] {
+            assert!(
+                !names.contains(banned),
+                "{package} depends on {banned}:\n{tree}"
+            );
+        }
+        if package == "shaketable-detector" {
+            assert!(!names.contains("shaketable-controller"), "{tree}");
+        }
+    }
+}
+
+/// `crate::<module>` references of each top-level module of the crate in `src`.
+fn module_refs(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
+    let mut refs: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    let mut stack = vec![src.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        for e in std::fs::read_dir(&dir).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                if p.file_name().is_some_and(|n| n != "bin") {
+                    stack.push(p);
+                }
+                continue;
+            }
+            if p.extension().is_none_or(|x| x != "rs") {
+                continue;
+            }
+            let rel = p.strip_prefix(src).unwrap();
+            let top = rel
+                .components()
+                .next()
+                .unwrap()
+                .as_os_str()
+                .to_string_lossy()
+                .trim_end_matches(".rs")
+                .to_owned();
+            if top == "lib" {
+                continue;
+            }
+            let text = std::fs::read_to_string(&p).unwrap();
+            let set = refs.entry(top.clone()).or_default();
+            for part in text.split("crate::").skip(1) {
+                let m: String = part
+                    .chars()
+                    .take_while(|c| c.is_alphanumeric() || *c == '_')
+                    .collect();
+                if !m.is_empty() && m != top && m.chars().next().unwrap().is_lowercase() {
+                    set.insert(m);
+                }
+            }
+        }
+    }
+    refs
+}
+
+#[test]
+fn no_module_imports_one_that_imports_it() {
+    let out = std::process::Command::new("git")
+        .current_dir(root())
+        .args(["ls-files", "*src/lib.rs"])
+        .output()
+        .expect("git ls-files");
+    let libs = String::from_utf8(out.stdout).unwrap();
+    assert!(libs.lines().count() >= 10, "{libs}");
+    for lib in libs.lines() {
+        let src = root().join(lib).parent().unwrap().to_path_buf();
+        let refs = module_refs(&src);
+        // Depth-first search for a path from each module back to itself.
+        for start in refs.keys() {
+            let mut todo: Vec<Vec<&String>> = vec![vec![start]];
+            let mut seen = BTreeSet::new();
+            while let Some(path) = todo.pop() {
+                let last = *path.last().unwrap();
+                for next in refs.get(last).into_iter().flatten() {
+                    assert!(next != start, "{}: cycle {path:?} -> {next}", src.display());
+                    if seen.insert(next) {
+                        let mut p = path.clone();
+                        p.push(next);
+                        todo.push(p);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn every_process_binary_is_wiring() {
+    for bin in [
+        "plant-sim/process/src/bin/plant-sim.rs",
+        "controller/process/src/bin/controller.rs",
+        "detector/process/src/bin/detector.rs",
+        "recorder/process/src/bin/recorder.rs",
+    ] {
+        let text = std::fs::read_to_string(root().join(bin)).unwrap();
+        assert!(
+            text.lines().count() <= 40,
+            "{bin}: {} lines",
+            text.lines().count()
+        );
+        assert!(
+            text.contains("runtime::process::main::<"),
+            "{bin} does not use the runner"
+        );
+    }
+}
