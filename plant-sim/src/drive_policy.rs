@@ -50,11 +50,23 @@ impl DrivePolicy {
         self.run += 1;
         self.longest_run = self.longest_run.max(self.run);
         if self.consecutive > self.max_consecutive_misses {
-            self.ramp_down_cycles += 1;
-            let a = self.applied;
-            self.applied = a - a.signum() * a.abs().min(self.ramp_step);
+            return self.ramp();
         }
         self.applied
+    }
+
+    /// One step of the ramp to zero (a trip: the drive that came is not applied).
+    #[inline]
+    pub fn ramp(&mut self) -> f64 {
+        self.ramp_down_cycles += 1;
+        let a = self.applied;
+        self.applied = a - a.signum() * a.abs().min(self.ramp_step);
+        self.applied
+    }
+
+    /// Consecutive misses now.
+    pub fn consecutive(&self) -> u32 {
+        self.consecutive
     }
 
     /// The drive applied over the last cycle.

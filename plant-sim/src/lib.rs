@@ -12,7 +12,9 @@
 
 pub mod drive_policy;
 pub mod error;
+pub mod guard;
 pub mod hydraulic;
+pub mod interlock;
 pub mod plant;
 pub mod rng;
 pub mod schedule;
@@ -22,6 +24,8 @@ pub mod truth;
 
 pub use drive_policy::DrivePolicy;
 pub use error::ConfigError;
+pub use guard::Guard;
+pub use interlock::{DetectorLoss, Interlocks, SafetyConfig, Trip};
 pub use plant::{Fault, ModelKind, Plant, PlantConfig};
 pub use sensors::Measurements;
 pub use truth::{Resonance, Resonances};

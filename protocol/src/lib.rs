@@ -13,8 +13,10 @@ use iceoryx2::prelude::ZeroCopySend;
 pub mod field;
 pub mod messages;
 pub mod services;
+pub mod trip;
 
 pub use messages::*;
+pub use trip::Trip;
 
 /// The protocol version, part of every message's type name.
 pub const PROTOCOL_VERSION: u32 = 1;

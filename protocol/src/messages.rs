@@ -290,3 +290,62 @@ message!(
     PlantTruth => Truth,
     CycleRecord => Tap,
 );
+
+/// Kinds of [`Event`].
+pub mod event {
+    /// An interlock tripped: the valve ramps to zero and the run stops.
+    pub const TRIP: u32 = 1;
+    /// A degraded mode began (the detector was lost; the last good notch set stays).
+    pub const DEGRADED: u32 = 2;
+}
+
+/// Something the run's record must hold: a trip (signal, value, limit, cycle) or a degraded
+/// mode, plant → recorder.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v1/Event")
+)]
+pub struct Event {
+    /// The cycle it happened at.
+    pub cycle: u64,
+    /// CLOCK_MONOTONIC at publish, ns.
+    pub publish_ns: u64,
+    /// [`event`] kind.
+    pub kind: u32,
+    /// Explicit padding.
+    pub _pad: u32,
+    /// The signal's value.
+    pub value: f64,
+    /// The limit it crossed.
+    pub limit: f64,
+    /// The signal's name, ASCII, zero-padded.
+    pub signal: [u8; 32],
+}
+
+impl Event {
+    /// An event of `kind` naming `signal` (cut to 32 bytes).
+    pub fn new(kind: u32, cycle: u64, signal: &str, value: f64, limit: f64) -> Self {
+        let mut name = [0u8; 32];
+        let n = signal.len().min(32);
+        name[..n].copy_from_slice(&signal.as_bytes()[..n]);
+        Self {
+            cycle,
+            kind,
+            value,
+            limit,
+            signal: name,
+            ..Self::default()
+        }
+    }
+
+    /// The signal's name.
+    pub fn signal(&self) -> String {
+        let end = self.signal.iter().position(|b| *b == 0).unwrap_or(32);
+        String::from_utf8_lossy(&self.signal[..end]).into_owned()
+    }
+}
+
+message!(Event => Events);

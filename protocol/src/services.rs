@@ -20,11 +20,13 @@ pub enum Topic {
     Truth,
     /// [`crate::CycleRecord`], plant → detector, recorder: the loop's tap.
     Tap,
+    /// [`crate::Event`], plant → recorder: trips and degraded modes.
+    Events,
 }
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 8] = [
+    pub const ALL: [Topic; 9] = [
         Topic::Sensor,
         Topic::Drive,
         Topic::Notch,
@@ -33,10 +35,11 @@ impl Topic {
         Topic::Recorder,
         Topic::Truth,
         Topic::Tap,
+        Topic::Events,
     ];
 
     /// The channels of a recording (the tap's contents go to `/sensor` and `/drive`).
-    pub const RECORDED: [Topic; 7] = [
+    pub const RECORDED: [Topic; 8] = [
         Topic::Sensor,
         Topic::Drive,
         Topic::Notch,
@@ -44,6 +47,7 @@ impl Topic {
         Topic::Status,
         Topic::Recorder,
         Topic::Truth,
+        Topic::Events,
     ];
 
     /// The topic's last name component.
@@ -57,6 +61,7 @@ impl Topic {
             Topic::Recorder => "recorder",
             Topic::Truth => "truth",
             Topic::Tap => "tap",
+            Topic::Events => "events",
         }
     }
 }

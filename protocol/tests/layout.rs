@@ -22,6 +22,7 @@ fn every_type_name_carries_the_protocol_version() {
         type_name::<NotchSet>(),
         type_name::<ExcitationPlan>(),
         type_name::<CycleRecord>(),
+        type_name::<Event>(),
         type_name::<PlantTruth>(),
         type_name::<RecorderStatus>(),
     ] {
@@ -54,6 +55,7 @@ fn sizes_are_sums_of_fields_without_holes() {
         2 * 8 + 2 * 4 + 8 + size_of::<Sensor>() + size_of::<Drive>()
     );
     assert_eq!(offset_of!(CycleRecord, sensor), 32);
+    assert_eq!(size_of::<Event>(), 2 * 8 + 2 * 4 + 2 * 8 + 32);
     assert_eq!(offset_of!(Sensor, displacement_m), 56);
     assert_eq!(offset_of!(Drive, drive), 40);
     for a in [
@@ -77,6 +79,7 @@ fn every_message_names_its_own_topic_once() {
         RecorderStatus::TOPIC,
         PlantTruth::TOPIC,
         CycleRecord::TOPIC,
+        Event::TOPIC,
     ];
     for t in Topic::ALL {
         assert_eq!(topics.iter().filter(|x| **x == t).count(), 1, "{t:?}");

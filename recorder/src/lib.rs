@@ -44,6 +44,7 @@ mod tests {
             (Topic::Status, size_of::<protocol::DetectorStatus>()),
             (Topic::Recorder, size_of::<protocol::RecorderStatus>()),
             (Topic::Truth, size_of::<protocol::PlantTruth>()),
+            (Topic::Events, size_of::<protocol::Event>()),
         ];
         let tap = (Topic::Tap, size_of::<protocol::CycleRecord>());
         for (t, n) in sizes.into_iter().chain([tap]) {

@@ -38,6 +38,8 @@ pub struct Recording {
     pub statuses: Vec<DetectorStatus>,
     /// The plant's ground truth over time.
     pub truth: Vec<protocol::PlantTruth>,
+    /// Trips and degraded modes.
+    pub events: Vec<protocol::Event>,
     /// Messages on a known channel whose body was not the expected type (wrong schema).
     pub undecodable: u64,
     /// Messages on channels this reader does not know.
@@ -104,6 +106,7 @@ pub fn read(bytes: &[u8]) -> Result<Recording, ReadError> {
                     Topic::Recorder => from_cdr::<protocol::RecorderStatus>(&data).is_some(),
                     Topic::Truth => from_cdr(&data).map(|m| r.truth.push(m)).is_some(),
                     Topic::Tap => from_cdr::<protocol::CycleRecord>(&data).is_some(),
+                    Topic::Events => from_cdr(&data).map(|m| r.events.push(m)).is_some(),
                 };
                 if !ok {
                     r.undecodable += 1;

@@ -62,6 +62,10 @@ pub fn schema(topic: Topic) -> (&'static str, String) {
             "shaketable_msgs/msg/RecorderStatus",
             "uint64 next_cycle\nuint64 publish_ns\nuint64 gaps\n".into(),
         ),
+        Topic::Events => (
+            "shaketable_msgs/msg/Event",
+            "uint64 cycle\nuint64 publish_ns\nuint32 kind\nuint32 pad\nfloat64 value\nfloat64 limit\nuint8[32] signal\n".into(),
+        ),
         Topic::Tap => (
             "shaketable_msgs/msg/CycleRecord",
             format!(
@@ -114,6 +118,7 @@ pub fn schema_size(text: &str) -> Option<usize> {
             let one = match base {
                 "uint64" | "int64" | "float64" => 8,
                 "uint32" | "int32" | "float32" => 4,
+                "uint8" | "int8" => 1,
                 other => size(nested.iter().find(|(name, _)| *name == other)?.1, nested)?,
             };
             total += one * n;

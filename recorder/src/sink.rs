@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use crossbeam::channel::{Receiver, RecvTimeoutError};
-use protocol::{DetectorStatus, Drive, ExcitationCommand, NotchCommand, PlantTruth, Sensor};
+use protocol::{DetectorStatus, Drive, Event, ExcitationCommand, NotchCommand, PlantTruth, Sensor};
 
 use crate::writer::{RecordingWriter, WriteError};
 
@@ -23,6 +23,8 @@ pub enum Item {
     Status(DetectorStatus),
     /// The plant's truth.
     Truth(PlantTruth),
+    /// A trip or a degraded mode.
+    Event(Event),
     /// The end: the closing metadata (counts and gaps).
     End(BTreeMap<String, String>),
 }
@@ -48,6 +50,7 @@ pub fn write_loop(
             Some(Item::Excitation(c)) => w.write(c.publish_ns, &*c)?,
             Some(Item::Status(s)) => w.write(s.publish_ns, &s)?,
             Some(Item::Truth(t)) => w.write(t.publish_ns, &t)?,
+            Some(Item::Event(e)) => w.write(e.publish_ns, &e)?,
             Some(Item::End(c)) => {
                 closing = c;
                 break;

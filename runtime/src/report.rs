@@ -36,6 +36,8 @@ pub struct PlantReport {
     pub resonances_natural_hz: Vec<f64>,
     /// Fault latched by the plant, if any.
     pub plant_fault: Option<String>,
+    /// The interlock that tripped, if one did.
+    pub trip: Option<protocol::Trip>,
     /// Hash of every drive the plant applied.
     pub applied_drive_digest: String,
     /// Real-time setup.

@@ -151,6 +151,15 @@ pub const TOPOLOGY: &[TopicSpec] = &[
         carries: "PlantTruth: resonances, 10 Hz",
     },
     TopicSpec {
+        topic: Topic::Events,
+        publisher: Role::Plant,
+        subscribers: &[sub(Role::Recorder, 64, true)],
+        on_loop: false,
+        history: 0,
+        when: When::Always,
+        carries: "Event: a trip (signal, value, limit, cycle) or a degraded mode",
+    },
+    TopicSpec {
         topic: Topic::Recorder,
         publisher: Role::Recorder,
         subscribers: &[sub(Role::Plant, SMALL, true)],

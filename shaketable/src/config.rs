@@ -27,6 +27,8 @@ pub struct RunConfig {
     pub detector: DetectorConfig,
     /// The process set: mode, wait strategies, real-time setup.
     pub pipeline: runtime::PipelineConfig,
+    /// The interlocks: limits, the error detector, a frozen sensor, detector loss.
+    pub safety: plant_sim::SafetyConfig,
 }
 
 /// The default bench identifies the resonances for this long (reference off, detector
@@ -52,6 +54,7 @@ impl Default for RunConfig {
             controller,
             detector,
             pipeline: runtime::PipelineConfig::default(),
+            safety: plant_sim::SafetyConfig::default(),
         }
     }
 }
@@ -86,6 +89,7 @@ impl RunConfig {
         c.detector.initial_amplitude = 5e-4;
         c.detector.settle_s = 0.15;
         c.detector.input_weighting = detector::detector::InputWeighting::Velocity;
+        c.safety = plant_sim::SafetyConfig::hydraulic();
         c
     }
 
@@ -100,6 +104,7 @@ impl RunConfig {
     pub fn parse(text: &str) -> anyhow::Result<Self> {
         let cfg: Self = toml::from_str(text)?;
         cfg.pipeline.validate()?;
+        cfg.safety.validate()?;
         Ok(cfg)
     }
 

@@ -4,16 +4,15 @@
 //! - Every process gets the run id (in every service name) and the run's whole
 //!   configuration, written once to the run's directory.
 //! - The plant starts cycle 0 only once every process is connected.
-//! - SIGINT/SIGTERM: forwarded to every child; each stops cleanly and writes its report;
-//!   the summary is still printed.
-//! - A child that dies: the others get SIGTERM, then SIGKILL after 100 ms; the launcher
-//!   returns an error naming the child.
+//! - SIGINT/SIGTERM, or a child that dies: the orderly stop of [`crate::supervise`] (the
+//!   plant ramps the valve to zero first, the recorder finishes its file last); on a death
+//!   the launcher returns [`crate::supervise::Died`] naming the child. Children die with the
+//!   launcher (`PR_SET_PDEATHSIG`, one process group).
 //! - Resources that a SIGKILLed earlier run left behind are removed first (iceoryx2 dead-node
 //!   cleanup), and a new run id never meets them anyway.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::time::{Duration, Instant};
+use std::process::{Command, Stdio};
 
 use anyhow::Context;
 use protocol::services::Role;
@@ -21,6 +20,7 @@ use runtime::report::{ControllerReport, DetectorReport, PlantReport, RecorderRep
 
 use crate::config::RunConfig;
 use crate::summary::{PipelineSummary, Summary};
+use crate::supervise::{self, Proc};
 
 /// Where the binaries are and where the run keeps its files.
 #[derive(Debug, Clone)]
@@ -72,14 +72,6 @@ fn fresh_run_id() -> String {
     )
 }
 
-/// One started process.
-struct Proc {
-    role: Role,
-    child: Child,
-    report: PathBuf,
-    status: Option<ExitStatus>,
-}
-
 /// Runs `cfg` on the process set and returns the summary.
 pub fn run(cfg: &RunConfig, launch: &Launch) -> anyhow::Result<Summary> {
     runtime::stop::install();
@@ -90,24 +82,40 @@ pub fn run(cfg: &RunConfig, launch: &Launch) -> anyhow::Result<Summary> {
     std::fs::write(&config_path, cfg.to_toml())
         .with_context(|| format!("cannot write {}", config_path.display()))?;
 
-    let mut procs = Vec::new();
+    let mut procs: Vec<Proc> = Vec::new();
     for role in runtime::topology::Graph::of(&cfg.pipeline).roles() {
-        match spawn(role, cfg, launch, &config_path) {
+        // One process group for the run, led by the first child.
+        let pgid = procs.first().map_or(0, |p| p.child.id() as i32);
+        match spawn(role, cfg, launch, &config_path, pgid) {
             Ok(p) => procs.push(p),
             Err(e) => {
-                terminate(&mut procs);
+                supervise::shut_down(&mut procs);
                 return Err(e);
             }
         }
     }
     tracing::info!(run_id = %launch.run_id, mode = ?cfg.pipeline.mode, "process set started");
-    supervise(&mut procs)?;
-    let summary = merge(cfg, launch, &procs)?;
+    let continues = cfg.safety.on_detector_loss == plant_sim::DetectorLoss::Continue
+        && cfg.pipeline.mode == runtime::Mode::Realtime;
+    let outcome = supervise::supervise(&mut procs, continues)?;
+    if let Some(died) = outcome.died {
+        return Err(died.into());
+    }
+    let mut summary = merge(cfg, launch, &procs)?;
+    if let Some(p) = summary.pipeline.as_mut() {
+        p.degraded = outcome.degraded;
+    }
     let _ = std::fs::remove_dir_all(&launch.run_dir);
     Ok(summary)
 }
 
-fn spawn(role: Role, cfg: &RunConfig, launch: &Launch, config: &Path) -> anyhow::Result<Proc> {
+fn spawn(
+    role: Role,
+    cfg: &RunConfig,
+    launch: &Launch,
+    config: &Path,
+    pgid: i32,
+) -> anyhow::Result<Proc> {
     let exe = launch.bin_dir.join(role.as_str());
     anyhow::ensure!(
         exe.exists(),
@@ -136,6 +144,7 @@ fn spawn(role: Role, cfg: &RunConfig, launch: &Launch, config: &Path) -> anyhow:
     if std::env::var_os("RUST_LOG").is_none() {
         cmd.env("RUST_LOG", "warn");
     }
+    supervise::tie_to_launcher(&mut cmd, pgid);
     let child = cmd
         .spawn()
         .with_context(|| format!("cannot start {}", exe.display()))?;
@@ -145,73 +154,6 @@ fn spawn(role: Role, cfg: &RunConfig, launch: &Launch, config: &Path) -> anyhow:
         report,
         status: None,
     })
-}
-
-/// Waits for every child; on a stop request forwards SIGTERM; on a child's death stops the
-/// rest and names it.
-fn supervise(procs: &mut [Proc]) -> anyhow::Result<()> {
-    let mut forwarded = false;
-    loop {
-        if runtime::stop::requested() && !forwarded {
-            forwarded = true;
-            for p in procs.iter().filter(|p| p.status.is_none()) {
-                signal(&p.child, libc::SIGTERM);
-            }
-        }
-        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
-            if let Some(st) = p.child.try_wait()? {
-                p.status = Some(st);
-                if !st.success() {
-                    let role = p.role.as_str();
-                    terminate(procs);
-                    anyhow::bail!("{role} died ({}); the run was stopped", describe(st));
-                }
-            }
-        }
-        if procs.iter().all(|p| p.status.is_some()) {
-            return Ok(());
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-}
-
-/// SIGTERM to every live child, SIGKILL after 100 ms to what is left.
-fn terminate(procs: &mut [Proc]) {
-    for p in procs.iter().filter(|p| p.status.is_none()) {
-        signal(&p.child, libc::SIGTERM);
-    }
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_millis(100) {
-        let mut live = false;
-        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
-            match p.child.try_wait() {
-                Ok(Some(st)) => p.status = Some(st),
-                _ => live = true,
-            }
-        }
-        if !live {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    for p in procs.iter_mut().filter(|p| p.status.is_none()) {
-        let _ = p.child.kill();
-        p.status = p.child.wait().ok();
-    }
-}
-
-fn signal(child: &Child, sig: i32) {
-    // SAFETY: plain syscall on a child we started and have not reaped.
-    unsafe { libc::kill(child.id() as i32, sig) };
-}
-
-fn describe(st: ExitStatus) -> String {
-    use std::os::unix::process::ExitStatusExt;
-    match (st.code(), st.signal()) {
-        (Some(c), _) => format!("exit code {c}"),
-        (None, Some(s)) => format!("killed by signal {s}"),
-        _ => "unknown status".into(),
-    }
 }
 
 /// Removes what dead iceoryx2 nodes (of earlier, killed runs) left behind.
@@ -236,7 +178,8 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
     let read = |role: Role| path(role).context("not started");
     let plant: PlantReport = runtime::report::read(&read(Role::Plant)?)?;
     let ctl: ControllerReport = runtime::report::read(&read(Role::Controller)?)?;
-    let det: DetectorReport = runtime::report::read(&read(Role::Detector)?)?;
+    // A lost detector (degraded mode) left no report.
+    let det: DetectorReport = runtime::report::read(&read(Role::Detector)?).unwrap_or_default();
     let rec: Option<RecorderReport> = match path(Role::Recorder) {
         Some(p) => Some(runtime::report::read(&p)?),
         None => None,
@@ -271,6 +214,7 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
         plant_fault: plant.plant_fault,
         drive_digest: ctl.drive_digest,
         loop_s: plant.loop_ns as f64 * 1e-9,
+        trip: plant.trip.clone(),
         pipeline: Some(PipelineSummary {
             run_id: launch.run_id.clone(),
             interrupted: plant.interrupted,
@@ -290,6 +234,7 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
             recorded: rec.as_ref().map(|r| r.messages.clone()).unwrap_or_default(),
             recorder_gaps: rec.map(|r| r.gaps).unwrap_or_default(),
             rt,
+            degraded: Vec::new(),
         }),
     })
 }

@@ -7,3 +7,4 @@ pub mod launcher;
 pub mod replay;
 pub mod sim;
 pub mod summary;
+pub mod supervise;

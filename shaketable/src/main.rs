@@ -59,6 +59,23 @@ struct ProcessArgs {
     /// Run id (part of every service name); a fresh one by default.
     #[arg(long)]
     run_id: Option<String>,
+    /// Exit with code 4 when more than this fraction of the cycles missed their deadline.
+    #[arg(long, default_value_t = 0.05)]
+    max_miss_ratio: f64,
+}
+
+/// `shaketable run`'s exit codes.
+mod exit {
+    /// The run completed, no trip, misses within `--max-miss-ratio`.
+    pub const CLEAN: u8 = 0;
+    /// A configuration, a file or the setup was wrong (nothing ran, or it could not start).
+    pub const ERROR: u8 = 1;
+    /// An interlock tripped (the summary's `trip` names it).
+    pub const TRIP: u8 = 2;
+    /// A process died; the run was stopped.
+    pub const DIED: u8 = 3;
+    /// More deadline misses than `--max-miss-ratio`.
+    pub const MISSES: u8 = 4;
 }
 
 /// How `shaketable graph` prints.
@@ -222,7 +239,12 @@ fn simulate(args: &RunArgs) -> anyhow::Result<()> {
     write_summary(&summary, args.summary_json.as_deref())
 }
 
-fn launch(args: &ProcessArgs) -> anyhow::Result<()> {
+fn launch(args: &ProcessArgs) -> anyhow::Result<u8> {
+    anyhow::ensure!(
+        (0.0..=1.0).contains(&args.max_miss_ratio),
+        "--max-miss-ratio {}: must be in [0, 1]",
+        args.max_miss_ratio
+    );
     let mut cfg = load(&args.run)?;
     if let Some(m) = args.mode {
         cfg.pipeline.mode = m;
@@ -246,7 +268,22 @@ fn launch(args: &ProcessArgs) -> anyhow::Result<()> {
     if let Some(out) = &launch.out {
         println!("recording   {}", out.display());
     }
-    write_summary(&summary, args.run.summary_json.as_deref())
+    write_summary(&summary, args.run.summary_json.as_deref())?;
+    let misses = summary.deadline_misses as f64 / summary.cycles.max(1) as f64;
+    Ok(if summary.trip.is_some() {
+        exit::TRIP
+    } else if misses > args.max_miss_ratio {
+        eprintln!(
+            "deadline misses {} of {} cycles ({:.2} %) > --max-miss-ratio {}",
+            summary.deadline_misses,
+            summary.cycles,
+            misses * 100.0,
+            args.max_miss_ratio
+        );
+        exit::MISSES
+    } else {
+        exit::CLEAN
+    })
 }
 
 fn throughput(args: &RunArgs) -> anyhow::Result<()> {
@@ -348,19 +385,24 @@ fn describe_plant(args: &RunArgs) -> anyhow::Result<()> {
 }
 
 fn main() -> std::process::ExitCode {
-    match real_main() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+    runtime::child::init_logging();
+    let code = match Cli::parse().command {
+        Command::Run(args) => launch(&args),
+        other => real_main(other).map(|()| exit::CLEAN),
+    };
+    match code {
+        Ok(c) => std::process::ExitCode::from(c),
         Err(e) => {
             eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
+            let died = e.downcast_ref::<shaketable::supervise::Died>().is_some();
+            std::process::ExitCode::from(if died { exit::DIED } else { exit::ERROR })
         }
     }
 }
 
-fn real_main() -> anyhow::Result<()> {
-    runtime::child::init_logging();
-    match Cli::parse().command {
-        Command::Run(args) => launch(&args),
+fn real_main(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Run(args) => launch(&args).map(|_| ()),
         Command::Sim(args) => simulate(&args),
         Command::Throughput(args) => throughput(&args),
         Command::Plant(args) => describe_plant(&args),

@@ -7,7 +7,7 @@
 
 use controller::{ControlOutput, Controller, Feedback};
 use detector::{Detector, DetectorInput};
-use plant_sim::{Measurements, Plant};
+use plant_sim::{DrivePolicy, Guard, Measurements, Plant};
 
 use crate::config::RunConfig;
 use crate::summary::{DriveDigest, ErrorStats, Summary};
@@ -30,6 +30,7 @@ pub struct Simulation {
     plant: Plant,
     controller: Controller,
     detector: Detector,
+    guard: Guard,
     cycle: u64,
     digest: DriveDigest,
     errors: ErrorStats,
@@ -49,10 +50,13 @@ impl Simulation {
         let mut controller = Controller::new(&cfg.controller, plant.period_s(), history)?;
         let detector = Detector::new(&cfg.detector, cfg.rate_hz)?;
         controller.propose_excitation(&detector.initial_plan());
+        let p = &cfg.pipeline;
+        let policy = DrivePolicy::new(p.max_consecutive_misses, p.ramp_down_s, cfg.rate_hz);
         Ok(Self {
             plant,
             controller,
             detector,
+            guard: Guard::new(&cfg.safety, policy, cfg.rate_hz),
             cycle: 0,
             digest: DriveDigest::default(),
             errors: ErrorStats::default(),
@@ -76,11 +80,18 @@ impl Simulation {
         &self.detector
     }
 
-    /// One loop cycle.
+    /// The valve's guard (the trip, if one happened).
+    pub fn guard(&self) -> &Guard {
+        &self.guard
+    }
+
+    /// One loop cycle: what the plant process does, with the guard between the controller
+    /// and the valve.
     #[inline]
     pub fn step(&mut self) -> CycleRecord {
         let k = self.cycle;
         let m = self.plant.sample();
+        self.guard.measured(k, &m);
         let out = self.controller.step(
             k,
             &Feedback {
@@ -88,12 +99,19 @@ impl Simulation {
                 acceleration_m_s2: m.acceleration_m_s2,
             },
         );
+        let applied = self.guard.on_drive(
+            k,
+            out.drive,
+            out.reference.a_m_s2,
+            m.acceleration_m_s2,
+            out.safe_stop,
+        );
         let det = self.detector.step(
             k,
             &DetectorInput {
                 acceleration_m_s2: m.acceleration_m_s2,
                 reference_m_s2: out.reference.a_m_s2,
-                drive: out.drive,
+                drive: applied,
             },
         );
         if let Some(set) = det.notch_set {
@@ -103,7 +121,7 @@ impl Simulation {
         if let Some(plan) = det.plan {
             self.controller.propose_excitation(&plan);
         }
-        self.plant.step(out.drive);
+        self.plant.step(applied);
         self.digest.push(out.drive);
         if k >= self.report_from {
             self.errors.push(out.tracking_error_m_s2);
@@ -116,11 +134,15 @@ impl Simulation {
         }
     }
 
-    /// Runs `cycles` cycles, handing every record to `observe`.
+    /// Runs `cycles` cycles, handing every record to `observe`; stops early once a trip has
+    /// brought the valve to zero.
     pub fn run(&mut self, cycles: u64, mut observe: impl FnMut(&CycleRecord)) {
         for _ in 0..cycles {
             let r = self.step();
             observe(&r);
+            if self.guard.finished() {
+                break;
+            }
         }
     }
 
@@ -150,6 +172,7 @@ impl Simulation {
             plant_fault: self.plant.fault().map(|f| format!("{f:?}")),
             drive_digest: self.digest.hex(),
             loop_s: 0.0,
+            trip: self.guard.tripped().cloned(),
             pipeline: None,
         }
     }

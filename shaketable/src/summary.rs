@@ -40,6 +40,9 @@ pub struct Summary {
     /// Wall time of the cycle loop, s (cycle 0 to the last; start-up not included).
     #[serde(default)]
     pub loop_s: f64,
+    /// The interlock that tripped (signal, value, limit, cycle); null when none did.
+    #[serde(default)]
+    pub trip: Option<protocol::Trip>,
     /// What only a multi-process run has (absent for `sim`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pipeline: Option<PipelineSummary>,
@@ -77,12 +80,19 @@ pub struct PipelineSummary {
     pub recorder_gaps: Vec<(String, u64)>,
     /// Real-time setup each process got, and what the OS refused.
     pub rt: Vec<(String, runtime::rt::RtReport)>,
+    /// Degraded modes the run went through (the detector lost, the loop went on).
+    #[serde(default)]
+    pub degraded: Vec<String>,
 }
 
 impl Summary {
     /// A readable multi-line report.
     pub fn render(&self) -> String {
         let mut text = self.render_common();
+        match &self.trip {
+            Some(t) => text.push_str(&format!("\nTRIP        {t}")),
+            None => text.push_str("\ntrip        none"),
+        }
         if let Some(p) = &self.pipeline
             && self.mode == "realtime"
         {

@@ -53,8 +53,11 @@ pub fn write_config(dir: &Path, cfg: &RunConfig) -> PathBuf {
     p
 }
 
-/// No pinning, no SCHED_FIFO and no busy waits: tests share two cores with each other.
+/// No pinning, no SCHED_FIFO and no busy waits: tests share two cores with each other; and
+/// a drive stream may stall for up to 2 000 cycles (1 s at 2 kHz) on a loaded machine before
+/// the plant trips `drive_stale`.
 pub fn polite(cfg: &mut RunConfig) {
+    cfg.pipeline.max_consecutive_misses = cfg.pipeline.max_consecutive_misses.max(2_000);
     for p in [
         &mut cfg.pipeline.plant,
         &mut cfg.pipeline.controller,

@@ -98,7 +98,7 @@ fn realtime_run_identifies_the_resonances_through_the_processes() {
     cfg.pipeline.plant.wait = runtime::WaitStrategy::Yield;
     cfg.pipeline.controller.wait = runtime::WaitStrategy::Yield;
     let config = write_config(&dir, &cfg);
-    let out = run(&dir, "realtime", &config, &[]);
+    let out = run(&dir, "realtime", &config, &["--max-miss-ratio", "0.25"]);
     assert_ok(&out);
     let s = summary(&dir.join("realtime.json"));
     assert_eq!(s.mode, "realtime");
@@ -164,7 +164,7 @@ fn a_child_that_dies_stops_the_run_and_is_named() {
         kill(pid, libc::SIGKILL);
         let out = wait_output(child, 60);
         let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{role}: launcher exited 0");
+        assert_eq!(out.status.code(), Some(3), "{role}: exit code; {err}");
         assert!(err.contains(&format!("{role} died")), "{role}: {err}");
         for other in ["plant-sim", "controller", "detector", "recorder"] {
             assert!(
@@ -172,7 +172,240 @@ fn a_child_that_dies_stops_the_run_and_is_named() {
                 "{other} outlived the run after {role} died"
             );
         }
+        // The recording: complete (footer and summary) unless the recorder itself died, and
+        // the loop ended in the safe state (the valve at zero) unless the plant did.
+        let info = shaketable(&["info", mcap.to_str().unwrap()], 60);
+        let text = String::from_utf8_lossy(&info.stdout);
+        if role == "recorder" {
+            assert!(text.contains("readable prefix"), "{text}");
+        } else {
+            assert!(text.contains("state       complete"), "{role}: {text}");
+        }
+        let bytes = std::fs::read(&mcap).unwrap();
+        let r = recorder::reader::read(&bytes).unwrap();
+        assert!(r.sensors.len() > 500, "{role}: {} sensors", r.sensors.len());
+        if role != "plant-sim" && role != "recorder" {
+            let last = r.sensors.last().unwrap();
+            assert_eq!(
+                last.applied_drive, 0.0,
+                "{role}: the valve is not at zero: {last:?}"
+            );
+        }
+        // Every cycle up to the failure is there (no gap in the sensor stream).
+        let cycles: Vec<u64> = r
+            .sensors
+            .iter()
+            .filter(|s| s.flags & protocol::flags::STOP == 0)
+            .map(|s| s.cycle)
+            .collect();
+        assert!(
+            cycles.windows(2).all(|w| w[1] == w[0] + 1),
+            "{role}: gap in /sensor"
+        );
+        // The same run id again at once.
+        let again = lockstep_cfg(2_000);
+        let config2 = dir.join("again.toml");
+        std::fs::write(&config2, again.to_toml()).unwrap();
+        let out = shaketable(
+            &[
+                "run",
+                "--config",
+                config2.to_str().unwrap(),
+                "--run-id",
+                &id,
+            ],
+            300,
+        );
+        assert_ok(&out);
     }
+}
+
+#[test]
+fn a_killed_launcher_takes_every_child_with_it() {
+    let _machine = shared();
+    let dir = scratch("kill-launcher");
+    let mut cfg = identification("paper-eq35", 60.0);
+    cfg.rate_hz = 2_000.0;
+    polite(&mut cfg);
+    let config = write_config(&dir, &cfg);
+    let id = run_id("kill-launcher");
+    let mcap = dir.join("run.mcap");
+    let child = std::process::Command::new(bin("shaketable"))
+        .args(["run", "--config", config.to_str().unwrap(), "--run-id", &id])
+        .args(["--out", mcap.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    for b in ["plant-sim", "controller", "detector", "recorder"] {
+        wait_for_process(b, &id, 60);
+    }
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    kill(child.id() as i32, libc::SIGKILL);
+    let _ = wait_output(child, 30);
+    // PR_SET_PDEATHSIG: every child gets SIGTERM, the plant ramps the valve to zero
+    // (0.05 s) and everyone stops; 0.5 s is the bound.
+    let t0 = std::time::Instant::now();
+    let mut left = Vec::new();
+    while t0.elapsed() < std::time::Duration::from_millis(500) {
+        left = ["plant-sim", "controller", "detector", "recorder"]
+            .into_iter()
+            .filter(|b| !pids_of(b, &id).is_empty())
+            .collect();
+        if left.is_empty() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(
+        left.is_empty(),
+        "still alive 0.5 s after the launcher: {left:?}"
+    );
+    // They stopped in order, so the recording is complete and ends at zero drive.
+    let r = recorder::reader::read(&std::fs::read(&mcap).unwrap()).unwrap();
+    assert!(r.complete, "{:?}", r.damage);
+    assert_eq!(r.sensors.last().unwrap().applied_drive, 0.0);
+}
+
+#[test]
+fn a_second_controller_is_refused_and_the_run_is_unaffected() {
+    let _machine = shared();
+    let dir = scratch("rogue");
+    let cfg = lockstep_cfg(200_000);
+    let config = write_config(&dir, &cfg);
+    let id = run_id("rogue");
+    let json = dir.join("rogue.json");
+    let child = std::process::Command::new(bin("shaketable"))
+        .args(["run", "--config", config.to_str().unwrap(), "--run-id", &id])
+        .args(["--summary-json", json.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_process("plant-sim", &id, 60);
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    // The project's own controller binary, by hand, into the live run.
+    let rogue = std::process::Command::new(bin("controller"))
+        .args(["--run-id", &id, "--config", config.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&rogue.stderr);
+    assert!(!rogue.status.success(), "the second controller ran: {err}");
+    assert!(err.contains("cannot publish on shaketable/"), "{err}");
+    let out = wait_output(child, 600);
+    assert_ok(&out);
+    // The live run is the clean run: lockstep equals sim bit for bit.
+    let sim_json = dir.join("sim.json");
+    let sim = shaketable(
+        &[
+            "sim",
+            "--config",
+            config.to_str().unwrap(),
+            "--summary-json",
+            sim_json.to_str().unwrap(),
+        ],
+        600,
+    );
+    assert_ok(&sim);
+    assert_eq!(summary(&json).drive_digest, summary(&sim_json).drive_digest);
+}
+
+#[test]
+fn an_unstable_loop_trips_named_and_lockstep_equals_sim() {
+    let _machine = shared();
+    let dir = scratch("unstable");
+    // The hydraulic preset with displacement gains of 400 and no notches: a limit cycle.
+    let mut cfg = RunConfig::preset("hydraulic").unwrap();
+    cfg.controller.tvc.kdr = 400.0;
+    cfg.controller.tvc.kdf = 400.0;
+    cfg.controller.notches_enabled = false;
+    cfg.duration_s = 5.0;
+    cfg.pipeline.mode = Mode::Lockstep;
+    cfg.pipeline.record = true;
+    polite(&mut cfg);
+    let config = write_config(&dir, &cfg);
+    let json = dir.join("u.json");
+    let mcap = dir.join("u.mcap");
+    let out = shaketable(
+        &[
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--summary-json",
+            json.to_str().unwrap(),
+            "--out",
+            mcap.to_str().unwrap(),
+        ],
+        600,
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = summary(&json);
+    let trip = s.trip.clone().expect("a trip");
+    let t_s = trip.cycle as f64 / cfg.rate_hz;
+    eprintln!(
+        "RESULT unstable hydraulic loop: trip {trip} ({t_s:.3} s), run ended at cycle {}",
+        s.cycles
+    );
+    assert!(t_s < 1.0, "tripped only after {t_s} s");
+    assert!(s.cycles < cfg.cycles());
+    // The recording names it on /events.
+    let r = recorder::reader::read(&std::fs::read(&mcap).unwrap()).unwrap();
+    assert_eq!(r.events.len(), 1);
+    assert_eq!(r.events[0].signal(), trip.signal);
+    assert_eq!(r.events[0].cycle, trip.cycle);
+    // The reference simulation trips at the same cycle with the same drives.
+    let sim_json = dir.join("sim.json");
+    let sim = shaketable(
+        &[
+            "sim",
+            "--config",
+            config.to_str().unwrap(),
+            "--summary-json",
+            sim_json.to_str().unwrap(),
+        ],
+        600,
+    );
+    assert_ok(&sim);
+    let sim = summary(&sim_json);
+    assert_eq!(sim.trip, s.trip);
+    assert_eq!(sim.drive_digest, s.drive_digest);
+    // With the acceleration limit off, the error detector is what trips.
+    let mut cfg2 = cfg.clone();
+    cfg2.safety.acceleration_limit_m_s2 = 0.0;
+    let c2 = dir.join("c2.toml");
+    std::fs::write(&c2, cfg2.to_toml()).unwrap();
+    let j2 = dir.join("s2.json");
+    let out = shaketable(
+        &[
+            "sim",
+            "--config",
+            c2.to_str().unwrap(),
+            "--summary-json",
+            j2.to_str().unwrap(),
+        ],
+        600,
+    );
+    assert_ok(&out);
+    let t2 = summary(&j2).trip.expect("the error detector trips");
+    eprintln!(
+        "RESULT unstable hydraulic loop, acceleration limit off: trip {t2} ({:.3} s)",
+        t2.cycle as f64 / cfg.rate_hz
+    );
+    assert!(
+        [
+            "tracking_error_rms_m_s2",
+            "velocity_m_s",
+            "displacement_m",
+            "frozen_sensor"
+        ]
+        .contains(&t2.signal.as_str()),
+        "{t2}"
+    );
 }
 
 #[test]
@@ -187,7 +420,12 @@ fn sigterm_stops_cleanly_and_the_summary_is_still_written() {
     let json = dir.join("sigterm.json");
     let child = std::process::Command::new(bin("shaketable"))
         .args(["run", "--config", config.to_str().unwrap(), "--run-id", &id])
-        .args(["--summary-json", json.to_str().unwrap()])
+        .args([
+            "--summary-json",
+            json.to_str().unwrap(),
+            "--max-miss-ratio",
+            "1",
+        ])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()

@@ -174,6 +174,8 @@ fn a_realtime_recording_republished_drives_a_live_controller_and_detector() {
             &id,
             "--out",
             mcap.to_str().unwrap(),
+            "--max-miss-ratio",
+            "1",
         ],
         300,
     );

@@ -11,11 +11,11 @@
 mod realtime;
 mod replay;
 
-use plant_sim::{DrivePolicy, Measurements, Plant, PlantConfig};
+use plant_sim::{DrivePolicy, Guard, Measurements, Plant, PlantConfig, SafetyConfig};
 use protocol::services::Role;
 use protocol::{
-    CycleRecord, DetectorStatus, Drive, MAX_NOTCHES, PlantTruth, RecorderStatus, Sensor, contents,
-    flags,
+    CycleRecord, DetectorStatus, Drive, Event, MAX_NOTCHES, PlantTruth, RecorderStatus, Sensor,
+    contents, event, flags,
 };
 use runtime::Mode;
 use runtime::backpressure::RecorderLead;
@@ -50,6 +50,7 @@ struct Ports {
     drive: In<Drive>,
     tap: Out<CycleRecord>,
     truth: Out<PlantTruth>,
+    events: Out<Event>,
     status: In<DetectorStatus>,
     /// The recorder's progress (lockstep with a recorder only).
     recorder: Option<In<RecorderStatus>>,
@@ -65,7 +66,9 @@ pub struct PlantProcess {
     k: u64,
     truth_every: u64,
     truth_derivative: i32,
-    policy: DrivePolicy,
+    /// Interlocks and the deadline policy: what the valve gets.
+    guard: Guard,
+    max_misses: u32,
     lead: RecorderLead,
     clock: Option<realtime::Clock>,
     replay: Option<replay::Replay>,
@@ -92,6 +95,7 @@ impl Process for PlantProcess {
             drive: bus.subscriber()?,
             tap: bus.publisher()?,
             truth: bus.publisher()?,
+            events: bus.publisher()?,
             status: bus.subscriber()?,
             recorder: match bus.graph().topic(protocol::services::Topic::Recorder) {
                 Some(_) => Some(bus.subscriber()?),
@@ -99,6 +103,9 @@ impl Process for PlantProcess {
             },
         };
         let pl = &run.pipeline;
+        let safety: SafetyConfig = run.section("safety")?;
+        safety.validate()?;
+        let policy = DrivePolicy::new(pl.max_consecutive_misses, pl.ramp_down_s, rate_hz);
         Ok(Self {
             plant,
             mode: pl.mode,
@@ -107,7 +114,8 @@ impl Process for PlantProcess {
             k: 0,
             truth_every: (rate_hz / 10.0).round().max(1.0) as u64,
             truth_derivative: args.truth_derivative,
-            policy: DrivePolicy::new(pl.max_consecutive_misses, pl.ramp_down_s, rate_hz),
+            guard: Guard::new(&safety, policy, rate_hz),
+            max_misses: pl.max_consecutive_misses,
             lead: RecorderLead::new(RecorderLead::DEFAULT_LEAD),
             clock: (pl.mode == Mode::Realtime && replay.is_none())
                 .then(|| realtime::Clock::new(pl, rate_hz)),
@@ -134,25 +142,27 @@ impl Process for PlantProcess {
     }
 
     fn cycle(&mut self, waiter: &Waiter) -> anyhow::Result<Flow> {
-        if self.k >= self.cycles {
+        if self.k >= self.cycles || self.guard.finished() {
             return Ok(Flow::Done);
         }
-        let flow = if self.replay.is_some() {
-            self.replay_cycle(waiter)?
+        if self.replay.is_some() {
+            self.replay_cycle(waiter)
         } else if self.clock.is_some() {
-            self.realtime_cycle(waiter)?
+            self.realtime_cycle(waiter)
         } else {
-            self.lockstep_cycle(waiter)?
-        };
-        if flow == Flow::Done {
-            self.report.interrupted = true;
+            self.lockstep_cycle(waiter)
         }
-        Ok(flow)
     }
 
-    /// Whatever ended the loop, the others are told the run is over.
+    /// Whatever ended the loop, the trip is recorded and the others are told the run is over.
     fn stop(&mut self) -> anyhow::Result<()> {
         self.report.loop_ns = monotonic_ns().saturating_sub(self.t0_ns);
+        if let Some(t) = self.guard.tripped() {
+            tracing::error!(signal = %t.signal, value = t.value, limit = t.limit, cycle = t.cycle, "plant-sim: trip");
+            let mut e = Event::new(event::TRIP, t.cycle, &t.signal, t.value, t.limit);
+            e.publish_ns = monotonic_ns();
+            self.p.events.send(e)?;
+        }
         let stop = Sensor {
             cycle: self.report.cycles,
             publish_ns: monotonic_ns(),
@@ -185,9 +195,11 @@ impl Process for PlantProcess {
             c.fill(r);
         }
         if self.replay.is_none() {
-            r.deadline_misses = self.policy.misses();
-            r.longest_miss_run = self.policy.longest_run();
-            r.ramp_down_cycles = self.policy.ramp_down_cycles();
+            let policy = self.guard.policy();
+            r.deadline_misses = policy.misses();
+            r.longest_miss_run = policy.longest_run();
+            r.ramp_down_cycles = policy.ramp_down_cycles();
+            r.trip = self.guard.tripped().cloned();
         }
         r.resonances_true_hz = self.plant.resonance_peaks_hz(self.truth_derivative);
         r.resonances_natural_hz = self
@@ -224,20 +236,49 @@ impl PlantProcess {
                 Ok::<_, PortError>((!lead.must_wait(k)).then_some(()))
             })?;
             if got != Waited::Got(()) {
+                self.report.interrupted = true;
                 return Ok(Flow::Done);
             }
         }
         let m = self.plant.sample();
-        let mut s = sensor(k, &m, self.policy.applied(), 0);
+        self.guard.measured(k, &m);
+        let mut s = sensor(k, &m, self.guard.policy().applied(), 0);
+        s.flags |= self.guard_flags();
         s.publish_ns = monotonic_ns();
         self.p.sensor.send(s)?;
-        let d = match waiter.until(None, || self.drive_for(k))? {
-            Waited::Got(d) => d,
-            Waited::Timeout | Waited::Stop => return Ok(Flow::Done),
+        let (applied, d) = match waiter.until(None, || self.drive_for(k))? {
+            Waited::Got(d) => (self.apply(k, &d, &s), Some(d)),
+            Waited::Timeout | Waited::Stop => {
+                self.report.interrupted = true;
+                return Ok(Flow::Done);
+            }
         };
-        let applied = self.policy.on_drive(d.drive);
-        self.p.tap.send(record(&s, Some(&d), applied))?;
+        self.p.tap.send(record(&s, d.as_ref(), applied))?;
         self.finish_cycle(applied)
+    }
+
+    /// Drive(k) through the guard: what the valve gets.
+    #[inline]
+    fn apply(&mut self, k: u64, d: &Drive, s: &Sensor) -> f64 {
+        let fault = d.flags & flags::SAFE_STOP != 0;
+        self.guard
+            .on_drive(k, d.drive, d.reference_m_s2, s.acceleration_m_s2, fault)
+    }
+
+    /// The sensor's flags from the guard's state: held, ramping, tripped.
+    fn guard_flags(&self) -> u32 {
+        let p = self.guard.policy();
+        let mut f = 0;
+        if p.holding() {
+            f |= flags::HELD;
+        }
+        if p.ramping() || self.guard.ramping_to_stop() {
+            f |= flags::RAMP_DOWN;
+        }
+        if self.guard.tripped().is_some() {
+            f |= flags::FAULT;
+        }
+        f
     }
 
     /// Steps the plant with `applied` and does the cycle's bookkeeping.

@@ -1,7 +1,6 @@
 //! The real-time cycle: absolute wake-ups at kT on CLOCK_MONOTONIC, a deadline for the
 //! drive, the hold-then-ramp policy on a miss.
 
-use protocol::flags;
 use runtime::PipelineConfig;
 use runtime::clock::{monotonic_ns, sleep_until_ns};
 use runtime::process::Flow;
@@ -66,10 +65,12 @@ impl Clock {
 
 impl PlantProcess {
     pub(crate) fn realtime_cycle(&mut self, waiter: &Waiter) -> anyhow::Result<Flow> {
-        if runtime::stop::requested() {
-            return Ok(Flow::Done);
-        }
         let k = self.k;
+        if runtime::stop::requested() && !self.guard.ramping_to_stop() {
+            // A stop from outside: the valve ramps to zero before the run ends.
+            self.report.interrupted = true;
+            self.guard.stop();
+        }
         let Some(clock) = self.clock.as_mut() else {
             return Ok(Flow::Done);
         };
@@ -83,20 +84,18 @@ impl PlantProcess {
         }
         let wake_ns = monotonic_ns();
         clock.jitter.push(wake_ns - scheduled);
+        let drive_receive_ns = std::mem::take(&mut clock.drive_receive_ns);
         let m = self.plant.sample();
-        let mut s = sensor(k, &m, self.policy.applied(), self.policy.misses());
+        self.guard.measured(k, &m);
+        let p = self.guard.policy();
+        let mut s = sensor(k, &m, p.applied(), p.misses());
         s.scheduled_ns = scheduled;
         s.wake_ns = wake_ns;
-        s.drive_receive_ns = std::mem::take(&mut clock.drive_receive_ns);
-        if self.policy.holding() {
-            s.flags |= flags::HELD;
-        }
-        if self.policy.ramping() {
-            s.flags |= flags::RAMP_DOWN;
-        }
+        s.drive_receive_ns = drive_receive_ns;
+        s.flags |= self.guard_flags();
         s.publish_ns = monotonic_ns();
         self.p.sensor.send_loaned(slot, s)?;
-        let deadline = scheduled + clock.deadline_ns;
+        let deadline = scheduled + self.clock.as_ref().map_or(0, |c| c.deadline_ns);
         let got = waiter.until(Some(deadline), || self.drive_for(k))?;
         let (applied, drive) = match got {
             Waited::Got(d) => {
@@ -104,10 +103,14 @@ impl PlantProcess {
                 let clock = self.clock.as_mut().expect("real time has a clock");
                 clock.latency.push(got_ns.saturating_sub(s.publish_ns));
                 clock.drive_receive_ns = got_ns;
-                (self.policy.on_drive(d.drive), Some(d))
+                (self.apply(k, &d, &s), Some(d))
             }
-            Waited::Timeout => (self.policy.on_miss(), None),
-            Waited::Stop => return Ok(Flow::Done),
+            Waited::Timeout => (self.guard.on_miss(k, self.max_misses), None),
+            // The stop request: no waiting for drives while the valve ramps.
+            Waited::Stop => {
+                self.guard.stop();
+                (self.guard.ramp(), None)
+            }
         };
         // Off the loop from here: the drive is in.
         self.p

@@ -16,8 +16,8 @@ use std::thread::JoinHandle;
 use crossbeam::channel::{Sender, TrySendError, bounded};
 use protocol::services::{Role, Topic};
 use protocol::{
-    CycleRecord, DetectorStatus, ExcitationCommand, NotchCommand, PlantTruth, RecorderStatus,
-    contents, flags,
+    CycleRecord, DetectorStatus, Event, ExcitationCommand, NotchCommand, PlantTruth,
+    RecorderStatus, contents, flags,
 };
 use recorder::StreamCount;
 use recorder::sink::{Item, write_loop};
@@ -39,6 +39,8 @@ pub struct RecorderArgs {
 
 /// After the plant's stop, the detector's last messages are awaited this long at most.
 const DETECTOR_DRAIN_NS: u64 = 1_000_000_000;
+/// After a stop request, the plant's stop (the end of its ramp to zero) is awaited this long.
+const STOP_DRAIN_NS: u64 = 2_000_000_000;
 
 type Writer = JoinHandle<anyhow::Result<(u64, RtReport)>>;
 
@@ -50,6 +52,7 @@ pub struct RecorderProcess {
     notch: In<NotchCommand>,
     excitation: In<ExcitationCommand>,
     truth: In<PlantTruth>,
+    events: In<Event>,
     /// Progress for the plant's back-pressure (lockstep only).
     progress: Option<Out<RecorderStatus>>,
     lockstep: bool,
@@ -59,6 +62,7 @@ pub struct RecorderProcess {
     dropped: u64,
     stop_seen_ns: Option<u64>,
     detector_stopped: bool,
+    stop_requested_ns: Option<u64>,
     published_at: u64,
 }
 
@@ -87,6 +91,7 @@ impl Process for RecorderProcess {
             notch: bus.subscriber()?,
             excitation: bus.subscriber()?,
             truth: bus.subscriber()?,
+            events: bus.subscriber()?,
             progress: match bus.graph().topic(Topic::Recorder) {
                 Some(_) => Some(bus.publisher()?),
                 None => None,
@@ -98,6 +103,7 @@ impl Process for RecorderProcess {
             dropped: 0,
             stop_seen_ns: None,
             detector_stopped: false,
+            stop_requested_ns: None,
             published_at: 0,
         })
     }
@@ -122,11 +128,16 @@ impl Process for RecorderProcess {
                 gaps,
             })?;
         }
-        Ok(if done || got == Waited::Stop {
-            Flow::Done
-        } else {
-            Flow::Continue
-        })
+        if got == Waited::Stop && !done {
+            // A stop request: the plant is ramping the valve to zero and will send its stop;
+            // record that ramp, for at most STOP_DRAIN_NS.
+            let t = *self.stop_requested_ns.get_or_insert_with(monotonic_ns);
+            if monotonic_ns() > t + STOP_DRAIN_NS {
+                return Ok(Flow::Done);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        Ok(if done { Flow::Done } else { Flow::Continue })
     }
 
     fn report(mut self, rt: RtReport) -> RecorderReport {
@@ -212,6 +223,12 @@ impl RecorderProcess {
             any = true;
             self.counts[topic_index(Topic::Truth)].messages += 1;
             self.forward(Item::Truth(t))?;
+        }
+        while let Some(e) = self.events.next()? {
+            any = true;
+            tracing::info!(cycle = e.cycle, signal = %e.signal(), value = e.value, "recorder: event recorded");
+            self.counts[topic_index(Topic::Events)].messages += 1;
+            self.forward(Item::Event(e))?;
         }
         while let Some(c) = self.excitation.next()? {
             any = true;

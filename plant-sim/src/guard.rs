@@ -1,0 +1,211 @@
+//! The valve's guard: what the valve owner applies each cycle, given what it measured and
+//! what the controller commanded (or did not). The interlocks ([`crate::Interlocks`]) and
+//! the deadline policy ([`crate::DrivePolicy`]) in one place, so that the plant process and
+//! the reference simulation apply exactly the same thing, and a lockstep run that trips
+//! still equals `shaketable sim` bit for bit.
+//!
+//! After a trip every drive is ignored: the valve ramps to zero within `ramp_down_s`, and
+//! the run ends once it is there ([`Guard::finished`]).
+
+use crate::drive_policy::DrivePolicy;
+use crate::interlock::{Interlocks, SafetyConfig, Trip};
+use crate::sensors::Measurements;
+
+/// The guard of one run.
+#[derive(Debug, Clone)]
+pub struct Guard {
+    interlocks: Interlocks,
+    policy: DrivePolicy,
+    trip: Option<Trip>,
+    /// A stop from outside: ramp like a trip, but not a trip.
+    stopping: bool,
+}
+
+impl Guard {
+    /// The guard for `safety` with the deadline policy `policy`.
+    pub fn new(safety: &SafetyConfig, policy: DrivePolicy, rate_hz: f64) -> Self {
+        Self {
+            interlocks: Interlocks::new(safety, rate_hz),
+            policy,
+            trip: None,
+            stopping: false,
+        }
+    }
+
+    /// The measurements of cycle `k` (checked before the controller sees them).
+    #[inline]
+    pub fn measured(&mut self, k: u64, m: &Measurements) {
+        if self.trip.is_none()
+            && let Some(t) = self.interlocks.check_measurements(k, m)
+        {
+            self.trip(t);
+        }
+    }
+
+    /// Drive(k) arrived in time: what the valve gets.
+    #[inline]
+    pub fn on_drive(
+        &mut self,
+        k: u64,
+        drive: f64,
+        reference_m_s2: f64,
+        acceleration_m_s2: f64,
+        controller_fault: bool,
+    ) -> f64 {
+        if self.trip.is_none()
+            && let Some(t) = self.interlocks.check_drive(
+                k,
+                drive,
+                reference_m_s2,
+                acceleration_m_s2,
+                controller_fault,
+            )
+        {
+            self.trip(t);
+        }
+        if self.trip.is_some() || self.stopping {
+            self.policy.ramp()
+        } else {
+            self.policy.on_drive(drive)
+        }
+    }
+
+    /// Drive(k) missed its deadline: hold, then ramp; a ramp of the hold is a trip
+    /// (`drive_stale`: the controller or its link is gone).
+    #[inline]
+    pub fn on_miss(&mut self, k: u64, max_consecutive_misses: u32) -> f64 {
+        let applied = self.policy.on_miss();
+        if self.trip.is_none() && self.policy.ramping() {
+            self.trip(Trip {
+                signal: "drive_stale".into(),
+                value: self.policy.consecutive() as f64,
+                limit: f64::from(max_consecutive_misses),
+                cycle: k,
+            });
+        }
+        applied
+    }
+
+    /// A stop from outside (the operator, the supervisor, a peer's death): the valve ramps
+    /// to zero like after a trip, but it is not a trip.
+    pub fn stop(&mut self) {
+        self.stopping = true;
+    }
+
+    /// Ramping to zero (a trip or a stop).
+    pub fn ramping_to_stop(&self) -> bool {
+        self.trip.is_some() || self.stopping
+    }
+
+    /// One step of the ramp without a drive (after a stop: not a deadline miss).
+    #[inline]
+    pub fn ramp(&mut self) -> f64 {
+        self.policy.ramp()
+    }
+
+    fn trip(&mut self, t: Trip) {
+        self.trip = Some(t);
+    }
+
+    /// The trip, if one happened.
+    pub fn tripped(&self) -> Option<&Trip> {
+        self.trip.as_ref()
+    }
+
+    /// Tripped or stopped, and the valve is at zero: the run is over.
+    pub fn finished(&self) -> bool {
+        self.ramping_to_stop() && self.policy.applied() == 0.0
+    }
+
+    /// The deadline policy (its counters).
+    pub fn policy(&self) -> &DrivePolicy {
+        &self.policy
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn after_a_trip_drives_are_ignored_and_the_valve_ramps_to_zero_in_ramp_down_s() {
+        // 1 kHz, ramp 0.01 s = 10 cycles from full scale.
+        let mut g = Guard::new(
+            &SafetyConfig::default(),
+            DrivePolicy::new(5, 0.01, 1000.0),
+            1000.0,
+        );
+        assert_eq!(g.on_drive(0, 0.5, 0.0, 0.0, false), 0.5);
+        // The controller commands more than the drive limit: trip, then ramp.
+        let first = g.on_drive(1, 1.5, 0.0, 0.0, false);
+        assert_eq!(g.tripped().unwrap().signal, "drive");
+        assert!((first - 0.4).abs() < 1e-12);
+        let mut n = 1;
+        while !g.finished() {
+            g.on_drive(1 + n, 0.9, 0.0, 0.0, false);
+            n += 1;
+            assert!(n < 20);
+        }
+        // 0.5 of full scale in half of 10 cycles (one more if rounding leaves a residue).
+        assert!((5..=6).contains(&n), "{n}");
+        // The first trip is the one named; a later stop does not rename it.
+        g.stop();
+        assert_eq!(g.tripped().unwrap().cycle, 1);
+    }
+
+    #[test]
+    fn a_drive_stream_that_stops_is_a_named_trip_after_the_hold() {
+        let mut g = Guard::new(
+            &SafetyConfig::default(),
+            DrivePolicy::new(3, 0.01, 1000.0),
+            1000.0,
+        );
+        g.on_drive(0, 0.2, 0.0, 0.0, false);
+        for k in 1..=3 {
+            assert_eq!(g.on_miss(k, 3), 0.2, "held");
+            assert!(g.tripped().is_none());
+        }
+        g.on_miss(4, 3);
+        let t = g.tripped().unwrap();
+        assert_eq!(
+            (t.signal.as_str(), t.value, t.limit, t.cycle),
+            ("drive_stale", 4.0, 3.0, 4)
+        );
+        // A drive that comes back now does not reopen the valve.
+        let a = g.on_drive(5, 0.9, 0.0, 0.0, false);
+        assert!((0.0..0.2).contains(&a));
+    }
+
+    #[test]
+    fn a_stop_ramps_without_being_a_trip() {
+        let mut g = Guard::new(
+            &SafetyConfig::default(),
+            DrivePolicy::new(3, 0.01, 1000.0),
+            1000.0,
+        );
+        g.on_drive(0, -0.15, 0.0, 0.0, false);
+        g.stop();
+        assert!((g.on_drive(1, 0.5, 0.0, 0.0, false) + 0.05).abs() < 1e-12);
+        assert_eq!(g.ramp(), 0.0);
+        assert!(g.finished() && g.tripped().is_none());
+    }
+
+    #[test]
+    fn a_bad_measurement_trips_before_the_drive_is_applied() {
+        let mut g = Guard::new(
+            &SafetyConfig::default(),
+            DrivePolicy::new(3, 0.0, 1000.0),
+            1000.0,
+        );
+        g.on_drive(0, 0.3, 0.0, 0.0, false);
+        let m = Measurements {
+            acceleration_m_s2: f64::NAN,
+            ..Measurements::default()
+        };
+        g.measured(1, &m);
+        assert_eq!(g.tripped().unwrap().signal, "acceleration_m_s2");
+        // ramp_down_s 0: at zero at once.
+        assert_eq!(g.on_drive(1, 0.3, 0.0, 0.0, false), 0.0);
+        assert!(g.finished());
+    }
+}
