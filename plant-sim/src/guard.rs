@@ -76,12 +76,13 @@ impl Guard {
     pub fn on_miss(&mut self, k: u64, max_consecutive_misses: u32) -> f64 {
         let applied = self.policy.on_miss();
         if self.trip.is_none() && self.policy.ramping() {
-            self.trip(Trip {
-                signal: "drive_stale".into(),
-                value: self.policy.consecutive() as f64,
-                limit: f64::from(max_consecutive_misses),
-                cycle: k,
-            });
+            let misses = self.policy.consecutive() as f64;
+            self.trip(Trip::new(
+                "drive_stale",
+                misses,
+                f64::from(max_consecutive_misses),
+                k,
+            ));
         }
         applied
     }

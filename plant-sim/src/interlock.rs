@@ -150,14 +150,7 @@ impl Interlocks {
     /// The measurements of cycle `k` (what the controller will see).
     #[inline]
     pub fn check_measurements(&mut self, k: u64, m: &Measurements) -> Option<Trip> {
-        let trip = |signal: &str, value: f64, limit: f64| {
-            Some(Trip {
-                signal: signal.to_owned(),
-                value,
-                limit,
-                cycle: k,
-            })
-        };
+        let trip = |signal: &str, value: f64, limit: f64| Some(Trip::new(signal, value, limit, k));
         let c = &self.cfg;
         for (name, v, limit) in [
             ("displacement_m", m.displacement_m, c.displacement_limit_m),
@@ -206,14 +199,7 @@ impl Interlocks {
         acceleration_m_s2: f64,
         controller_fault: bool,
     ) -> Option<Trip> {
-        let trip = |signal: &str, value: f64, limit: f64| {
-            Some(Trip {
-                signal: signal.to_owned(),
-                value,
-                limit,
-                cycle: k,
-            })
-        };
+        let trip = |signal: &str, value: f64, limit: f64| Some(Trip::new(signal, value, limit, k));
         let c = &self.cfg;
         if controller_fault {
             return trip("controller_fault", drive, 0.0);

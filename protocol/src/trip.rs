@@ -16,6 +16,18 @@ pub struct Trip {
     pub cycle: u64,
 }
 
+impl Trip {
+    /// `signal` at `value` crossed `limit` at `cycle`.
+    pub fn new(signal: &str, value: f64, limit: f64, cycle: u64) -> Self {
+        Self {
+            signal: signal.to_owned(),
+            value,
+            limit,
+            cycle,
+        }
+    }
+}
+
 impl core::fmt::Display for Trip {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         write!(

@@ -203,21 +203,19 @@ fn a_child_that_dies_stops_the_run_and_is_named() {
             "{role}: gap in /sensor"
         );
         // The same run id again at once.
-        let again = lockstep_cfg(2_000);
-        let config2 = dir.join("again.toml");
-        std::fs::write(&config2, again.to_toml()).unwrap();
-        let out = shaketable(
-            &[
-                "run",
-                "--config",
-                config2.to_str().unwrap(),
-                "--run-id",
-                &id,
-            ],
-            300,
-        );
-        assert_ok(&out);
+        run_again(&dir, &id, 2_000);
     }
+}
+
+/// A short lockstep run with run id `id` succeeds (nothing of an earlier run blocks it).
+fn run_again(dir: &std::path::Path, id: &str, cycles: u64) {
+    let config = dir.join("again.toml");
+    std::fs::write(&config, lockstep_cfg(cycles).to_toml()).unwrap();
+    let out = shaketable(
+        &["run", "--config", config.to_str().unwrap(), "--run-id", id],
+        300,
+    );
+    assert_ok(&out);
 }
 
 #[test]
@@ -469,20 +467,7 @@ fn a_sigkilled_run_leaves_nothing_that_blocks_the_next_one() {
     let out = wait_output(child, 30);
     assert!(!out.status.success());
     // The same run id again, and a short lockstep run.
-    let cfg2 = lockstep_cfg(5_000);
-    let config2 = dir.join("second.toml");
-    std::fs::write(&config2, cfg2.to_toml()).unwrap();
-    let out = shaketable(
-        &[
-            "run",
-            "--config",
-            config2.to_str().unwrap(),
-            "--run-id",
-            &id,
-        ],
-        300,
-    );
-    assert_ok(&out);
+    run_again(&dir, &id, 5_000);
 }
 
 #[test]
