@@ -140,10 +140,10 @@ fn no_module_imports_one_that_imports_it() {
 #[test]
 fn every_process_binary_is_wiring() {
     for bin in [
-        "plant-sim/process/src/bin/plant-sim.rs",
-        "controller/process/src/bin/controller.rs",
-        "detector/process/src/bin/detector.rs",
-        "recorder/process/src/bin/recorder.rs",
+        "shaketable/src/bin/plant-sim.rs",
+        "shaketable/src/bin/controller.rs",
+        "shaketable/src/bin/detector.rs",
+        "shaketable/src/bin/recorder.rs",
     ] {
         let text = std::fs::read_to_string(root().join(bin)).unwrap();
         assert!(

@@ -139,9 +139,9 @@ pub fn ping_pong(
                     }
                 }
                 let t = monotonic_ns();
-                tx.send_copy(i).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                tx.send_copy(i).context("iceoryx2")?;
                 loop {
-                    if let Some(s) = rx.receive().map_err(|e| anyhow::anyhow!("{e:?}"))?
+                    if let Some(s) = rx.receive().context("iceoryx2")?
                         && *s == i
                     {
                         break;
@@ -195,19 +195,18 @@ pub fn ping_pong(
 type PingPong = (Node<ipc::Service>, U64Service, U64Service);
 
 fn open_pair(id: &str) -> anyhow::Result<PingPong> {
-    let e = |e: &dyn std::fmt::Debug| anyhow::anyhow!("{e:?}");
     set_log_level_from_env_or(LogLevel::Error);
     let node = NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
-        .map_err(|x| e(&x))?;
+        .context("iceoryx2")?;
     let (ping, pong) = names(id);
     let open = |name: String| {
-        let service_name: ServiceName = name.as_str().try_into().map_err(|x| e(&x))?;
+        let service_name: ServiceName = name.as_str().try_into().context("iceoryx2")?;
         node.service_builder(&service_name)
             .publish_subscribe::<u64>()
             .open_or_create()
-            .map_err(|x| e(&x))
+            .context("iceoryx2")
     };
     let (ping, pong) = (open(ping)?, open(pong)?);
     Ok((node, ping, pong))
@@ -220,17 +219,13 @@ type U64Service =
 fn publisher(
     s: &U64Service,
 ) -> anyhow::Result<iceoryx2::port::publisher::Publisher<ipc::Service, u64, ()>> {
-    s.publisher_builder()
-        .create()
-        .map_err(|e| anyhow::anyhow!("{e:?}"))
+    s.publisher_builder().create().context("iceoryx2")
 }
 
 fn subscriber(
     s: &U64Service,
 ) -> anyhow::Result<iceoryx2::port::subscriber::Subscriber<ipc::Service, u64, ()>> {
-    s.subscriber_builder()
-        .create()
-        .map_err(|e| anyhow::anyhow!("{e:?}"))
+    s.subscriber_builder().create().context("iceoryx2")
 }
 
 fn spawn_peer(
@@ -268,8 +263,8 @@ pub fn peer(kind: Kind, id: &str, n: u64) -> anyhow::Result<()> {
             let mut answered = 0;
             let t0 = monotonic_ns();
             while answered < n {
-                if let Some(s) = rx.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
-                    tx.send_copy(*s).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                if let Some(s) = rx.receive().context("iceoryx2")? {
+                    tx.send_copy(*s).context("iceoryx2")?;
                     answered += 1;
                 } else {
                     core::hint::spin_loop();
