@@ -16,6 +16,8 @@ use crate::sensors::Measurements;
 pub struct Guard {
     interlocks: Interlocks,
     policy: DrivePolicy,
+    /// Consecutive misses that trip `drive_stale`.
+    stale_cycles: u32,
     trip: Option<Trip>,
     /// A stop from outside: ramp like a trip, but not a trip.
     stopping: bool,
@@ -24,9 +26,13 @@ pub struct Guard {
 impl Guard {
     /// The guard for `safety` with the deadline policy `policy`.
     pub fn new(safety: &SafetyConfig, policy: DrivePolicy, rate_hz: f64) -> Self {
+        let stale = (safety.drive_stale_s * rate_hz)
+            .round()
+            .clamp(1.0, u32::MAX as f64) as u32;
         Self {
             interlocks: Interlocks::new(safety, rate_hz),
             policy,
+            stale_cycles: stale,
             trip: None,
             stopping: false,
         }
@@ -75,14 +81,10 @@ impl Guard {
     #[inline]
     pub fn on_miss(&mut self, k: u64, max_consecutive_misses: u32) -> f64 {
         let applied = self.policy.on_miss();
-        if self.trip.is_none() && self.policy.ramping() {
+        let stale = self.stale_cycles.max(max_consecutive_misses + 1);
+        if self.trip.is_none() && self.policy.consecutive() >= stale {
             let misses = self.policy.consecutive() as f64;
-            self.trip(Trip::new(
-                "drive_stale",
-                misses,
-                f64::from(max_consecutive_misses),
-                k,
-            ));
+            self.trip(Trip::new("drive_stale", misses, f64::from(stale), k));
         }
         applied
     }
@@ -156,11 +158,12 @@ mod tests {
 
     #[test]
     fn a_drive_stream_that_stops_is_a_named_trip_after_the_hold() {
-        let mut g = Guard::new(
-            &SafetyConfig::default(),
-            DrivePolicy::new(3, 0.01, 1000.0),
-            1000.0,
-        );
+        // drive_stale_s 0.004 s at 1 kHz: 4 cycles.
+        let safety = SafetyConfig {
+            drive_stale_s: 0.004,
+            ..SafetyConfig::default()
+        };
+        let mut g = Guard::new(&safety, DrivePolicy::new(3, 0.01, 1000.0), 1000.0);
         g.on_drive(0, 0.2, 0.0, 0.0, false);
         for k in 1..=3 {
             assert_eq!(g.on_miss(k, 3), 0.2, "held");
@@ -170,7 +173,7 @@ mod tests {
         let t = g.tripped().unwrap();
         assert_eq!(
             (t.signal.as_str(), t.value, t.limit, t.cycle),
-            ("drive_stale", 4.0, 3.0, 4)
+            ("drive_stale", 4.0, 4.0, 4)
         );
         // A drive that comes back now does not reopen the valve.
         let a = g.on_drive(5, 0.9, 0.0, 0.0, false);

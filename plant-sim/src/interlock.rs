@@ -48,6 +48,10 @@ pub struct SafetyConfig {
     pub error_hold_s: f64,
     /// The acceleration unchanged bit for bit for this long trips (a stuck sensor), s.
     pub frozen_sensor_s: f64,
+    /// No drive for this long trips `drive_stale` (the valve already ramps after
+    /// `pipeline.max_consecutive_misses`; this ends the run), s. Longer than this machine's
+    /// stalls (the longest miss runs measured are about 12 ms).
+    pub drive_stale_s: f64,
     /// The detector died: continue with the last good notch set, or stop.
     pub on_detector_loss: DetectorLoss,
 }
@@ -69,6 +73,7 @@ impl Default for SafetyConfig {
             error_window_s: 0.1,
             error_hold_s: 0.2,
             frozen_sensor_s: 0.05,
+            drive_stale_s: 0.1,
             on_detector_loss: DetectorLoss::Stop,
         }
     }
