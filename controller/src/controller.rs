@@ -55,8 +55,13 @@ pub struct ControllerConfig {
     /// 10 kHz and 5e-4 at 20 kHz); an eq 34 notch of width ξ at f decays at ≈ ξ·2πf
     /// (19.6 /s for ξ 0.08 at 39 Hz). A fixed radius margin rejected that notch at 20 kHz.
     pub notch_min_pole_decay_per_s: f64,
+    /// Notches are accepted only centred inside this band, Hz [low, high] (a set centred
+    /// elsewhere is a detector fault: a notch near DC would take the loop's gain away).
+    pub notch_band_hz: [f64; 2],
     /// Advance the feedforward by the notch cascade's low-frequency delay.
     pub compensate_notch_delay: bool,
+    /// A measurement multi-sine added at the valve (for `shaketable margins`; none by default).
+    pub valve_injection: crate::injection::ValveInjection,
     /// Drive limit, normalised valve command (≤ 1).
     pub drive_limit: f64,
     /// A measured |acceleration| above this, m/s², is out of range: safe stop.
@@ -73,7 +78,9 @@ impl Default for ControllerConfig {
             tvc: TvcConfig::default(),
             notches_enabled: true,
             notch_min_pole_decay_per_s: 10.0,
+            notch_band_hz: [5.0, 2000.0],
             compensate_notch_delay: true,
+            valve_injection: crate::injection::ValveInjection::default(),
             drive_limit: 1.0,
             max_acceleration_m_s2: 200.0,
         }
@@ -114,6 +121,18 @@ impl ControllerConfig {
             self.notch_min_pole_decay_per_s,
             0.0,
             1e5,
+        )?;
+        check(
+            "controller.notch_band_hz[0]",
+            self.notch_band_hz[0],
+            0.0,
+            1e6,
+        )?;
+        check(
+            "controller.notch_band_hz[1]",
+            self.notch_band_hz[1],
+            self.notch_band_hz[0],
+            1e6,
         )?;
         check("controller.drive_limit", self.drive_limit, 0.0, 1.0)?;
         check(
@@ -158,7 +177,8 @@ pub struct ControlOutput {
     pub r_m_s2: f64,
     /// Tracking error a_r − a_f, m/s².
     pub tracking_error_m_s2: f64,
-    /// Excitation added at the valve, drive units.
+    /// Excitation added at the valve (the detector's tones and any valve injection), drive
+    /// units.
     pub excitation: f64,
     /// TVC output before the notches, drive units.
     pub tvc: f64,
@@ -187,6 +207,7 @@ impl Controller {
         history: Option<Vec<f64>>,
     ) -> Result<Self, ControllerConfigError> {
         cfg.validate()?;
+        cfg.valve_injection.validate(1.0 / period_s)?;
         let reference = Reference::new(
             &cfg.reference,
             cfg.reference_start_s,
@@ -202,7 +223,8 @@ impl Controller {
             reference,
             input_filter: InputFilter::new(&cfg.input_filter, period_s),
             velocity: VelocityBlend::new(cfg.tvc.velocity_crossover_hz, period_s),
-            notches: NotchCascade::new(1.0 - (-cfg.notch_min_pole_decay_per_s * period_s).exp()),
+            notches: NotchCascade::new(1.0 - (-cfg.notch_min_pole_decay_per_s * period_s).exp())
+                .with_band_hz(cfg.notch_band_hz[0], cfg.notch_band_hz[1], period_s),
             excitation: ExcitationSynth::new(period_s),
             safe_stop: false,
             cfg: cfg.clone(),
@@ -250,7 +272,8 @@ impl Controller {
             self.safe_stop = true;
         }
         self.notches.begin_cycle(cycle);
-        let excitation = self.excitation.next(cycle);
+        let excitation = self.excitation.next(cycle)
+            + self.cfg.valve_injection.value(cycle as f64 * self.period_s);
         let tracking_error_m_s2 = reference.a_m_s2 - fb.acceleration_m_s2;
         if self.safe_stop {
             return ControlOutput {

@@ -7,6 +7,7 @@
 //! | [`tvc`] | eqs 2–3, velocity blend |
 //! | [`biquad`], [`notch_cascade`] | eqs 21–22, Fig. 6 |
 //! | [`excitation`] | synthesis of eq 23 |
+//! | [`injection`] | a multi-sine at the valve for measuring the loop's margins |
 //! | [`controller`] | one loop cycle, safe stop |
 //!
 //! Plain structs, configuration apart from state, no I/O and no allocation per cycle.
@@ -15,6 +16,7 @@
 pub use dsp::biquad;
 pub mod controller;
 pub mod excitation;
+pub mod injection;
 pub mod input_filter;
 pub mod notch_cascade;
 pub mod reference;

@@ -1,8 +1,9 @@
 //! The notch cascade between the TVC output and the servo valve (paper Fig. 6, eqs 21–22).
 //!
 //! A coefficient set is staged and applied whole at the cycle it names, and only if every
-//! section is finite and stable with a margin (pole radius ≤ 1 − margin); otherwise it is
-//! rejected, counted, and the last good set stays. All [`MAX_NOTCHES`] sections always run
+//! section is finite, stable with a margin (pole radius ≤ 1 − margin) and centred inside
+//! the allowed band; otherwise it is rejected, counted by reason, and the last good set
+//! stays. All [`MAX_NOTCHES`] sections always run
 //! (unused ones as pass-through), so a section that comes into use has a state that already
 //! follows the signal.
 
@@ -19,6 +20,36 @@ pub enum Rejection {
     NotFinite,
     /// A section has a pole on or outside radius 1 − margin.
     Unstable,
+    /// A section is not a notch centred inside the allowed band (eq 33 read backwards).
+    OutOfBand,
+}
+
+impl Rejection {
+    /// Every reason, in the order of [`NotchCascade::rejected_by`].
+    pub const ALL: [Self; 4] = [
+        Self::TooManySections,
+        Self::NotFinite,
+        Self::Unstable,
+        Self::OutOfBand,
+    ];
+
+    /// The reason's name in reports and logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::TooManySections => "too_many_sections",
+            Self::NotFinite => "not_finite",
+            Self::Unstable => "unstable",
+            Self::OutOfBand => "out_of_band",
+        }
+    }
+}
+
+/// The centre of an eq 21 notch section as cos(ω_c T) = λ (eq 33 read backwards): for
+/// eqs 22 and 34, β₁ = −2λ/D and 1 + β₀ = 2/D, so λ = −β₁ / (1 + β₀). None for a
+/// pass-through section (H = 1), which has no centre.
+pub fn notch_centre_cos(c: &BiquadCoeffs) -> Option<f64> {
+    let pass_through = c.alpha2 == 1.0 && c.alpha1 == c.beta1 && c.alpha0 == c.beta0;
+    (!pass_through).then(|| -c.beta1 / (1.0 + c.beta0))
 }
 
 /// The running cascade.
@@ -28,23 +59,38 @@ pub struct NotchCascade {
     pending: Option<NotchSet>,
     state: [Df1State; MAX_NOTCHES],
     pole_margin: f64,
+    /// Allowed centres as cos(ω T): from cos(ω_hi T) to cos(ω_lo T).
+    band_cos: (f64, f64),
     applied: u64,
-    rejected: u64,
+    rejected_by: [u64; 4],
     delay_samples: f64,
 }
 
 impl NotchCascade {
-    /// An empty cascade (pass-through) that accepts sets whose poles are within 1 − `pole_margin`.
+    /// An empty cascade (pass-through) that accepts sets whose poles are within 1 − `pole_margin`,
+    /// centred anywhere below Nyquist.
     pub fn new(pole_margin: f64) -> Self {
         Self {
             active: NotchSet::default(),
             pending: None,
             state: [Df1State::default(); MAX_NOTCHES],
             pole_margin,
+            band_cos: (-1.0, 1.0),
             applied: 0,
-            rejected: 0,
+            rejected_by: [0; 4],
             delay_samples: 0.0,
         }
+    }
+
+    /// Accepts only notches centred in [`lo_hz`, `hi_hz`] at the loop period `period_s`.
+    pub fn with_band_hz(mut self, lo_hz: f64, hi_hz: f64, period_s: f64) -> Self {
+        let cos = |f: f64| {
+            (core::f64::consts::TAU * f * period_s)
+                .min(core::f64::consts::PI)
+                .cos()
+        };
+        self.band_cos = (cos(hi_hz), cos(lo_hz));
+        self
     }
 
     /// Checks a set without applying it.
@@ -56,6 +102,11 @@ impl NotchCascade {
         for c in &set.sections[..n] {
             if !c.is_finite() {
                 return Err(Rejection::NotFinite);
+            }
+            if let Some(lambda) = notch_centre_cos(c)
+                && !(self.band_cos.0..=self.band_cos.1).contains(&lambda)
+            {
+                return Err(Rejection::OutOfBand);
             }
             let radius = c.pole_radius();
             if radius.is_nan() || radius > 1.0 - self.pole_margin {
@@ -74,7 +125,7 @@ impl NotchCascade {
                 Ok(())
             }
             Err(e) => {
-                self.rejected += 1;
+                self.rejected_by[e as usize] += 1;
                 Err(e)
             }
         }
@@ -112,7 +163,12 @@ impl NotchCascade {
 
     /// Sets rejected so far.
     pub fn rejected(&self) -> u64 {
-        self.rejected
+        self.rejected_by.iter().sum()
+    }
+
+    /// Sets rejected so far per reason, in the order of [`Rejection::ALL`].
+    pub fn rejected_by(&self) -> [u64; 4] {
+        self.rejected_by
     }
 
     /// Low-frequency delay of the cascade in samples (for feedforward compensation).

@@ -46,14 +46,36 @@ impl Default for TvcConfig {
 }
 
 impl TvcConfig {
-    /// For the default hydraulic plant (K_q = 2e-3 m³/s/A, A = 1.9e-3 m², rated current
-    /// 0.3 A, valve 150 Hz, ζ 0.7):
+    /// The `hydraulic` preset: a loop tuned for bandwidth that only the adaptive notch makes
+    /// stable. On the default hydraulic plant (K_q = 2e-3 m³/s/A, A = 1.9e-3 m², rated
+    /// current 0.3 A, valve 150 Hz, ζ 0.7, oil column 84 Hz):
+    /// - feedforward as [`TvcConfig::for_hydraulic_gentle`] (K_vr cancels the actuator's
+    ///   integrator, K_ar the valve's lag), K_dr = K_df;
+    /// - K_df = 300 /m closes the displacement loop at about 15 Hz (a feedback bandwidth of
+    ///   15.3 Hz, 7× the gentle tuning's 2.1 Hz);
+    /// - K_vf = 1 s/m and K_af = 1e-3 s²/m shape its phase below the oil column.
+    ///
+    /// Chosen with `shaketable margins` over a grid (K_df 150–600, K_vf 0–2, K_af 0–3e-3,
+    /// notch ξ 0.08–0.25): without notches the 84 Hz mode crosses −180° above 0 dB (gain
+    /// margin −5.2 dB, unstable); with the detector's notch (ξ 0.25, the preset's) the gain
+    /// margin is 10.4 dB and the phase margin 94°.
+    pub fn for_hydraulic() -> Self {
+        Self {
+            kdr: 300.0,
+            kdf: 300.0,
+            kvf: 1.0,
+            kaf: 1.0e-3,
+            ..Self::for_hydraulic_gentle()
+        }
+    }
+
+    /// The `hydraulic-gentle` preset (the earlier `hydraulic` tuning):
     /// - K_vr = A / (K_q I_rated) = 3.17 s/m cancels the actuator's integrator;
     /// - K_ar = K_vr · 2ζ_sv/ω_sv = 4.7e-3 s²/m cancels the valve's first-order lag;
     /// - K_dr = K_df = 40 /m closes a displacement loop with crossover
     ///   K_df · K_q I_rated / A / 2π ≈ 2 Hz, far below the 84 Hz mode, so the loop hardly
-    ///   moves the modes. Stable without notches; it shows the resonance.
-    pub fn for_hydraulic() -> Self {
+    ///   moves the modes. Stable without notches (gain margin 17 dB); it shows the resonance.
+    pub fn for_hydraulic_gentle() -> Self {
         let kvr = 1.9e-3 / (2e-3 * 0.3);
         Self {
             kdr: 40.0,

@@ -89,7 +89,31 @@ fn unstable_or_nan_sets_are_rejected_counted_and_the_last_good_stays() {
     assert_eq!(c.propose(&marginal), Err(Rejection::Unstable));
     c.begin_cycle(5);
     assert_eq!(c.rejected(), 3);
+    assert_eq!(c.rejected_by(), [0, 1, 2, 0]);
     assert_eq!(*c.active(), good);
+}
+
+#[test]
+fn a_notch_centred_outside_the_band_is_rejected_and_its_centre_is_read_back() {
+    // The centre read from the coefficients is cos(2 pi f T) for eq 22 written out above.
+    for f in [3.0, 39.0, 66.0, 1500.0] {
+        let lambda = controller::notch_cascade::notch_centre_cos(&notch(f, 0.08, 0.02)).unwrap();
+        assert!((lambda - (TAU * f * T).cos()).abs() < 1e-12, "{f}");
+    }
+    assert_eq!(
+        controller::notch_cascade::notch_centre_cos(&BiquadCoeffs::IDENTITY),
+        None
+    );
+    let mut c = NotchCascade::new(1e-3).with_band_hz(5.0, 1000.0, T);
+    c.propose(&set(&[39.0, 66.0], 0)).unwrap();
+    for f in [3.0, 1500.0] {
+        assert_eq!(c.propose(&set(&[39.0, f], 0)), Err(Rejection::OutOfBand));
+    }
+    assert_eq!(c.rejected_by(), [0, 0, 0, 2]);
+    // A pass-through section inside a set is not a notch and is allowed.
+    let mut s = set(&[39.0, 66.0], 0);
+    s.sections[1] = BiquadCoeffs::IDENTITY;
+    c.propose(&s).unwrap();
 }
 
 #[test]

@@ -66,6 +66,8 @@ pub struct DetectorConfig {
     pub warmup_blocks: u64,
     /// Stop exciting after this time, s (0: excite for the whole run).
     pub excite_until_s: f64,
+    /// Corrupted sets to publish (testing the controller's set validation).
+    pub faults: Vec<crate::faults::SetFault>,
 }
 
 impl Default for DetectorConfig {
@@ -100,6 +102,7 @@ impl Default for DetectorConfig {
             min_publish_interval_s: 0.05,
             warmup_blocks: 1,
             excite_until_s: 0.0,
+            faults: Vec::new(),
         }
     }
 }
@@ -182,6 +185,9 @@ impl DetectorConfig {
             1e3,
         )?;
         check("detector.excite_until_s", self.excite_until_s, 0.0, 1e7)?;
+        for (i, f) in self.faults.iter().enumerate() {
+            check(&format!("detector.faults[{i}].at_s"), f.at_s, 0.0, 1e7)?;
+        }
         check("detector.notch.xi", self.notch.xi, 1e-4, 10.0)?;
         check(
             "detector.notch.notch_depth",
@@ -226,6 +232,9 @@ pub struct Detector {
     last_publish_cycle: Option<u64>,
     sequence: u64,
     excite_until_cycle: u64,
+    /// `[[detector.faults]]` as (cycle, kind), in time order.
+    faults: Vec<(u64, crate::faults::SetFaultKind)>,
+    next_fault: usize,
 }
 
 impl Detector {
@@ -266,6 +275,16 @@ impl Detector {
             } else {
                 u64::MAX
             },
+            faults: {
+                let mut f: Vec<_> = cfg
+                    .faults
+                    .iter()
+                    .map(|f| ((f.at_s * rate_hz).round() as u64, f.kind))
+                    .collect();
+                f.sort_by_key(|(at, _)| *at);
+                f
+            },
+            next_fault: 0,
             cfg: cfg.clone(),
         };
         d.update_cascade();
@@ -348,6 +367,23 @@ impl Detector {
     /// One cycle k. Outputs take effect from cycle k + 1.
     #[inline]
     pub fn step(&mut self, cycle: u64, input: &DetectorInput) -> DetectorOutput {
+        let mut out = self.step_method(cycle, input);
+        // An injected set goes out on the first cycle at or after its time that has no set
+        // of its own, so it adds to the method's output and replaces nothing.
+        if let Some(&(at, kind)) = self.faults.get(self.next_fault)
+            && at <= cycle
+            && out.notch_set.is_none()
+        {
+            self.next_fault += 1;
+            let set = self.notch_set(cycle + 1);
+            out.notch_set = Some(crate::faults::corrupt(set, kind, self.settings.period_s));
+        }
+        out
+    }
+
+    /// The method itself: eqs 23–34 for one cycle.
+    #[inline]
+    fn step_method(&mut self, cycle: u64, input: &DetectorInput) -> DetectorOutput {
         let raw = input.acceleration_m_s2 - input.reference_m_s2;
         if !raw.is_finite() || !input.reference_m_s2.is_finite() || !input.drive.is_finite() {
             return DetectorOutput::default();

@@ -8,6 +8,7 @@ pub mod anf;
 /// The notch design of eqs 22 and 33–34 (from the shared DSP crate).
 pub use dsp::design;
 pub mod detector;
+pub mod faults;
 pub mod fir_lms;
 pub mod tracker;
 pub mod weighting;

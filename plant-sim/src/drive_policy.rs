@@ -1,15 +1,27 @@
 //! What the plant applies when Drive(k) does not come in time: the valve owner's safe state.
 //! A late drive is a deadline miss: the last drive is held; after `max_consecutive_misses`
-//! misses in a row the held drive ramps to zero at full scale per `ramp_down_s`; a drive
-//! that arrives ends the hold (and the ramp). Pure bookkeeping, no clock: the process
-//! decides what is late, this type decides what the valve gets.
+//! misses in a row the held drive ramps to zero over `ramp_down_s`; a drive that arrives
+//! ends the hold (and the ramp). Pure bookkeeping, no clock: the process decides what is
+//! late, this type decides what the valve gets.
+//!
+//! The ramp is a raised cosine from the value it starts at, u(n) = u₀ (1 + cos(π n/N))/2,
+//! N = `ramp_down_s` · rate: at zero after exactly N cycles whatever u₀, with no step in
+//! the command and a bounded second difference, u₀ (π/N)²/2 per cycle². A linear ramp at
+//! full scale per `ramp_down_s` was measured to trip the default bench: a 2.8 ms stall of
+//! this VM ramped the eq 35 table's 1.3 mm offset to zero in 0.65 ms, an acceleration of
+//! 48 m/s² (the limit is 45); the raised cosine over 50 ms peaks at 2.6 m/s² for it.
 
 /// The hold-then-ramp policy and its counters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DrivePolicy {
     max_consecutive_misses: u32,
-    ramp_step: f64,
+    /// N: cycles of a ramp.
+    ramp_cycles: u64,
     applied: f64,
+    /// u₀ of the ramp under way.
+    ramp_from: f64,
+    /// Steps of the ramp under way (0: none).
+    ramp_step: u64,
     consecutive: u32,
     run: u64,
     misses: u64,
@@ -18,13 +30,15 @@ pub struct DrivePolicy {
 }
 
 impl DrivePolicy {
-    /// Hold for `max_consecutive_misses` missed cycles, then ramp from full scale (1) to
-    /// zero in `ramp_down_s` at `rate_hz` (at least one cycle).
+    /// Hold for `max_consecutive_misses` missed cycles, then ramp to zero in `ramp_down_s`
+    /// at `rate_hz` (at least one cycle).
     pub fn new(max_consecutive_misses: u32, ramp_down_s: f64, rate_hz: f64) -> Self {
         Self {
             max_consecutive_misses,
-            ramp_step: 1.0 / (ramp_down_s * rate_hz).max(1.0),
+            ramp_cycles: (ramp_down_s * rate_hz).round().max(1.0) as u64,
             applied: 0.0,
+            ramp_from: 0.0,
+            ramp_step: 0,
             consecutive: 0,
             run: 0,
             misses: 0,
@@ -37,6 +51,7 @@ impl DrivePolicy {
     #[inline]
     pub fn on_drive(&mut self, drive: f64) -> f64 {
         self.applied = drive;
+        self.ramp_step = 0;
         self.consecutive = 0;
         self.run = 0;
         drive
@@ -59,8 +74,16 @@ impl DrivePolicy {
     #[inline]
     pub fn ramp(&mut self) -> f64 {
         self.ramp_down_cycles += 1;
-        let a = self.applied;
-        self.applied = a - a.signum() * a.abs().min(self.ramp_step);
+        if self.ramp_step == 0 {
+            self.ramp_from = self.applied;
+        }
+        self.ramp_step = self.ramp_step.saturating_add(1);
+        self.applied = if self.ramp_step >= self.ramp_cycles {
+            0.0
+        } else {
+            let x = core::f64::consts::PI * self.ramp_step as f64 / self.ramp_cycles as f64;
+            self.ramp_from * 0.5 * (1.0 + x.cos())
+        };
         self.applied
     }
 
@@ -103,39 +126,66 @@ impl DrivePolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     #[test]
-    fn holds_then_ramps_linearly_to_zero_and_recovers() {
-        // 3 misses held, then 0.01 s at 1 kHz: 10 cycles from full scale, 0.1 per cycle.
+    fn holds_then_ramps_along_a_raised_cosine_and_recovers() {
+        // 3 misses held, then 0.01 s at 1 kHz: N = 10 cycles, whatever the amplitude.
         let mut p = DrivePolicy::new(3, 0.01, 1000.0);
         assert_eq!(p.on_drive(0.45), 0.45);
         for _ in 0..3 {
             assert_eq!(p.on_miss(), 0.45);
             assert!(p.holding() && !p.ramping());
         }
-        let ramp: Vec<f64> = (0..6).map(|_| p.on_miss()).collect();
-        let want = [0.35, 0.25, 0.15, 0.05, 0.0, 0.0];
-        for (g, w) in ramp.iter().zip(want) {
-            assert!((g - w).abs() < 1e-12, "{ramp:?}");
+        let ramp: Vec<f64> = (0..12).map(|_| p.on_miss()).collect();
+        for (n, g) in ramp.iter().enumerate() {
+            let n = (n + 1) as f64;
+            let want = if n >= 10.0 {
+                0.0
+            } else {
+                0.45 * (0.5 + 0.5 * (PI * n / 10.0).cos())
+            };
+            assert!((g - want).abs() < 1e-12, "{ramp:?}");
+        }
+        // Monotone, and its second difference within u0 (pi/N)^2 / 2.
+        let mut u = vec![0.45, 0.45];
+        u.extend(&ramp);
+        assert!(u.windows(2).all(|w| w[1] <= w[0]));
+        let bound = 0.45 * (PI / 10.0).powi(2) / 2.0 * 1.0001;
+        for w in u.windows(3) {
+            assert!((w[2] - 2.0 * w[1] + w[0]).abs() <= bound, "{w:?}");
         }
         assert!(p.ramping());
         assert_eq!(
             (p.misses(), p.longest_run(), p.ramp_down_cycles()),
-            (9, 9, 6)
+            (15, 15, 12)
         );
-        // A drive ends hold and ramp; a new miss run starts from 1.
+        // A drive ends hold and ramp; a new miss run starts from 1, a new ramp from its value.
         assert_eq!(p.on_drive(-0.2), -0.2);
         assert!(!p.holding());
         assert_eq!(p.on_miss(), -0.2);
-        assert_eq!((p.misses(), p.longest_run()), (10, 9));
+        assert_eq!((p.misses(), p.longest_run()), (16, 15));
+        for _ in 0..2 {
+            assert_eq!(p.on_miss(), -0.2);
+        }
+        let first = -0.2 * (0.5 + 0.5 * (PI / 10.0).cos());
+        assert!((p.on_miss() - first).abs() < 1e-12);
     }
 
     #[test]
     fn a_negative_drive_ramps_up_to_zero_and_never_overshoots() {
         let mut p = DrivePolicy::new(0, 0.0, 10_000.0);
         p.on_drive(-0.3);
-        // ramp_down_s = 0: one cycle from full scale, so at once.
+        // ramp_down_s = 0: one cycle, so at once.
         assert_eq!(p.on_miss(), 0.0);
         assert_eq!(p.on_miss(), 0.0);
+        let mut p = DrivePolicy::new(0, 0.001, 10_000.0);
+        p.on_drive(-0.3);
+        let ramp: Vec<f64> = (0..12).map(|_| p.on_miss()).collect();
+        assert!(
+            ramp.windows(2).all(|w| w[0] <= w[1] && w[1] <= 0.0),
+            "{ramp:?}"
+        );
+        assert_eq!(ramp[9], 0.0);
     }
 }

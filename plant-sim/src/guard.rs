@@ -132,7 +132,7 @@ mod tests {
 
     #[test]
     fn after_a_trip_drives_are_ignored_and_the_valve_ramps_to_zero_in_ramp_down_s() {
-        // 1 kHz, ramp 0.01 s = 10 cycles from full scale.
+        // 1 kHz, ramp 0.01 s = 10 cycles.
         let mut g = Guard::new(
             &SafetyConfig::default(),
             DrivePolicy::new(5, 0.01, 1000.0),
@@ -142,15 +142,15 @@ mod tests {
         // The controller commands more than the drive limit: trip, then ramp.
         let first = g.on_drive(1, 1.5, 0.0, 0.0, false);
         assert_eq!(g.tripped().unwrap().signal, "drive");
-        assert!((first - 0.4).abs() < 1e-12);
+        let want = 0.5 * (0.5 + 0.5 * (std::f64::consts::PI / 10.0).cos());
+        assert!((first - want).abs() < 1e-12, "{first}");
         let mut n = 1;
         while !g.finished() {
             g.on_drive(1 + n, 0.9, 0.0, 0.0, false);
             n += 1;
             assert!(n < 20);
         }
-        // 0.5 of full scale in half of 10 cycles (one more if rounding leaves a residue).
-        assert!((5..=6).contains(&n), "{n}");
+        assert_eq!(n, 10, "at zero after ramp_down_s");
         // The first trip is the one named; a later stop does not rename it.
         g.stop();
         assert_eq!(g.tripped().unwrap().cycle, 1);
@@ -189,7 +189,11 @@ mod tests {
         );
         g.on_drive(0, -0.15, 0.0, 0.0, false);
         g.stop();
-        assert!((g.on_drive(1, 0.5, 0.0, 0.0, false) + 0.05).abs() < 1e-12);
+        let first = g.on_drive(1, 0.5, 0.0, 0.0, false);
+        assert!((-0.15..-0.14).contains(&first), "{first}");
+        for _ in 0..8 {
+            assert!(g.ramp() < 0.0);
+        }
         assert_eq!(g.ramp(), 0.0);
         assert!(g.finished() && g.tripped().is_none());
     }

@@ -43,6 +43,8 @@ pub type HydraulicState = SVector<f64, HYDRAULIC_STATES>;
 
 /// Index of the table displacement x_p in [`HydraulicState`].
 pub const IX_XP: usize = 3;
+/// Index of the table velocity ẋ_p.
+pub const IX_VP: usize = 4;
 /// Index of the spool position x_v.
 pub const IX_XV: usize = 0;
 

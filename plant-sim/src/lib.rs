@@ -5,13 +5,14 @@
 //! - [`tf`]: any stable rational transfer function, discretised exactly (zero-order hold via
 //!   the matrix exponential); eq 35 is the preset `paper-eq35`.
 //! - [`schedule`]: steps and ramps of a parameter, so resonances drift during a run.
-//! - [`sensors`]: seeded noise and ADC quantisation.
+//! - [`sensors`]: seeded noise and ADC quantisation; [`faults`]: injected sensor failures.
 //! - [`plant`]: the loop's view, with the fault latch and the ground-truth resonances.
 //!
 //! Pure and deterministic: no I/O, no clock, no allocation per cycle.
 
 pub mod drive_policy;
 pub mod error;
+pub mod faults;
 pub mod guard;
 pub mod hydraulic;
 pub mod interlock;
@@ -24,6 +25,7 @@ pub mod truth;
 
 pub use drive_policy::DrivePolicy;
 pub use error::ConfigError;
+pub use faults::{FaultChannel, FaultKind, SensorFault};
 pub use guard::Guard;
 pub use interlock::{DetectorLoss, Interlocks, SafetyConfig, Trip};
 pub use plant::{Fault, ModelKind, Plant, PlantConfig};

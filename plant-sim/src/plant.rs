@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ConfigError, check_range};
+use crate::faults::{SensorFault, SensorFaults};
 use crate::hydraulic::{HydraulicModel, HydraulicParams, HydraulicState};
 use crate::schedule::{DriftEvent, DriftParam, Segment, resolve};
 use crate::sensors::{Measurements, SensorConfig, Sensors};
@@ -48,6 +49,8 @@ pub struct PlantConfig {
     pub schedule_update_s: f64,
     /// Parameter drift events.
     pub schedule: Vec<DriftEvent>,
+    /// Sensor faults injected into the published readings (testing the interlocks).
+    pub faults: Vec<SensorFault>,
 }
 
 impl Default for PlantConfig {
@@ -61,6 +64,7 @@ impl Default for PlantConfig {
             sensors: SensorConfig::default(),
             schedule_update_s: 1e-3,
             schedule: Vec::new(),
+            faults: Vec::new(),
         }
     }
 }
@@ -98,6 +102,7 @@ enum Model {
 pub struct Plant {
     model: Model,
     sensors: Sensors,
+    faults: SensorFaults,
     segments: Vec<Segment>,
     schedule_every: u64,
     period_s: f64,
@@ -149,6 +154,7 @@ impl Plant {
         let mut plant = Self {
             model,
             sensors: Sensors::new(&cfg.sensors)?,
+            faults: SensorFaults::new(&cfg.faults, rate_hz)?,
             segments,
             schedule_every: ((cfg.schedule_update_s * rate_hz).round() as u64).max(1),
             period_s,
@@ -214,6 +220,57 @@ impl Plant {
             Model::Tf { model, gain_m, .. } => model.continuous_response(f_hz) * *gain_m,
         };
         g * s.powi(derivative)
+    }
+
+    /// What the controller samples per unit drive at `f_hz`, exactly for the model
+    /// linearised at rest and driven through the zero-order hold: (displacement, m;
+    /// acceleration, m/s²) as read at the sample instants (transfer-function models read the
+    /// mean acceleration over the last period, as [`Plant::exact`] does). For loop analysis
+    /// (uses the heap; not for the loop).
+    pub fn sampled_response(&self, f_hz: f64) -> (nalgebra::Complex<f64>, nalgebra::Complex<f64>) {
+        let w_t = core::f64::consts::TAU * f_hz * self.period_s;
+        self.sampled_response_z(nalgebra::Complex::from_polar(1.0, w_t))
+    }
+
+    /// [`Plant::sampled_response`] as transfer functions of z, at any complex z.
+    pub fn sampled_response_z(
+        &self,
+        z: nalgebra::Complex<f64>,
+    ) -> (nalgebra::Complex<f64>, nalgebra::Complex<f64>) {
+        match &self.model {
+            Model::Hydraulic { model, .. } => {
+                let (a, b) = model.linearise(&HydraulicState::zeros(), 0.0);
+                let rated = model.params().rated_current_a;
+                let n = crate::hydraulic::HYDRAULIC_STATES;
+                // Φ, Γ of the zero-order hold from one exponential of the augmented matrix.
+                let mut m = nalgebra::DMatrix::<f64>::zeros(n + 1, n + 1);
+                for i in 0..n {
+                    for j in 0..n {
+                        m[(i, j)] = a[(i, j)] * self.period_s;
+                    }
+                    m[(i, n)] = b[i] * rated * self.period_s;
+                }
+                let e = m.exp();
+                let response = |c: &dyn Fn(usize) -> f64| {
+                    crate::tf::solve_response(n, z, |i, j| e[(i, j)], |i| e[(i, n)], c)
+                };
+                let d = response(&|i| {
+                    if i == crate::hydraulic::IX_XP {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                });
+                // ẍ_p is row IX_VP of the linear model (no feedthrough of the current).
+                let acc = response(&|j| a[(crate::hydraulic::IX_VP, j)]);
+                (d, acc)
+            }
+            Model::Tf { model, gain_m, .. } => {
+                let (d, v) = model.discrete_responses_z(z);
+                let one = nalgebra::Complex::new(1.0, 0.0);
+                (d * *gain_m, v * *gain_m * (one - z.inv()) / self.period_s)
+            }
+        }
     }
 
     /// Ground truth for a detector: the frequency of the peak of |(jω)ⁿ X_p/U| near each
@@ -285,15 +342,18 @@ impl Plant {
         }
     }
 
-    /// Reads the transducers at t = kT (noise and ADC applied). Transfer-function models
-    /// have no specimen, pressure or spool transducer: those read 0.
+    /// Reads the transducers at t = kT (noise and ADC applied, then the scheduled sensor
+    /// faults). Transfer-function models have no specimen, pressure or spool transducer:
+    /// those read 0.
     pub fn sample(&mut self) -> Measurements {
         let exact = self.exact();
         let channels = match self.model {
             Model::Hydraulic { .. } => 6,
             Model::Tf { .. } => 3,
         };
-        self.sensors.measure(&exact, channels)
+        let mut m = self.sensors.measure(&exact, channels);
+        self.faults.apply(self.cycle, &mut m);
+        m
     }
 
     /// Applies `drive` (normalised valve command in [-1, 1]) over one period and advances

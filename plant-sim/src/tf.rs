@@ -431,13 +431,25 @@ impl TfModel {
     /// The discrete frequency response C (e^{jωT} I − Φ)⁻¹ Γ at `f_hz` (uses the heap).
     pub fn discrete_response(&self, f_hz: f64) -> nalgebra::Complex<f64> {
         let z = nalgebra::Complex::from_polar(1.0, core::f64::consts::TAU * f_hz * self.period_s);
-        solve_response(
-            self.order,
-            z,
-            |i, j| self.phi[(i, j)],
-            |i| self.gamma[i],
-            |i| self.c[i],
-        )
+        self.discrete_responses_z(z).0
+    }
+
+    /// The discrete transfer functions of the sampled output and of its velocity ẏ = C A x,
+    /// C (zI − Φ)⁻¹ Γ and C A (zI − Φ)⁻¹ Γ, at any complex z (uses the heap).
+    pub fn discrete_responses_z(
+        &self,
+        z: nalgebra::Complex<f64>,
+    ) -> (nalgebra::Complex<f64>, nalgebra::Complex<f64>) {
+        let of = |c: &Vect| {
+            solve_response(
+                self.order,
+                z,
+                |i, j| self.phi[(i, j)],
+                |i| self.gamma[i],
+                |i| c[i],
+            )
+        };
+        (of(&self.c), of(&self.c_vel))
     }
 }
 

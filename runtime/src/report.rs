@@ -55,8 +55,10 @@ pub struct ControllerReport {
     pub drive_digest: String,
     /// Notch sets applied.
     pub notch_sets_applied: u64,
-    /// Notch sets rejected (non-finite or unstable).
+    /// Notch sets rejected (any reason).
     pub notch_sets_rejected: u64,
+    /// Notch sets rejected, per reason.
+    pub notch_rejections: NotchRejections,
     /// Notch sets that arrived after the cycle they named (applied at once).
     pub notch_sets_late: u64,
     /// Sensor samples skipped because a newer one was waiting (real-time mode).
@@ -69,6 +71,32 @@ pub struct ControllerReport {
     pub safe_stop: bool,
     /// Real-time setup.
     pub rt: RtReport,
+}
+
+/// Why the controller refused the notch sets it refused (the last good set stayed).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct NotchRejections {
+    /// More sections than the cascade holds.
+    pub too_many_sections: u64,
+    /// A NaN or infinite coefficient.
+    pub not_finite: u64,
+    /// A pole outside the stability margin.
+    pub unstable: u64,
+    /// A notch centred outside `controller.notch_band_hz`.
+    pub out_of_band: u64,
+}
+
+impl NotchRejections {
+    /// From the cascade's counts, in the order of `controller::notch_cascade::Rejection::ALL`.
+    pub fn from_counts([too_many_sections, not_finite, unstable, out_of_band]: [u64; 4]) -> Self {
+        Self {
+            too_many_sections,
+            not_finite,
+            unstable,
+            out_of_band,
+        }
+    }
 }
 
 /// The detector process.

@@ -60,25 +60,37 @@ impl Default for RunConfig {
 }
 
 /// Names of the built-in presets.
-pub const PRESETS: [&str; 2] = ["paper-eq35", "hydraulic"];
+pub const PRESETS: [&str; 3] = ["paper-eq35", "hydraulic", "hydraulic-gentle"];
 
 impl RunConfig {
-    /// A built-in preset: `paper-eq35` (the default) or `hydraulic`.
+    /// A built-in preset: `paper-eq35` (the default), `hydraulic` or `hydraulic-gentle`.
     pub fn preset(name: &str) -> anyhow::Result<Self> {
         match name {
             "paper-eq35" => Ok(Self::default()),
             "hydraulic" => Ok(Self::hydraulic()),
+            "hydraulic-gentle" => Ok(Self::hydraulic_gentle()),
             other => anyhow::bail!("unknown preset {other:?}; known: {PRESETS:?}"),
         }
     }
 
-    /// The hydraulic plant of section 2 with its TVC tuning and a detector on its one real
-    /// resonance (the oil-column mode, true peak 84.1 Hz; expected given roughly as 80 Hz).
+    /// The hydraulic plant of section 2 with a TVC loop tuned for bandwidth
+    /// ([`TvcConfig::for_hydraulic`]): unstable without notches, stable with the detector's
+    /// notch on its one real resonance (the oil-column mode, true peak 84.1 Hz; expected
+    /// given roughly as 80 Hz), which is 0.25 wide (ξ) to keep the gain margin at 10 dB.
     /// The specimen mode (28 Hz, ζ 0.16) is too damped to be a resonance worth a notch.
     pub fn hydraulic() -> Self {
+        let mut c = Self::hydraulic_gentle();
+        c.controller.tvc = TvcConfig::for_hydraulic();
+        c.detector.notch.xi = 0.25;
+        c
+    }
+
+    /// The hydraulic plant with the gentle tuning ([`TvcConfig::for_hydraulic_gentle`]):
+    /// a displacement loop at about 2 Hz, stable without notches.
+    pub fn hydraulic_gentle() -> Self {
         let mut c = Self::default();
         c.plant.model = ModelKind::Hydraulic;
-        c.controller.tvc = TvcConfig::for_hydraulic();
+        c.controller.tvc = TvcConfig::for_hydraulic_gentle();
         c.detector.modes = vec![ModeConfig {
             expected_hz: 80.0,
             search_hz: 12.0,

@@ -74,6 +74,9 @@ fn fresh_run_id() -> String {
 
 /// Runs `cfg` on the process set and returns the summary.
 pub fn run(cfg: &RunConfig, launch: &Launch) -> anyhow::Result<Summary> {
+    // Every part is built once here, so that a field any process would refuse is named
+    // before a process starts or a byte of shared memory exists.
+    crate::sim::Simulation::new(cfg)?;
     runtime::stop::install();
     clean_stale_resources();
     std::fs::create_dir_all(&launch.run_dir)
@@ -207,6 +210,7 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
         notches_enabled: cfg.controller.notches_enabled,
         notch_sets_applied: ctl.notch_sets_applied,
         notch_sets_rejected: ctl.notch_sets_rejected,
+        notch_rejections: ctl.notch_rejections.clone(),
         tracking_error_max_m_s2: ctl.tracking_error_max_m_s2,
         tracking_error_rms_m_s2: ctl.tracking_error_rms_m_s2,
         deadline_misses: plant.deadline_misses,

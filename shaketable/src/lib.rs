@@ -4,6 +4,7 @@ pub mod config;
 pub mod jitter;
 pub mod latency;
 pub mod launcher;
+pub mod margins;
 pub mod replay;
 pub mod sim;
 pub mod summary;

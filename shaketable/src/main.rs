@@ -188,6 +188,23 @@ enum Command {
     },
     /// Describe the plant of a config: model, rate, true resonances.
     Plant(RunArgs),
+    /// Gain and phase margins and the closed-loop acceleration bandwidth of the loop,
+    /// without notches and with the set the detector converges to: from the linearised loop
+    /// and measured through the real process set (lockstep); a Bode plot as PNG.
+    Margins {
+        #[command(flatten)]
+        run: RunArgs,
+        /// Print the report as JSON (keys `without_notches`, `with_notches`, each with
+        /// `gain_margin_db`, `phase_margin_deg`, `bandwidth_hz`, …) instead of text.
+        #[arg(long)]
+        json: bool,
+        /// The linearised loop only (no measurement run).
+        #[arg(long)]
+        no_measure: bool,
+        /// The Bode plot.
+        #[arg(long, default_value = "margins.png")]
+        png: PathBuf,
+    },
     /// Configuration helpers.
     Config {
         /// Print the default configuration, every key with its default value.
@@ -404,6 +421,26 @@ fn real_main(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Run(args) => launch(&args).map(|_| ()),
         Command::Sim(args) => simulate(&args),
+        Command::Margins {
+            run,
+            json,
+            no_measure,
+            png,
+        } => {
+            let cfg = load(&run)?;
+            let (report, curves) = shaketable::margins::report(&cfg, !no_measure)?;
+            shaketable::margins::plot::png(&report, &curves, &png)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", report.render());
+                println!("bode plot   {}", png.display());
+            }
+            if let Some(path) = &run.summary_json {
+                std::fs::write(path, serde_json::to_string_pretty(&report)?)?;
+            }
+            Ok(())
+        }
         Command::Throughput(args) => throughput(&args),
         Command::Plant(args) => describe_plant(&args),
         Command::Latency {

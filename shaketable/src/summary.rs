@@ -25,6 +25,9 @@ pub struct Summary {
     pub notch_sets_applied: u64,
     /// Notch sets the controller refused.
     pub notch_sets_rejected: u64,
+    /// Why it refused them, per reason (the last good set stayed each time).
+    #[serde(default)]
+    pub notch_rejections: runtime::report::NotchRejections,
     /// Largest |a_r − a_f| after `report_after_s`, m/s².
     pub tracking_error_max_m_s2: f64,
     /// RMS of a_r − a_f after `report_after_s`, m/s².

@@ -8,10 +8,24 @@ use std::time::{Duration, Instant};
 use shaketable::config::RunConfig;
 use shaketable::summary::Summary;
 
-/// The directory of the workspace's binaries (`target/release` beside `deps/`).
+/// The directory of the workspace's binaries (`target/release` beside `deps/`). Under
+/// cargo, the binaries are brought up to date once per test binary first
+/// (`cargo build --release -p shaketable --bins`, a no-op after `cargo test --workspace`), so
+/// `cargo test -p shaketable-tests` never runs stale ones.
 pub fn bin_dir() -> PathBuf {
+    static BUILT: std::sync::OnceLock<()> = std::sync::OnceLock::new();
     let exe = std::env::current_exe().expect("test executable");
     let dir = exe.parent().expect("deps").parent().expect("target dir");
+    BUILT.get_or_init(|| {
+        if let Ok(cargo) = std::env::var("CARGO") {
+            let status = Command::new(cargo)
+                .args(["build", "--release", "-p", "shaketable", "--bins"])
+                .current_dir(env!("CARGO_MANIFEST_DIR"))
+                .status()
+                .expect("run cargo build");
+            assert!(status.success(), "cargo build of the binaries failed");
+        }
+    });
     for b in [
         "shaketable",
         "plant-sim",

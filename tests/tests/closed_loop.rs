@@ -106,7 +106,7 @@ fn sweep_every_resonance_peak_drops_by_20_db_eq35() {
 
 #[test]
 fn sweep_every_resonance_peak_drops_by_20_db_hydraulic() {
-    let (truth, off, on) = sweep_peaks("hydraulic");
+    let (truth, off, on) = sweep_peaks("hydraulic-gentle");
     for ((f, a), b) in truth.iter().zip(&off).zip(&on) {
         let drop_db = 20.0 * (a / b).log10();
         eprintln!(
@@ -140,8 +140,8 @@ fn sine_40_hz_tracking_error_with_and_without_notches() {
         max_error("paper-eq35", 40.0, true),
     );
     let (hoff, hon) = (
-        max_error("hydraulic", 40.0, false),
-        max_error("hydraulic", 40.0, true),
+        max_error("hydraulic-gentle", 40.0, false),
+        max_error("hydraulic-gentle", 40.0, true),
     );
     eprintln!(
         "RESULT 40 Hz 3 m/s2 max error: eq35 {off:.3} -> {on:.3}, hydraulic {hoff:.3} -> {hon:.3} m/s2"
@@ -165,7 +165,7 @@ fn sine_40_hz_tracking_error_with_and_without_notches() {
 fn sine_3_hz_tracking_is_not_degraded_by_the_notches() {
     // Paper Fig. 14 (experiment): 1.5 -> 0.3 m/s². Our models have no resonance effect at
     // 3 Hz, so the notches must simply not hurt: the feedforward compensates their delay.
-    for name in ["paper-eq35", "hydraulic"] {
+    for name in ["paper-eq35", "hydraulic-gentle"] {
         let (off, on) = (max_error(name, 3.0, false), max_error(name, 3.0, true));
         eprintln!("RESULT 3 Hz 3 m/s2 max error: {name} {off:.4} -> {on:.4} m/s2");
         assert!(

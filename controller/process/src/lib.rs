@@ -11,7 +11,7 @@ use protocol::{DetectorStatus, Drive, ExcitationCommand, NotchCommand, Sensor, f
 use runtime::clock::monotonic_ns;
 use runtime::ports::{Bus, In, Out, PortError};
 use runtime::process::{Flow, Process, RunContext};
-use runtime::report::ControllerReport;
+use runtime::report::{ControllerReport, NotchRejections};
 use runtime::rt::RtReport;
 use runtime::stats::{DriveDigest, ErrorStats};
 use runtime::wait::{Waited, Waiter};
@@ -153,12 +153,20 @@ impl Process for ControllerProcess {
             drive_digest: self.digest.hex(),
             notch_sets_applied: n.applied(),
             notch_sets_rejected: n.rejected(),
+            notch_rejections: NotchRejections::from_counts(n.rejected_by()),
             tracking_error_max_m_s2: self.errors.max_abs(),
             tracking_error_rms_m_s2: self.errors.rms(),
             safe_stop: self.ctl.safe_stop(),
             rt,
             ..self.report
         };
+        if report.notch_sets_rejected > 0 {
+            tracing::warn!(
+                rejected = report.notch_sets_rejected,
+                reasons = ?report.notch_rejections,
+                "controller: refused notch sets from the detector; the last good set stayed"
+            );
+        }
         tracing::info!(cycles = report.cycles, digest = %report.drive_digest, "controller: done");
         report
     }

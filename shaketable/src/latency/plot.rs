@@ -9,10 +9,15 @@ use super::report::LatencyReport;
 
 static FONT: &[u8] = include_bytes!("../../../data/fonts/DejaVuSans.ttf");
 
+/// Registers the shipped font as `sans-serif` (every figure of the project uses it).
+pub fn register_font() -> anyhow::Result<()> {
+    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+        .map_err(|_| anyhow::anyhow!("the shipped font does not load"))
+}
+
 /// Draws the report.
 pub fn png(report: &LatencyReport, loop_series: &[(u64, u64)], path: &Path) -> anyhow::Result<()> {
-    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-        .map_err(|_| anyhow::anyhow!("the shipped font does not load"))?;
+    register_font()?;
     let root = BitMapBackend::new(path, (1200, 1000)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let (top, bottom) = root.split_vertically(560);
