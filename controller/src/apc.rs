@@ -8,10 +8,12 @@
 //! amplitude D_i (the reference's a e^{jφ}) and a command C_i, starting at D_i. Per tone, in
 //! blocks of a whole number of its periods (about `block_s`): the command moves from the
 //! old to the new value over one block (a linear cross-fade: no step), the loop settles for
-//! one block, and one block measures the response Y_i = (2j/N) Σ a_k e^{−jωt_k}. Then, with
-//! the loop's gain at the tone read as T_i = Y_i / C_i,
+//! `settle_s`, and one block measures the tracking error at the tone,
+//! E_i = (2j/N) Σ (a_r − a)_k e^{−jωt_k}, so the response is Y_i = D_i − E_i (measured on
+//! the error, what a and a_r share — the input filter's slow transient — cancels instead of
+//! leaking into a short block). Then, with the loop's gain at the tone read as T_i = Y_i / C_i,
 //!
-//! C_i ← C_i + γ (D_i − Y_i) / T_i,
+//! C_i ← C_i + γ E_i / T_i,
 //!
 //! which for a linear loop leaves the error (1 − γ) of what it was after every update.
 //! |C_i| is held within `max_correction` · |D_i|. No allocation per cycle.
@@ -19,7 +21,7 @@
 use nalgebra::Complex;
 use serde::{Deserialize, Serialize};
 
-use crate::controller::ControllerConfigError;
+use crate::error::ControllerConfigError;
 
 type C = Complex<f64>;
 
@@ -37,6 +39,10 @@ pub struct ApcConfig {
     pub max_correction: f64,
     /// Updates start this long after the reference's fade-in ends, s.
     pub start_after_s: f64,
+    /// The loop settles this long between a new command and its measurement, s (rounded up
+    /// to whole blocks; a lightly damped mode near the tone rings for a few of its 1/(ζω),
+    /// 0.12 s for eq 35's first mode).
+    pub settle_s: f64,
 }
 
 impl Default for ApcConfig {
@@ -44,9 +50,10 @@ impl Default for ApcConfig {
         Self {
             enabled: true,
             gain: 0.8,
-            block_s: 0.1,
+            block_s: 0.05,
             max_correction: 20.0,
-            start_after_s: 0.1,
+            start_after_s: 0.0,
+            settle_s: 0.2,
         }
     }
 }
@@ -57,8 +64,14 @@ impl ApcConfig {
         use protocol::field::in_range;
         in_range("controller.apc.gain", self.gain, 1e-3, 1.0)?;
         in_range("controller.apc.block_s", self.block_s, 1e-3, 100.0)?;
-        in_range("controller.apc.max_correction", self.max_correction, 1.0, 1e4)?;
+        in_range(
+            "controller.apc.max_correction",
+            self.max_correction,
+            1.0,
+            1e4,
+        )?;
         in_range("controller.apc.start_after_s", self.start_after_s, 0.0, 1e4)?;
+        in_range("controller.apc.settle_s", self.settle_s, 0.0, 1e3)?;
         Ok(())
     }
 }
@@ -81,6 +94,8 @@ struct ToneState {
     command: C,
     previous: C,
     block: u64,
+    /// Blocks per update: the ramp, the settling, the measurement.
+    blocks: u64,
     acc: C,
     updates: u64,
 }
@@ -105,7 +120,9 @@ impl Apc {
             .map(|t| {
                 let periods = (cfg.block_s * t.f_hz).ceil().max(1.0);
                 let desired = C::from_polar(t.amplitude_m_s2, t.phase_rad);
+                let block_s = periods / t.f_hz;
                 ToneState {
+                    blocks: (cfg.settle_s / block_s).ceil() as u64 + 2,
                     w: core::f64::consts::TAU * t.f_hz,
                     desired,
                     command: desired,
@@ -146,38 +163,42 @@ impl Apc {
         fade * r
     }
 
-    /// (phase 0 ramp | 1 settle | 2 measure, index within the block) of tone `s` at `k`;
-    /// None before the updates start.
+    /// (block within the update: 0 the ramp, the last the measurement; index within the
+    /// block) of tone `s` at `k`; None before the updates start.
     fn phase(&self, s: &ToneState, k: u64) -> Option<(u64, u64)> {
         if k < self.active_cycle {
             return None;
         }
         let n = k - self.active_cycle;
-        Some(((n / s.block) % 3, n % s.block))
+        Some(((n / s.block) % s.blocks, n % s.block))
     }
 
-    /// The measured acceleration of cycle `k`, m/s²: accumulates and updates.
+    /// The tracking error a_r − a of cycle `k`, m/s²: accumulates and updates.
     #[inline]
-    pub fn observe(&mut self, k: u64, a_m_s2: f64) {
-        if k < self.active_cycle || !a_m_s2.is_finite() {
+    pub fn observe(&mut self, k: u64, error_m_s2: f64) {
+        if k < self.active_cycle || !error_m_s2.is_finite() {
             return;
         }
         let t = (k - self.start_cycle) as f64 * self.period_s;
         let n = k - self.active_cycle;
         let (gain, max) = (self.cfg.gain, self.cfg.max_correction);
         for s in &mut self.tones {
-            let (phase, i) = ((n / s.block) % 3, n % s.block);
+            let (phase, i) = ((n / s.block) % s.blocks, n % s.block);
             match phase {
-                0 if i == 0 => s.previous = s.command,
-                2 => {
-                    s.acc += C::from_polar(a_m_s2, -s.w * t);
+                p if p + 1 == s.blocks => {
+                    s.acc += C::from_polar(error_m_s2, -s.w * t);
                     if i + 1 == s.block {
-                        let y = s.acc * C::new(0.0, 2.0 / s.block as f64);
+                        let e = s.acc * C::new(0.0, 2.0 / s.block as f64);
                         s.acc = C::new(0.0, 0.0);
+                        // The response at the tone, from the error: what else is in a and
+                        // a_r alike (the input filter's transient) cancels in a_r − a.
+                        let y = s.desired - e;
                         let ok = y.norm() > 1e-9 * s.desired.norm() && y.re.is_finite();
                         if ok {
-                            let next = s.command + (s.desired - y) * s.command / y * gain;
+                            let next = s.command + e * s.command / y * gain;
                             let limit = max * s.desired.norm();
+                            // The next block cross-fades from this command to the new one.
+                            s.previous = s.command;
                             s.command = if next.norm() > limit {
                                 next * (limit / next.norm())
                             } else {
@@ -222,7 +243,8 @@ mod tests {
         };
         let mut apc = Apc::new(&ApcConfig::default(), &[tone], 0.0, 0.0, t);
         let w = std::f64::consts::TAU * 40.0;
-        let g = C::from_polar(1.0 - p, -w * delay as f64 * t) / (1.0 - p * C::from_polar(1.0, -w * t));
+        let g =
+            C::from_polar(1.0 - p, -w * delay as f64 * t) / (1.0 - p * C::from_polar(1.0, -w * t));
         let mut u = vec![0.0; delay + 1];
         let mut y = 0.0;
         let mut err_last_s: f64 = 0.0;
@@ -230,14 +252,18 @@ mod tests {
             u.rotate_right(1);
             u[0] = apc.command(k, 1.0);
             y = p * y + (1.0 - p) * u[delay];
-            apc.observe(k, y);
             let tk = k as f64 * t;
+            apc.observe(k, 3.0 * (w * tk + 0.3).sin() - y);
             if tk > 4.0 {
                 err_last_s = err_last_s.max((y - 3.0 * (w * tk + 0.3).sin()).abs());
             }
         }
         let corr = apc.corrections().next().unwrap();
-        assert!((corr - g.inv()).norm() < 1e-3 * g.inv().norm(), "{corr} vs {}", g.inv());
+        assert!(
+            (corr - g.inv()).norm() < 1e-3 * g.inv().norm(),
+            "{corr} vs {}",
+            g.inv()
+        );
         assert!(err_last_s < 3e-3, "{err_last_s}");
     }
 
@@ -259,12 +285,16 @@ mod tests {
         let mut worst: f64 = 0.0;
         for k in 0..40_000u64 {
             let c = apc.command(k, 1.0);
-            apc.observe(k, 0.5 * c);
+            let r = (std::f64::consts::TAU * 10.0 * (k as f64 * t - 0.5)).sin();
+            apc.observe(k, r - 0.5 * c);
             worst = worst.max((c - last).abs());
             last = c;
         }
         // A 10 Hz sine of amplitude up to 2 moves at most 2·ω·T per sample.
-        assert!(worst < 2.0 * std::f64::consts::TAU * 10.0 * t * 1.05, "{worst}");
+        assert!(
+            worst < 2.0 * std::f64::consts::TAU * 10.0 * t * 1.05,
+            "{worst}"
+        );
         let corr = apc.corrections().next().unwrap();
         assert!((corr.norm() - 2.0).abs() < 0.01, "{corr}");
     }

@@ -7,30 +7,14 @@
 use protocol::{ExcitationPlan, NotchSet};
 use serde::{Deserialize, Serialize};
 
+use crate::apc::Apc;
 use crate::excitation::ExcitationSynth;
 use crate::input_filter::{InputFilter, InputFilterConfig, Reference3};
 use crate::notch_cascade::{NotchCascade, Rejection};
 use crate::reference::{Reference, ReferenceKind};
 use crate::tvc::{TvcConfig, VelocityBlend, tvc_output};
 
-/// A configuration the controller cannot run with; names the field.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field}: {reason}")]
-pub struct ControllerConfigError {
-    /// Dotted path of the field.
-    pub field: String,
-    /// What is wrong.
-    pub reason: String,
-}
-
-impl From<protocol::field::OutOfRange> for ControllerConfigError {
-    fn from(e: protocol::field::OutOfRange) -> Self {
-        Self {
-            reason: format!("{} must be {}", e.value, e.allowed),
-            field: e.field,
-        }
-    }
-}
+pub use crate::error::ControllerConfigError;
 
 use protocol::field::in_range as check;
 
@@ -46,6 +30,8 @@ pub struct ControllerConfig {
     pub reference_fade_s: f64,
     /// Eq 1.
     pub input_filter: InputFilterConfig,
+    /// Amplitude-phase control of a periodic reference (on by default).
+    pub apc: crate::apc::ApcConfig,
     /// Eqs 2–3.
     pub tvc: TvcConfig,
     /// Apply the detector's notch sets (false: the loop without adaptive notches).
@@ -75,6 +61,7 @@ impl Default for ControllerConfig {
             reference_start_s: 0.0,
             reference_fade_s: 0.1,
             input_filter: InputFilterConfig::default(),
+            apc: crate::apc::ApcConfig::default(),
             tvc: TvcConfig::default(),
             notches_enabled: true,
             notch_min_pole_decay_per_s: 10.0,
@@ -193,6 +180,8 @@ pub struct Controller {
     period_s: f64,
     reference: Reference,
     input_filter: InputFilter,
+    /// APC of a periodic reference, and the input filter its command goes through.
+    apc: Option<(Apc, InputFilter)>,
     velocity: VelocityBlend,
     notches: NotchCascade,
     excitation: ExcitationSynth,
@@ -208,6 +197,7 @@ impl Controller {
     ) -> Result<Self, ControllerConfigError> {
         cfg.validate()?;
         cfg.valve_injection.validate(1.0 / period_s)?;
+        cfg.apc.validate()?;
         let reference = Reference::new(
             &cfg.reference,
             cfg.reference_start_s,
@@ -218,9 +208,23 @@ impl Controller {
             field: "controller.reference".into(),
             reason,
         })?;
+        let apc = match reference.tones() {
+            Some(tones) if cfg.apc.enabled => Some((
+                Apc::new(
+                    &cfg.apc,
+                    &tones,
+                    reference.start_s(),
+                    reference.fade_s(),
+                    period_s,
+                ),
+                InputFilter::new(&cfg.input_filter, period_s),
+            )),
+            _ => None,
+        };
         Ok(Self {
             period_s,
             reference,
+            apc,
             input_filter: InputFilter::new(&cfg.input_filter, period_s),
             velocity: VelocityBlend::new(cfg.tvc.velocity_crossover_hz, period_s),
             notches: NotchCascade::new(1.0 - (-cfg.notch_min_pole_decay_per_s * period_s).exp())
@@ -229,6 +233,11 @@ impl Controller {
             safe_stop: false,
             cfg: cfg.clone(),
         })
+    }
+
+    /// APC of a periodic reference, when on.
+    pub fn apc(&self) -> Option<&Apc> {
+        self.apc.as_ref().map(|(a, _)| a)
     }
 
     /// The reference generator (for its duration and sweep frequency).
@@ -263,8 +272,14 @@ impl Controller {
     /// One cycle k with the feedback sampled at kT. No allocation, no I/O.
     #[inline]
     pub fn step(&mut self, cycle: u64, fb: &Feedback) -> ControlOutput {
-        let r = self.reference.value(cycle as f64 * self.period_s);
+        let t_s = cycle as f64 * self.period_s;
+        let r = self.reference.value(t_s);
         let reference = self.input_filter.step(r);
+        // What the TVC's feedforward follows: the reference, or APC's corrected command.
+        let command = match &mut self.apc {
+            Some((apc, filter)) => filter.step(apc.command(cycle, self.reference.fade(t_s))),
+            None => reference,
+        };
         let bad = !fb.displacement_m.is_finite()
             || !fb.acceleration_m_s2.is_finite()
             || fb.acceleration_m_s2.abs() > self.cfg.max_acceleration_m_s2;
@@ -292,9 +307,12 @@ impl Controller {
         } else {
             0.0
         };
+        if let Some((apc, _)) = &mut self.apc {
+            apc.observe(cycle, tracking_error_m_s2);
+        }
         let tvc = tvc_output(
             &self.cfg.tvc,
-            &reference,
+            &command,
             advance_s,
             fb.displacement_m,
             v,

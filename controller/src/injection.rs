@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::controller::ControllerConfigError;
+use crate::error::ControllerConfigError;
 
 /// One tone.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

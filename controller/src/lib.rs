@@ -3,6 +3,7 @@
 //! | module | paper |
 //! |---|---|
 //! | [`reference`] | reference accelerations (sine, sweep, multi-sine, El Centro, file) |
+//! | [`apc`] | amplitude-phase control of periodic references |
 //! | [`input_filter`] | eq 1 |
 //! | [`tvc`] | eqs 2–3, velocity blend |
 //! | [`biquad`], [`notch_cascade`] | eqs 21–22, Fig. 6 |
@@ -14,7 +15,9 @@
 
 /// The biquad section (from the shared DSP crate).
 pub use dsp::biquad;
+pub mod apc;
 pub mod controller;
+pub mod error;
 pub mod excitation;
 pub mod injection;
 pub mod input_filter;

@@ -213,6 +213,50 @@ impl Reference {
         })
     }
 
+    /// The tones of a periodic reference (a sine, a multi-sine); None for the others.
+    pub fn tones(&self) -> Option<Vec<crate::apc::Tone>> {
+        match &self.shape {
+            Shape::Sine { a, w } => Some(vec![crate::apc::Tone {
+                f_hz: w / core::f64::consts::TAU,
+                amplitude_m_s2: *a,
+                phase_rad: 0.0,
+            }]),
+            Shape::Multi(c) => Some(
+                c.iter()
+                    .map(|s| crate::apc::Tone {
+                        f_hz: s.f_hz,
+                        amplitude_m_s2: s.amplitude_m_s2,
+                        phase_rad: s.phase_rad,
+                    })
+                    .collect(),
+            ),
+            _ => None,
+        }
+    }
+
+    /// Start, s.
+    pub fn start_s(&self) -> f64 {
+        self.start_s
+    }
+
+    /// Fade-in length, s.
+    pub fn fade_s(&self) -> f64 {
+        self.fade_s
+    }
+
+    /// The fade-in factor at `t_s` (0 before the start, 1 once faded in).
+    #[inline]
+    pub fn fade(&self, t_s: f64) -> f64 {
+        let t = t_s - self.start_s;
+        if t < 0.0 {
+            0.0
+        } else if t < self.fade_s {
+            0.5 * (1.0 - (core::f64::consts::PI * t / self.fade_s).cos())
+        } else {
+            1.0
+        }
+    }
+
     /// Duration of a finite reference (sweep, time history) from its start, s.
     pub fn duration_s(&self) -> Option<f64> {
         match &self.shape {
