@@ -193,7 +193,7 @@ impl Controller {
     pub fn new(
         cfg: &ControllerConfig,
         period_s: f64,
-        history: Option<Vec<f64>>,
+        history: Option<crate::history::History>,
     ) -> Result<Self, ControllerConfigError> {
         cfg.validate()?;
         cfg.valve_injection.validate(1.0 / period_s)?;

@@ -19,6 +19,7 @@ pub mod apc;
 pub mod controller;
 pub mod error;
 pub mod excitation;
+pub mod history;
 pub mod injection;
 pub mod input_filter;
 pub mod notch_cascade;

@@ -63,14 +63,18 @@ pub enum ReferenceKind {
         /// Peak ground acceleration to scale to, g (the record's own is 0.319 g).
         pga_g: f64,
     },
-    /// A recorded time history, one value per line in `unit_m_s2` units, at `dt_s`.
-    /// The file is read when the run is configured, never in the loop.
+    /// A recorded time history: a PEER NGA `.AT2` record (its header gives the sample
+    /// interval and the unit, g), or one value per line at `dt_s`. The file is read when the
+    /// run is configured, never in the loop.
     File {
-        /// Path of the text file.
+        /// Path of the file.
         path: String,
-        /// Sample interval of the file, s.
-        dt_s: f64,
-        /// Multiplier to m/s² (9.80665 for a record in g).
+        /// Sample interval, s: required for a one-column file; for an `.AT2` record, if
+        /// given, it must equal the header's DT.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        dt_s: Option<f64>,
+        /// Multiplier to m/s² of a one-column file's values (9.80665 for a record in g);
+        /// for an `.AT2` record (already converted from g), a scale factor on the motion.
         #[serde(default = "one")]
         scale: f64,
     },
@@ -89,14 +93,14 @@ impl Default for ReferenceKind {
     }
 }
 
-/// Reads a `file` reference's samples, if `kind` is one (at start-up, never in the loop);
+/// Reads a `file` reference's record, if `kind` is one (at start-up, never in the loop);
 /// the error names the key and the file.
-pub fn load_history(kind: &ReferenceKind) -> Result<Option<Vec<f64>>, String> {
+pub fn load_history(kind: &ReferenceKind) -> Result<Option<crate::history::History>, String> {
     match kind {
         ReferenceKind::File { path, .. } => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| format!("controller.reference.path: cannot read {path}: {e}"))?;
-            parse_time_history(&text)
+            crate::history::parse(&text)
                 .map(Some)
                 .map_err(|e| format!("controller.reference.path: {path}: {e}"))
         }
@@ -106,21 +110,7 @@ pub fn load_history(kind: &ReferenceKind) -> Result<Option<Vec<f64>>, String> {
 
 /// Parses a time history: one number per line, blank lines ignored; errors name the line.
 pub fn parse_time_history(text: &str) -> Result<Vec<f64>, String> {
-    text.lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| {
-            let v: f64 = l
-                .trim()
-                .parse()
-                .map_err(|e| format!("line {}: {e}: {:?}", i + 1, l.trim()))?;
-            if v.is_finite() {
-                Ok(v)
-            } else {
-                Err(format!("line {}: not finite", i + 1))
-            }
-        })
-        .collect()
+    crate::history::parse_column(text)
 }
 
 /// A ready-to-run reference (samples already loaded, scaled to m/s²).
@@ -159,7 +149,7 @@ impl Reference {
         kind: &ReferenceKind,
         start_s: f64,
         fade_s: f64,
-        history: Option<Vec<f64>>,
+        history: Option<crate::history::History>,
     ) -> Result<Self, String> {
         let shape = match kind {
             ReferenceKind::None => Shape::None,
@@ -199,10 +189,28 @@ impl Reference {
                 }
             }
             ReferenceKind::File { dt_s, scale, .. } => {
-                let raw = history.ok_or("controller.reference.path: samples were not loaded")?;
+                let h = history.ok_or("controller.reference.path: samples were not loaded")?;
+                let dt = match (h.dt_s, *dt_s) {
+                    (Some(file), Some(cfg)) if (file - cfg).abs() > 1e-9 * file => {
+                        return Err(format!(
+                            "controller.reference.dt_s: {cfg} differs from the record's DT {file}"
+                        ));
+                    }
+                    (Some(file), _) => file,
+                    (None, Some(cfg)) if cfg.is_finite() && cfg > 0.0 => cfg,
+                    (None, Some(cfg)) => {
+                        return Err(format!("controller.reference.dt_s: {cfg} must be > 0"));
+                    }
+                    (None, None) => {
+                        return Err("controller.reference.dt_s: required for a one-column file \
+                                    (an .AT2 record gives its own)"
+                            .into());
+                    }
+                };
+                let k = h.unit_m_s2 * scale;
                 Shape::History {
-                    samples: raw.iter().map(|v| v * scale).collect(),
-                    dt: *dt_s,
+                    samples: h.samples.iter().map(|v| v * k).collect(),
+                    dt,
                 }
             }
         };

@@ -176,6 +176,34 @@ fn elcentro_is_scaled_to_the_requested_pga_and_keeps_its_shape() {
 }
 
 #[test]
+fn an_at2_file_reference_is_the_built_in_record() {
+    // The shipped PEER .AT2 file as a `file` reference (its header gives DT and the unit g),
+    // scaled like the built-in record to 0.5 g: the same motion at every sample.
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../data/elcentro_1940_ns.AT2");
+    let kind = ReferenceKind::File {
+        path: path.into(),
+        dt_s: None,
+        scale: 0.5 / 0.31882,
+    };
+    let history = controller::reference::load_history(&kind).unwrap();
+    let file = Reference::new(&kind, 0.0, 0.0, history.clone()).unwrap();
+    let built_in = Reference::new(&ReferenceKind::Elcentro { pga_g: 0.5 }, 0.0, 0.0, None).unwrap();
+    assert_eq!(file.duration_s(), built_in.duration_s());
+    for k in 0..(31.2 / 1e-3) as usize {
+        let t = k as f64 * 1e-3;
+        assert!((file.value(t) - built_in.value(t)).abs() < 1e-9, "{t}");
+    }
+    // A dt_s that contradicts the header is named.
+    let wrong = ReferenceKind::File {
+        path: path.into(),
+        dt_s: Some(0.01),
+        scale: 1.0,
+    };
+    let e = Reference::new(&wrong, 0.0, 0.0, history).unwrap_err();
+    assert!(e.contains("controller.reference.dt_s"), "{e}");
+}
+
+#[test]
 fn nan_or_out_of_range_feedback_latches_the_safe_stop() {
     for bad in [f64::NAN, f64::INFINITY, 1e4] {
         let mut c = Controller::new(&ControllerConfig::default(), T, None).unwrap();

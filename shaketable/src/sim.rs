@@ -38,7 +38,7 @@ pub struct Simulation {
 }
 
 /// Reads a `file` reference's samples, if the config has one (never in the loop).
-pub fn load_history(cfg: &RunConfig) -> anyhow::Result<Option<Vec<f64>>> {
+pub fn load_history(cfg: &RunConfig) -> anyhow::Result<Option<controller::history::History>> {
     controller::reference::load_history(&cfg.controller.reference).map_err(anyhow::Error::msg)
 }
 

@@ -108,6 +108,9 @@ impl PlantProcess {
             Waited::Timeout => (self.guard.on_miss(k, self.max_misses), None),
             // The stop request: no waiting for drives while the valve ramps.
             Waited::Stop => {
+                // The stop came while waiting for the drive (the check at the top of the
+                // cycle sees the guard already ramping from here on).
+                self.report.interrupted = true;
                 self.guard.stop();
                 (self.guard.ramp(), None)
             }
