@@ -2,7 +2,8 @@
 //! record (four header lines — title, event, units, `NPTS=…, DT=… SEC` — then the samples,
 //! several per line), read when the run is configured, never in the loop.
 
-use crate::reference::G_M_S2;
+/// Standard gravity, m/s² (an `.AT2` record is in g).
+pub const G_M_S2: f64 = 9.80665;
 
 /// A loaded record.
 #[derive(Debug, Clone, PartialEq)]

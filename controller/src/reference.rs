@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Standard gravity, m/s² (the El Centro record is in g).
-pub const G_M_S2: f64 = 9.80665;
+pub use crate::history::G_M_S2;
 
 /// The El Centro 1940 N–S record (1,559 samples at 0.02 s, in g); see `data/README.md`.
 pub const ELCENTRO_G: &str = include_str!("../../data/elcentro_1940_ns_g.txt");
