@@ -27,7 +27,7 @@ pub mod flags {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v1/Sensor")
+    type_name("shaketable/v2/Sensor")
 )]
 pub struct Sensor {
     /// Cycle index k.
@@ -69,7 +69,7 @@ pub struct Sensor {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v1/Drive")
+    type_name("shaketable/v2/Drive")
 )]
 pub struct Drive {
     /// Cycle index k (the Sensor(k) it answers).
@@ -108,7 +108,7 @@ pub struct Drive {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v1/NotchCommand")
+    type_name("shaketable/v2/NotchCommand")
 )]
 pub struct NotchCommand {
     /// Detector cycle that produced it.
@@ -127,7 +127,7 @@ pub struct NotchCommand {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v1/ExcitationCommand")
+    type_name("shaketable/v2/ExcitationCommand")
 )]
 pub struct ExcitationCommand {
     /// Detector cycle that produced it.
@@ -147,7 +147,7 @@ pub struct ExcitationCommand {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v1/DetectorStatus")
+    type_name("shaketable/v2/DetectorStatus")
 )]
 pub struct DetectorStatus {
     /// Cycles processed: every cycle below this one is done, its sets and plans published.
@@ -193,7 +193,7 @@ impl Default for ExcitationPlan {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v1/RecorderStatus")
+    type_name("shaketable/v2/RecorderStatus")
 )]
 pub struct RecorderStatus {
     /// Sensor samples up to this cycle are in the recorder's hands.
@@ -211,7 +211,7 @@ pub struct RecorderStatus {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v1/PlantTruth")
+    type_name("shaketable/v2/PlantTruth")
 )]
 pub struct PlantTruth {
     /// The cycle it describes.
@@ -245,7 +245,7 @@ pub mod contents {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v1/CycleRecord")
+    type_name("shaketable/v2/CycleRecord")
 )]
 pub struct CycleRecord {
     /// Cycle index k.
@@ -258,6 +258,10 @@ pub struct CycleRecord {
     pub flags: u32,
     /// The drive the plant applies over [kT, (k+1)T] (Drive(k), or held or ramped).
     pub applied_drive: f64,
+    /// Records holding a drive the plant has put on the tap so far, this one included: a
+    /// subscriber that received fewer lost the difference (a cycle whose drive never came
+    /// is a loop miss, not a loss).
+    pub drives_tapped: u64,
     /// Sensor(k) as published.
     pub sensor: Sensor,
     /// Drive(k) as received (zero when it did not come in time).
@@ -306,7 +310,7 @@ pub mod event {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v1/Event")
+    type_name("shaketable/v2/Event")
 )]
 pub struct Event {
     /// The cycle it happened at.

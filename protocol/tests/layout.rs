@@ -52,9 +52,9 @@ fn sizes_are_sums_of_fields_without_holes() {
     );
     assert_eq!(
         size_of::<CycleRecord>(),
-        2 * 8 + 2 * 4 + 8 + size_of::<Sensor>() + size_of::<Drive>()
+        2 * 8 + 2 * 4 + 2 * 8 + size_of::<Sensor>() + size_of::<Drive>()
     );
-    assert_eq!(offset_of!(CycleRecord, sensor), 32);
+    assert_eq!(offset_of!(CycleRecord, sensor), 40);
     assert_eq!(size_of::<Event>(), 2 * 8 + 2 * 4 + 2 * 8 + 32);
     assert_eq!(offset_of!(Sensor, displacement_m), 56);
     assert_eq!(offset_of!(Drive, drive), 40);

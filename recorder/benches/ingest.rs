@@ -36,7 +36,7 @@ fn bench(c: &mut Criterion) {
             let f = std::fs::File::create(dir.join("bare.mcap")).unwrap();
             let mut w = mcap::WriteOptions::new()
                 .compression(Some(mcap::Compression::Zstd))
-                .chunk_size(Some(1 << 20))
+                .chunk_size(Some(shaketable_recorder::writer::CHUNK_BYTES))
                 .compression_threads(0)
                 .create(std::io::BufWriter::with_capacity(1 << 20, f))
                 .unwrap();

@@ -69,7 +69,7 @@ pub fn schema(topic: Topic) -> (&'static str, String) {
         Topic::Tap => (
             "shaketable_msgs/msg/CycleRecord",
             format!(
-                "uint64 cycle\nuint64 publish_ns\nuint32 contents\nuint32 flags\nfloat64 applied_drive\n\
+                "uint64 cycle\nuint64 publish_ns\nuint32 contents\nuint32 flags\nfloat64 applied_drive\nuint64 drives_tapped\n\
                  shaketable_msgs/Sensor sensor\nshaketable_msgs/Drive drive\n\
                  {SEP}MSG: shaketable_msgs/Sensor\n{}{SEP}MSG: shaketable_msgs/Drive\n{}",
                 schema(Topic::Sensor).1,

@@ -13,6 +13,8 @@ use crate::schema::{cdr, schema};
 
 /// Flush interval, ns.
 pub const FLUSH_NS: u64 = 1_000_000_000;
+/// Uncompressed bytes after which a chunk ends even before its flush.
+pub const CHUNK_BYTES: u64 = 16 << 20;
 
 /// What can go wrong writing a recording.
 #[derive(Debug, thiserror::Error)]
@@ -72,7 +74,11 @@ impl RecordingWriter {
             .compression(Some(mcap::Compression::Zstd))
             .profile("ros2")
             .library(concat!("shaketable-recorder ", env!("CARGO_PKG_VERSION")))
-            .chunk_size(Some(1 << 20))
+            // Larger than a second of the loop (10 kHz: ~2.9 MB of /sensor and /drive): the
+            // once-a-second flush ends every chunk, so the file has one chunk, and the writer
+            // one chunk index entry in memory (~0.3 KiB, until `finish` writes the summary),
+            // per second of recording. Seeking writes chunks in place: no buffer of this size.
+            .chunk_size(Some(CHUNK_BYTES))
             // Compress in the writer thread itself (pinned by the recorder): no zstd worker
             // threads that could land on the loop's cores.
             .compression_threads(0)

@@ -110,7 +110,7 @@ pub struct DetectorReport {
     pub notch_sets_published: u64,
     /// Excitation plans published.
     pub plans_published: u64,
-    /// Drive messages missing from its input (sequence gaps).
+    /// Cycles missing from its input (tap sequence gaps).
     pub gaps: u64,
     /// Real-time setup.
     pub rt: RtReport,
@@ -121,8 +121,12 @@ pub struct DetectorReport {
 pub struct RecorderReport {
     /// Messages received per topic.
     pub messages: Vec<(String, u64)>,
-    /// Sequence gaps per topic.
+    /// Messages lost per topic: sensor cycles missing from the tap, drives the plant tapped
+    /// that never arrived.
     pub gaps: Vec<(String, u64)>,
+    /// Cycles without a drive (the controller sent none in time or at all: loop misses the
+    /// plant counted, not recording losses).
+    pub absent_drive_cycles: u64,
     /// Messages dropped because the writer thread's queue was full (real time only).
     pub dropped: u64,
     /// Messages written to the MCAP file.

@@ -236,6 +236,7 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
             detector_gaps: det.gaps,
             applied_drive_digest: plant.applied_drive_digest,
             recorded: rec.as_ref().map(|r| r.messages.clone()).unwrap_or_default(),
+            absent_drive_cycles: rec.as_ref().map_or(0, |r| r.absent_drive_cycles),
             recorder_gaps: rec.map(|r| r.gaps).unwrap_or_default(),
             rt,
             degraded: Vec::new(),

@@ -73,14 +73,19 @@ pub struct PipelineSummary {
     pub notch_sets_published: u64,
     /// Sensor samples the controller skipped to catch up (real-time).
     pub sensors_skipped: u64,
-    /// Drive messages missing from the detector's input.
+    /// Cycles missing from the detector's input (tap sequence gaps).
     pub detector_gaps: u64,
     /// Hash over the drives the plant applied (differs from `drive_digest` on misses).
     pub applied_drive_digest: String,
-    /// Recorder: messages per topic, and sequence gaps per topic.
+    /// Recorder: messages per topic.
     pub recorded: Vec<(String, u64)>,
-    /// Recorder: sequence gaps per topic.
+    /// Recorder: messages lost per topic (sensor cycles missing from the tap, drives the
+    /// plant tapped that did not arrive).
     pub recorder_gaps: Vec<(String, u64)>,
+    /// Cycles with no drive in the recording because none reached the plant (loop misses,
+    /// not recording losses).
+    #[serde(default)]
+    pub absent_drive_cycles: u64,
     /// Real-time setup each process got, and what the OS refused.
     pub rt: Vec<(String, runtime::rt::RtReport)>,
     /// Degraded modes the run went through (the detector lost, the loop went on).

@@ -266,6 +266,92 @@ fn a_killed_launcher_takes_every_child_with_it() {
 }
 
 #[test]
+fn a_lost_detector_in_continue_mode_keeps_the_last_notch_set_and_the_run_goes_on() {
+    let _machine = shared();
+    let dir = scratch("detector-loss");
+    let (rate_hz, duration_s) = (2_000.0, 6.0);
+    let mut cfg = identification("paper-eq35", duration_s);
+    cfg.rate_hz = rate_hz;
+    cfg.pipeline.record = true;
+    cfg.safety.on_detector_loss = plant_sim::DetectorLoss::Continue;
+    polite(&mut cfg);
+    let config = write_config(&dir, &cfg);
+    let id = run_id("detector-loss");
+    let (mcap, json) = (dir.join("run.mcap"), dir.join("run.json"));
+    let child = std::process::Command::new(bin("shaketable"))
+        .args(["run", "--config", config.to_str().unwrap(), "--run-id", &id])
+        .args(["--out", mcap.to_str().unwrap()])
+        .args(["--summary-json", json.to_str().unwrap()])
+        // Misses on a loaded machine are reported, not judged here.
+        .args(["--max-miss-ratio", "1"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = wait_for_process("detector", &id, 60);
+    // Past the first notch sets (eq 35 converges within 0.65 s of simulated time).
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    kill(pid, libc::SIGKILL);
+    let out = wait_output(child, 120);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(err.contains("detector died"), "{err}");
+    let s = summary(&json);
+    let p = s.pipeline.as_ref().unwrap();
+    assert!(
+        p.degraded.iter().any(|d| d.contains("detector")),
+        "{:?}",
+        p.degraded
+    );
+    assert_eq!(s.trip, None);
+    assert_eq!(s.cycles, (rate_hz * duration_s) as u64, "the run went to its end");
+    // The recording: complete, every cycle, and the set in use before the loss stays in use
+    // to the end (the drive names the set it was computed with).
+    let r = recorder::reader::read(&std::fs::read(&mcap).unwrap()).unwrap();
+    assert!(r.complete, "{:?}", r.damage);
+    let cycles: Vec<u64> = r
+        .sensors
+        .iter()
+        .filter(|s| s.flags & protocol::flags::STOP == 0)
+        .map(|s| s.cycle)
+        .collect();
+    assert_eq!(cycles.len() as u64, s.cycles);
+    assert!(cycles.windows(2).all(|w| w[1] == w[0] + 1), "gap in /sensor");
+    let last_set = r.notches.last().expect("notch sets before the loss");
+    let last_set_cycle = r
+        .drives
+        .iter()
+        .find(|d| d.publish_ns > last_set.publish_ns)
+        .map_or(0, |d| d.cycle);
+    let from = last_set.set.effective_cycle.max(last_set_cycle) + 10;
+    let after: Vec<_> = r.drives.iter().filter(|d| d.cycle > from).collect();
+    assert!(
+        after.len() as u64 > s.cycles / 4,
+        "{} drives after the loss",
+        after.len()
+    );
+    assert!(
+        after.iter().all(|d| d.notch_sequence == after[0].notch_sequence
+            && d.notch_sequence > 0
+            && d.drive.is_finite()),
+        "the notch set changed or vanished after the loss"
+    );
+    assert_eq!(
+        u64::from(after[0].notch_sequence),
+        last_set.set.sequence,
+        "the drives after the loss use the last set the detector published"
+    );
+    eprintln!(
+        "RESULT detector loss (continue): last set published near cycle {last_set_cycle} of {}, last set #{}, {} drives after it on that set, misses {}, longest run {}",
+        s.cycles,
+        after[0].notch_sequence,
+        after.len(),
+        s.deadline_misses,
+        p.longest_miss_run
+    );
+}
+
+#[test]
 fn a_second_controller_is_refused_and_the_run_is_unaffected() {
     let _machine = shared();
     let dir = scratch("rogue");

@@ -75,6 +75,8 @@ pub struct PlantProcess {
     digest: DriveDigest,
     report: PlantReport,
     t0_ns: u64,
+    /// Tap records holding a drive, sent so far.
+    drives_tapped: u64,
 }
 
 impl Process for PlantProcess {
@@ -122,6 +124,7 @@ impl Process for PlantProcess {
             replay,
             digest: DriveDigest::default(),
             report: PlantReport::default(),
+            drives_tapped: 0,
             t0_ns: 0,
         })
     }
@@ -183,6 +186,7 @@ impl Process for PlantProcess {
             contents: contents::SENSOR,
             flags: flags::STOP,
             applied_drive: stop.applied_drive,
+            drives_tapped: self.drives_tapped,
             sensor: stop,
             drive: Drive::default(),
         })?;
@@ -253,7 +257,8 @@ impl PlantProcess {
                 return Ok(Flow::Done);
             }
         };
-        self.p.tap.send(record(&s, d.as_ref(), applied))?;
+        let r = self.record(&s, d.as_ref(), applied);
+        self.p.tap.send(r)?;
         self.finish_cycle(applied)
     }
 
@@ -303,10 +308,12 @@ impl PlantProcess {
                 return Ok(Some(d));
             }
             self.report.stale_drives += 1;
+            self.drives_tapped += 1;
             self.p.tap.send(CycleRecord {
                 cycle: d.cycle,
                 publish_ns: monotonic_ns(),
                 contents: contents::DRIVE,
+                drives_tapped: self.drives_tapped,
                 drive: d,
                 ..CycleRecord::default()
             })?;
@@ -347,15 +354,19 @@ fn sensor(k: u64, m: &Measurements, applied_drive: f64, misses: u64) -> Sensor {
     }
 }
 
-/// The tap of cycle k: its sensor, its drive if it came, the drive applied.
-fn record(s: &Sensor, d: Option<&Drive>, applied_drive: f64) -> CycleRecord {
-    CycleRecord {
-        cycle: s.cycle,
-        publish_ns: monotonic_ns(),
-        contents: contents::SENSOR | if d.is_some() { contents::DRIVE } else { 0 },
-        flags: 0,
-        applied_drive,
-        sensor: *s,
-        drive: d.copied().unwrap_or_default(),
+impl PlantProcess {
+    /// The tap of cycle k: its sensor, its drive if it came, the drive applied.
+    fn record(&mut self, s: &Sensor, d: Option<&Drive>, applied_drive: f64) -> CycleRecord {
+        self.drives_tapped += u64::from(d.is_some());
+        CycleRecord {
+            cycle: s.cycle,
+            publish_ns: monotonic_ns(),
+            contents: contents::SENSOR | if d.is_some() { contents::DRIVE } else { 0 },
+            flags: 0,
+            applied_drive,
+            drives_tapped: self.drives_tapped,
+            sensor: *s,
+            drive: d.copied().unwrap_or_default(),
+        }
     }
 }

@@ -8,7 +8,7 @@ use runtime::report::PlantReport;
 use runtime::stats::LatencyHistogram;
 use runtime::wait::{Waited, Waiter};
 
-use crate::{PlantProcess, record, sensor};
+use crate::{PlantProcess, sensor};
 
 /// The real-time schedule and what it measures.
 #[derive(Debug)]
@@ -116,9 +116,8 @@ impl PlantProcess {
             }
         };
         // Off the loop from here: the drive is in.
-        self.p
-            .tap
-            .send_loaned(tap_slot, record(&s, drive.as_ref(), applied))?;
+        let r = self.record(&s, drive.as_ref(), applied);
+        self.p.tap.send_loaned(tap_slot, r)?;
         self.finish_cycle(applied)
     }
 }

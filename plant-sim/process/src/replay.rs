@@ -9,7 +9,7 @@ use runtime::clock::{monotonic_ns, sleep_until_ns};
 use runtime::process::Flow;
 use runtime::wait::{Waited, Waiter};
 
-use crate::{PlantProcess, record};
+use crate::PlantProcess;
 
 /// The recorded sensors and the playback clock.
 #[derive(Debug)]
@@ -89,9 +89,8 @@ impl PlantProcess {
         };
         let answered = d.map_or(self.report.last_applied_drive, |d| d.drive);
         self.report.last_applied_drive = answered;
-        self.p
-            .tap
-            .send(record(&s, d.as_ref(), applied.unwrap_or(answered)))?;
+        let r = self.record(&s, d.as_ref(), applied.unwrap_or(answered));
+        self.p.tap.send(r)?;
         self.report.cycles = i as u64 + 1;
         self.k += 1;
         Ok(Flow::Continue)

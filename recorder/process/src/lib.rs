@@ -60,6 +60,8 @@ pub struct RecorderProcess {
     writer: Option<Writer>,
     counts: [StreamCount; Topic::RECORDED.len()],
     dropped: u64,
+    /// The most drive-holding tap records the plant reported sending.
+    drives_tapped: u64,
     stop_seen_ns: Option<u64>,
     detector_stopped: bool,
     stop_requested_ns: Option<u64>,
@@ -101,6 +103,7 @@ impl Process for RecorderProcess {
             writer,
             counts: [StreamCount::default(); Topic::RECORDED.len()],
             dropped: 0,
+            drives_tapped: 0,
             stop_seen_ns: None,
             detector_stopped: false,
             stop_requested_ns: None,
@@ -121,7 +124,7 @@ impl Process for RecorderProcess {
             && (sensors >= self.published_at + 256 || done)
         {
             self.published_at = sensors;
-            let gaps = self.dropped + self.counts.iter().map(|c| c.gaps).sum::<u64>();
+            let gaps = self.dropped + self.gaps().iter().sum::<u64>();
             progress.send(RecorderStatus {
                 next_cycle: sensors,
                 publish_ns: monotonic_ns(),
@@ -146,10 +149,13 @@ impl Process for RecorderProcess {
             .map(|t| t.as_str().to_owned())
             .collect();
         let mut closing = BTreeMap::new();
-        for (n, c) in names.iter().zip(&self.counts) {
+        let gaps = self.gaps();
+        for ((n, c), g) in names.iter().zip(&self.counts).zip(gaps) {
             closing.insert(format!("{n}.messages"), c.messages.to_string());
-            closing.insert(format!("{n}.gaps"), c.gaps.to_string());
+            closing.insert(format!("{n}.gaps"), g.to_string());
         }
+        let absent = self.counts[topic_index(Topic::Drive)].gaps;
+        closing.insert("drive.absent_cycles".to_owned(), absent.to_string());
         closing.insert("dropped_full_queue".to_owned(), self.dropped.to_string());
         if let Some(tx) = self.tx.take() {
             let _ = tx.send(Item::End(closing));
@@ -160,11 +166,8 @@ impl Process for RecorderProcess {
                 .cloned()
                 .zip(self.counts.iter().map(|c| c.messages))
                 .collect(),
-            gaps: names
-                .iter()
-                .cloned()
-                .zip(self.counts.iter().map(|c| c.gaps))
-                .collect(),
+            gaps: names.iter().cloned().zip(gaps).collect(),
+            absent_drive_cycles: absent,
             dropped: self.dropped,
             rt,
             ..RecorderReport::default()
@@ -190,11 +193,23 @@ impl RecorderProcess {
             .is_some_and(|t| self.detector_stopped || monotonic_ns() > t + DETECTOR_DRAIN_NS)
     }
 
+    /// Messages lost per topic (in [`Topic::RECORDED`] order): cycles missing from the tap's
+    /// sensor stream, drives the plant tapped that never arrived. A cycle whose drive never
+    /// came to the plant (a loop miss) is not a loss: it is counted as an absent cycle.
+    fn gaps(&self) -> [u64; Topic::RECORDED.len()] {
+        let mut g = [0; Topic::RECORDED.len()];
+        g[topic_index(Topic::Sensor)] = self.counts[topic_index(Topic::Sensor)].gaps;
+        let drives = self.counts[topic_index(Topic::Drive)].messages;
+        g[topic_index(Topic::Drive)] = self.drives_tapped.saturating_sub(drives);
+        g
+    }
+
     /// Everything waiting in the subscribers to the writer; whether there was anything.
     fn drain(&mut self) -> anyhow::Result<bool> {
         let mut any = false;
         while let Some(r) = self.tap.next()? {
             any = true;
+            self.drives_tapped = self.drives_tapped.max(r.drives_tapped);
             if r.contents & contents::SENSOR != 0 {
                 if r.flags & flags::STOP != 0 {
                     self.stop_seen_ns.get_or_insert_with(monotonic_ns);
