@@ -274,6 +274,14 @@ impl Reference {
         }
     }
 
+    /// The sample interval of a time history (its record's own), s; None for the others.
+    pub fn sample_interval_s(&self) -> Option<f64> {
+        match &self.shape {
+            Shape::History { dt, .. } => Some(*dt),
+            _ => None,
+        }
+    }
+
     /// Instantaneous frequency of a sweep at `t_s` (for frequency-response estimates).
     pub fn sweep_frequency_hz(&self, t_s: f64) -> Option<f64> {
         let Shape::Sweep {

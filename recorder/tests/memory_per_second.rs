@@ -88,7 +88,10 @@ fn the_writer_keeps_one_small_index_entry_per_second_and_nothing_else() {
         per_second * 1800.0 < (1 << 20) as f64,
         "{per_second:.0} B per second: a 30-minute run would grow past 1 MiB"
     );
-    assert!(per_second > 0.0, "the chunk index is the growth this measures");
+    assert!(
+        per_second > 0.0,
+        "the chunk index is the growth this measures"
+    );
     w.finish("recorder", &BTreeMap::new()).unwrap();
     let bytes = std::fs::read(&path).unwrap();
     let r = shaketable_recorder::reader::read(&bytes).unwrap();

@@ -243,3 +243,19 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
         }),
     })
 }
+
+/// Runs `cfg` on the process set with the recorder into a scratch file, and returns the
+/// summary and the recording read back (the file is removed).
+pub fn run_recorded(cfg: &RunConfig) -> anyhow::Result<(Summary, recorder::reader::Recording)> {
+    let mut launch = Launch::new(None)?;
+    let file = std::env::temp_dir().join(format!("shaketable-{}.mcap", launch.run_id));
+    launch.out = Some(file.clone());
+    let mut cfg = cfg.clone();
+    cfg.pipeline.record = true;
+    let summary = run(&cfg, &launch);
+    let bytes = std::fs::read(&file);
+    let _ = std::fs::remove_file(&file);
+    let summary = summary?;
+    let bytes = bytes.with_context(|| format!("the run's recording {}", file.display()))?;
+    Ok((summary, recorder::reader::read(&bytes)?))
+}

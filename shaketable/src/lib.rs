@@ -1,6 +1,7 @@
 //! The shaketable application: run configuration, the reference simulation, summaries.
 
 pub mod config;
+pub mod iterate;
 pub mod jitter;
 pub mod latency;
 pub mod launcher;

@@ -205,6 +205,15 @@ enum Command {
         #[arg(long, default_value = "margins.png")]
         png: PathBuf,
     },
+    /// Iterative replication of a time-history reference (time-waveform replication, as
+    /// MTS RPC and Moog replication do): run, estimate the command → acceleration response,
+    /// correct the command, repeat; every command written as a file `run` accepts.
+    Iterate {
+        #[command(flatten)]
+        run: RunArgs,
+        #[command(flatten)]
+        iterate: shaketable::iterate::cli::IterateArgs,
+    },
     /// Configuration helpers.
     Config {
         /// Print the default configuration, every key with its default value.
@@ -405,6 +414,11 @@ fn main() -> std::process::ExitCode {
     runtime::child::init_logging();
     let code = match Cli::parse().command {
         Command::Run(args) => launch(&args),
+        // A run that tripped ends the iteration: exit as `run` does on a trip.
+        Command::Iterate { run, iterate } => load(&run).and_then(|cfg| {
+            let r = shaketable::iterate::cli::main(cfg, &iterate, run.summary_json.as_deref())?;
+            Ok(if r.tripped() { exit::TRIP } else { exit::CLEAN })
+        }),
         other => real_main(other).map(|()| exit::CLEAN),
     };
     match code {
@@ -441,6 +455,8 @@ fn real_main(command: Command) -> anyhow::Result<()> {
             }
             Ok(())
         }
+        // `main` runs it (its exit code says whether a run tripped).
+        Command::Iterate { .. } => anyhow::bail!("internal: iterate is run by main"),
         Command::Throughput(args) => throughput(&args),
         Command::Plant(args) => describe_plant(&args),
         Command::Latency {

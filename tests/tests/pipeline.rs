@@ -304,7 +304,11 @@ fn a_lost_detector_in_continue_mode_keeps_the_last_notch_set_and_the_run_goes_on
         p.degraded
     );
     assert_eq!(s.trip, None);
-    assert_eq!(s.cycles, (rate_hz * duration_s) as u64, "the run went to its end");
+    assert_eq!(
+        s.cycles,
+        (rate_hz * duration_s) as u64,
+        "the run went to its end"
+    );
     // The recording: complete, every cycle, and the set in use before the loss stays in use
     // to the end (the drive names the set it was computed with).
     let r = recorder::reader::read(&std::fs::read(&mcap).unwrap()).unwrap();
@@ -316,7 +320,10 @@ fn a_lost_detector_in_continue_mode_keeps_the_last_notch_set_and_the_run_goes_on
         .map(|s| s.cycle)
         .collect();
     assert_eq!(cycles.len() as u64, s.cycles);
-    assert!(cycles.windows(2).all(|w| w[1] == w[0] + 1), "gap in /sensor");
+    assert!(
+        cycles.windows(2).all(|w| w[1] == w[0] + 1),
+        "gap in /sensor"
+    );
     let last_set = r.notches.last().expect("notch sets before the loss");
     let last_set_cycle = r
         .drives
@@ -331,9 +338,11 @@ fn a_lost_detector_in_continue_mode_keeps_the_last_notch_set_and_the_run_goes_on
         after.len()
     );
     assert!(
-        after.iter().all(|d| d.notch_sequence == after[0].notch_sequence
-            && d.notch_sequence > 0
-            && d.drive.is_finite()),
+        after
+            .iter()
+            .all(|d| d.notch_sequence == after[0].notch_sequence
+                && d.notch_sequence > 0
+                && d.drive.is_finite()),
         "the notch set changed or vanished after the loss"
     );
     assert_eq!(

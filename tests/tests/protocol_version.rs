@@ -42,7 +42,8 @@ fn a_binary_of_another_protocol_version_is_refused_by_name() {
         "plant-sim connected to a v0 service: {err}"
     );
     assert!(
-        err.contains(&format!("protocol v{}", protocol::PROTOCOL_VERSION)) && err.contains("different protocol versions"),
+        err.contains(&format!("protocol v{}", protocol::PROTOCOL_VERSION))
+            && err.contains("different protocol versions"),
         "{err}"
     );
 }

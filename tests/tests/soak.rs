@@ -81,8 +81,8 @@ fn thirty_minutes_at_10_khz_with_the_recorder() {
         s.trip
     );
     eprintln!(
-        "RESULT soak recorded {:?} gaps {:?}",
-        p.recorded, p.recorder_gaps
+        "RESULT soak recorded {:?} gaps {:?}; cycles without a drive (loop misses, not losses) {}, of which the controller skipped catching up {}",
+        p.recorded, p.recorder_gaps, p.absent_drive_cycles, p.sensors_skipped
     );
     for (role, r) in roles.iter().zip(&rss) {
         let (first, max) = r.expect("RSS sampled");

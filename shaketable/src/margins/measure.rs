@@ -155,14 +155,7 @@ pub fn run(
     loop_hz: &[f64],
     tracking_hz: &[f64],
 ) -> anyhow::Result<Measured> {
-    let mut launch = crate::launcher::Launch::new(None)?;
-    let file = std::env::temp_dir().join(format!("shaketable-margins-{}.mcap", launch.run_id));
-    launch.out = Some(file.clone());
-    let summary = crate::launcher::run(exp, &launch);
-    let bytes = std::fs::read(&file);
-    let _ = std::fs::remove_file(&file);
-    let summary = summary?;
-    let recording = recorder::reader::read(&bytes?)?;
+    let (summary, recording) = crate::launcher::run_recorded(exp)?;
     let rate = exp.rate_hz;
     let k0 = ((plan.start_s + plan.settle_s) * rate).round() as u64;
     let n = (rate / plan.resolution_hz).round() as u64;
