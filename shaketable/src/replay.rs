@@ -57,7 +57,9 @@ pub fn info(path: &Path) -> anyhow::Result<String> {
             .filter(|d| d.flags & 1 == 0)
             .map(|d| d.cycle),
     );
-    out += "channels    topic          messages      rate/s   gaps\n";
+    // Cycles missing from the stream: for /drive these include the loop's misses (no drive
+    // reached the plant), which are not recording losses (the recorder's line below).
+    out += "channels    topic          messages      rate/s   cycles missing\n";
     for (name, n, g) in [
         ("/sensor", r.sensors.len(), Some(sensor_gaps)),
         ("/drive", r.drives.len(), Some(drive_gaps)),
@@ -122,6 +124,11 @@ pub fn info(path: &Path) -> anyhow::Result<String> {
         out += &format!(
             "recorder    {g} messages lost (gaps + full queue), as the recorder counted\n"
         );
+        if let Some(absent) = rec.get("drive.absent_cycles") {
+            out += &format!(
+                "loop        {absent} cycles without a drive at the plant (misses, not losses)\n"
+            );
+        }
     }
     Ok(out)
 }

@@ -85,6 +85,36 @@ pub fn polite(cfg: &mut RunConfig) {
     }
 }
 
+/// `shaketable run --config CONFIG --run-id <fresh id for NAME> --summary-json DIR/NAME.json
+/// EXTRA…` to its end (timeout 600 s); the summary's path beside the output.
+pub fn run_to_end(dir: &Path, name: &str, config: &Path, extra: &[&str]) -> (Output, PathBuf) {
+    let json = dir.join(format!("{name}.json"));
+    let id = run_id(name);
+    let mut args = vec![
+        "run",
+        "--config",
+        config.to_str().unwrap(),
+        "--run-id",
+        &id,
+        "--summary-json",
+        json.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    (shaketable(&args, 600), json)
+}
+
+/// Starts `shaketable run --config CONFIG --run-id ID EXTRA…` in the background, stdout and
+/// stderr piped (collect them with [`wait_output`]).
+pub fn spawn_run(config: &Path, id: &str, extra: &[&str]) -> Child {
+    Command::new(bin("shaketable"))
+        .args(["run", "--config", config.to_str().unwrap(), "--run-id", id])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 /// `shaketable <args>` with a timeout of `timeout_s`; panics on timeout.
 pub fn shaketable(args: &[&str], timeout_s: u64) -> Output {
     let child = Command::new(bin("shaketable"))

@@ -17,19 +17,7 @@ fn launch(
 ) -> (Option<i32>, String, Option<shaketable::summary::Summary>) {
     let config = dir.join(format!("{name}.toml"));
     std::fs::write(&config, cfg.to_toml()).unwrap();
-    let json = dir.join(format!("{name}.json"));
-    let id = run_id(name);
-    let mut args = vec![
-        "run",
-        "--config",
-        config.to_str().unwrap(),
-        "--run-id",
-        &id,
-        "--summary-json",
-        json.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    let out = shaketable(&args, 600);
+    let (out, json) = run_to_end(dir, name, &config, extra);
     let s = json.exists().then(|| summary(&json));
     (
         out.status.code(),
@@ -220,14 +208,16 @@ fn a_controller_stopped_for_50_ms_is_held_then_ramped_and_the_run_goes_on() {
     let id = run_id("sigstop");
     let mcap = dir.join("run.mcap");
     let json = dir.join("run.json");
-    let child = std::process::Command::new(bin("shaketable"))
-        .args(["run", "--config", config.to_str().unwrap(), "--run-id", &id])
-        .args(["--out", mcap.to_str().unwrap()])
-        .args(["--summary-json", json.to_str().unwrap()])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_run(
+        &config,
+        &id,
+        &[
+            "--out",
+            mcap.to_str().unwrap(),
+            "--summary-json",
+            json.to_str().unwrap(),
+        ],
+    );
     let pid = wait_for_process("controller", &id, 60);
     std::thread::sleep(std::time::Duration::from_millis(1500));
     kill(pid, libc::SIGSTOP);

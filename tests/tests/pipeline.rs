@@ -21,19 +21,7 @@ fn run(
     config: &std::path::Path,
     extra: &[&str],
 ) -> std::process::Output {
-    let out_json = dir.join(format!("{test}.json"));
-    let id = run_id(test);
-    let mut args = vec![
-        "run",
-        "--config",
-        config.to_str().unwrap(),
-        "--run-id",
-        &id,
-        "--summary-json",
-        out_json.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    shaketable(&args, 600)
+    run_to_end(dir, test, config, extra).0
 }
 
 #[test]
@@ -150,13 +138,7 @@ fn a_child_that_dies_stops_the_run_and_is_named() {
         let config = write_config(&dir, &cfg);
         let id = run_id(&format!("kill-{role}"));
         let mcap = dir.join("run.mcap");
-        let child = std::process::Command::new(bin("shaketable"))
-            .args(["run", "--config", config.to_str().unwrap(), "--run-id", &id])
-            .args(["--out", mcap.to_str().unwrap()])
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
+        let child = spawn_run(&config, &id, &["--out", mcap.to_str().unwrap()]);
         let pid = wait_for_process(role, &id, 60);
         // Past the recorder's first flush (1 s) for the recorder's case.
         let ms = if role == "recorder" { 2500 } else { 500 };
@@ -278,16 +260,19 @@ fn a_lost_detector_in_continue_mode_keeps_the_last_notch_set_and_the_run_goes_on
     let config = write_config(&dir, &cfg);
     let id = run_id("detector-loss");
     let (mcap, json) = (dir.join("run.mcap"), dir.join("run.json"));
-    let child = std::process::Command::new(bin("shaketable"))
-        .args(["run", "--config", config.to_str().unwrap(), "--run-id", &id])
-        .args(["--out", mcap.to_str().unwrap()])
-        .args(["--summary-json", json.to_str().unwrap()])
-        // Misses on a loaded machine are reported, not judged here.
-        .args(["--max-miss-ratio", "1"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    // Misses on a loaded machine are reported, not judged here.
+    let child = spawn_run(
+        &config,
+        &id,
+        &[
+            "--out",
+            mcap.to_str().unwrap(),
+            "--summary-json",
+            json.to_str().unwrap(),
+            "--max-miss-ratio",
+            "1",
+        ],
+    );
     let pid = wait_for_process("detector", &id, 60);
     // Past the first notch sets (eq 35 converges within 0.65 s of simulated time).
     std::thread::sleep(std::time::Duration::from_millis(2500));
@@ -368,13 +353,7 @@ fn a_second_controller_is_refused_and_the_run_is_unaffected() {
     let config = write_config(&dir, &cfg);
     let id = run_id("rogue");
     let json = dir.join("rogue.json");
-    let child = std::process::Command::new(bin("shaketable"))
-        .args(["run", "--config", config.to_str().unwrap(), "--run-id", &id])
-        .args(["--summary-json", json.to_str().unwrap()])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_run(&config, &id, &["--summary-json", json.to_str().unwrap()]);
     wait_for_process("plant-sim", &id, 60);
     std::thread::sleep(std::time::Duration::from_millis(300));
     // The project's own controller binary, by hand, into the live run.
@@ -511,18 +490,16 @@ fn sigterm_stops_cleanly_and_the_summary_is_still_written() {
     let config = write_config(&dir, &cfg);
     let id = run_id("sigterm");
     let json = dir.join("sigterm.json");
-    let child = std::process::Command::new(bin("shaketable"))
-        .args(["run", "--config", config.to_str().unwrap(), "--run-id", &id])
-        .args([
+    let child = spawn_run(
+        &config,
+        &id,
+        &[
             "--summary-json",
             json.to_str().unwrap(),
             "--max-miss-ratio",
             "1",
-        ])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+        ],
+    );
     wait_for_process("plant-sim", &id, 60);
     std::thread::sleep(std::time::Duration::from_millis(1500));
     kill(child.id() as i32, libc::SIGTERM);

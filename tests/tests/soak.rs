@@ -37,15 +37,18 @@ fn thirty_minutes_at_10_khz_with_the_recorder() {
     let id = run_id("soak");
     let mcap = dir.join("soak.mcap");
     let json = dir.join("soak.json");
-    let child = std::process::Command::new(bin("shaketable"))
-        .args(["run", "--config", config.to_str().unwrap(), "--run-id", &id])
-        .args(["--out", mcap.to_str().unwrap()])
-        .args(["--summary-json", json.to_str().unwrap()])
-        .args(["--max-miss-ratio", "1"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_run(
+        &config,
+        &id,
+        &[
+            "--out",
+            mcap.to_str().unwrap(),
+            "--summary-json",
+            json.to_str().unwrap(),
+            "--max-miss-ratio",
+            "1",
+        ],
+    );
     let roles = ["plant-sim", "controller", "detector", "recorder"];
     let pids: Vec<i32> = roles.iter().map(|r| wait_for_process(r, &id, 60)).collect();
     let warm_up = Duration::from_secs_f64((0.1 * duration_s).max(30.0));
