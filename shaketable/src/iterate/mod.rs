@@ -85,6 +85,8 @@ pub struct IterationResult {
     pub trip: Option<protocol::Trip>,
     /// Cycles whose acceleration was not in the recording (real time), filled by the last.
     pub missing_cycles: u64,
+    /// Cycles whose drive missed its deadline (real time; the plant held the last one).
+    pub deadline_misses: u64,
 }
 
 /// `iterate.json`.
@@ -146,10 +148,13 @@ impl IterateReport {
             )
         };
         for r in &self.iterations {
-            let note = r
+            let mut note = r
                 .trip
                 .as_ref()
                 .map_or(String::new(), |t| format!("  TRIP {}", t.signal));
+            if r.deadline_misses > 0 {
+                note += &format!("  ({} deadline misses)", r.deadline_misses);
+            }
             s += &row(format!("{}", r.iteration), &r.error, note);
         }
         let note = match &self.floor_trip {
@@ -286,7 +291,12 @@ pub fn iterate(
             .with_context(|| format!("cannot write {}", config_file.display()))?;
         let reference = build_reference(&cfg)?;
         let played = w.played(&reference);
-        let (a, trip, missing_cycles) = measure(&cfg, &w, req.mode)?;
+        let Measured {
+            a,
+            trip,
+            missing_cycles,
+            deadline_misses,
+        } = measure(&cfg, &w, req.mode)?;
         let e: Vec<f64> = w.desired.iter().zip(&a).map(|(d, a)| d - a).collect();
         let error = ErrorFigures::of(&e, w.rate_hz, band_hz);
         tracing::info!(iteration = i, ?error, "iterate: run done");
@@ -298,6 +308,7 @@ pub fn iterate(
             config_file: config_file.display().to_string(),
             trip,
             missing_cycles,
+            deadline_misses,
         });
         if tripped {
             break;
@@ -325,7 +336,7 @@ fn floor(
     let mut cfg = cfg0.clone();
     cfg.duration_s = w.start_s() + w.n as f64 / w.rate_hz;
     cfg.controller.reference = ReferenceKind::None;
-    let (a, trip, _) = measure(&cfg, w, mode)?;
+    let Measured { a, trip, .. } = measure(&cfg, w, mode)?;
     let e: Vec<f64> = a.iter().map(|a| -a).collect();
     Ok((ErrorFigures::of(&e, w.rate_hz, band_hz), trip))
 }
@@ -361,12 +372,17 @@ fn run_config(cfg0: &RunConfig, w: &Window, command_file: &Path, i: usize) -> Ru
     cfg
 }
 
-/// The measured acceleration over the window; the trip; cycles missing from a recording.
-fn measure(
-    cfg: &RunConfig,
-    w: &Window,
-    mode: RunMode,
-) -> anyhow::Result<(Vec<f64>, Option<protocol::Trip>, u64)> {
+/// One run as `iterate` sees it.
+struct Measured {
+    /// The measured acceleration over the window.
+    a: Vec<f64>,
+    trip: Option<protocol::Trip>,
+    /// Cycles missing from the recording (filled by the last value).
+    missing_cycles: u64,
+    deadline_misses: u64,
+}
+
+fn measure(cfg: &RunConfig, w: &Window, mode: RunMode) -> anyhow::Result<Measured> {
     let mut a = vec![0.0; w.n];
     let in_window = |k: u64| {
         (k >= w.k0)
@@ -381,8 +397,12 @@ fn measure(
                     a[i] = r.measurements.acceleration_m_s2;
                 }
             });
-            let trip = sim.guard().tripped().cloned();
-            Ok((a, trip, 0))
+            Ok(Measured {
+                a,
+                trip: sim.guard().tripped().cloned(),
+                missing_cycles: 0,
+                deadline_misses: 0,
+            })
         }
         RunMode::Lockstep | RunMode::Realtime => {
             let mut cfg = cfg.clone();
@@ -409,7 +429,12 @@ fn measure(
                     a[i] = if i > 0 { a[i - 1] } else { 0.0 };
                 }
             }
-            Ok((a, summary.trip, missing))
+            Ok(Measured {
+                a,
+                trip: summary.trip,
+                missing_cycles: missing,
+                deadline_misses: summary.deadline_misses,
+            })
         }
     }
 }
