@@ -214,53 +214,9 @@ impl UpdateSettings {
     }
 }
 
-/// The command correction Δc for the error `e` (sampled at `rate_hz`), from `frf`:
-/// g · w · H* / (|H|² + δ²) · E, zero-padded to twice its length so that the inverse's lead
-/// does not wrap the end of the record onto its start.
-pub fn correction(e: &[f64], frf: &FrfEstimate, rate_hz: f64, s: &UpdateSettings) -> Vec<f64> {
-    let n = e.len();
-    if n == 0 || frf.segments() == 0 {
-        return vec![0.0; n];
-    }
-    let nfft = (2 * n).next_power_of_two();
-    let mut x: Vec<C> = e
-        .iter()
-        .map(|v| C::new(*v, 0.0))
-        .chain(std::iter::repeat_n(C::new(0.0, 0.0), nfft - n))
-        .collect();
-    fft(&mut x, false);
-    let peak2 = (0..)
-        .map(|i| i as f64 * frf.df_hz())
-        .take_while(|f| *f <= s.max_hz.min(0.5 * rate_hz))
-        .map(|f| frf.at(f))
-        .filter(|(_, coherence)| *coherence >= s.min_coherence)
-        .fold(0.0f64, |m, (h, _)| m.max(h.norm_sqr()));
-    let delta2 = s.regularisation * peak2;
-    for (k, xk) in x.iter_mut().enumerate() {
-        let kk = k.min(nfft - k);
-        let f = kk as f64 * rate_hz / nfft as f64;
-        let (h, coherence) = frf.at(f);
-        let w = if f > s.max_hz || coherence < s.min_coherence {
-            0.0
-        } else {
-            coherence
-        };
-        let mag2 = h.norm_sqr();
-        if w == 0.0 || mag2 == 0.0 {
-            *xk = C::new(0.0, 0.0);
-            continue;
-        }
-        // Negative frequencies: H(−f) = H(f)*, so its regularised inverse is H / (…).
-        let h = if k <= nfft / 2 { h } else { h.conj() };
-        *xk *= h.conj() * (s.gain * w / (mag2 + delta2));
-    }
-    fft(&mut x, true);
-    x[..n].iter().map(|v| v.re / nfft as f64).collect()
-}
-
-/// `x` without its content above `max_hz` (a zero-phase brick wall: FFT, bins cleared,
-/// inverse), for errors judged in the band a record occupies.
-pub fn band_limited(x: &[f64], rate_hz: f64, max_hz: f64) -> Vec<f64> {
+/// `x` zero-padded to twice its length (so that a filter's lead or lag does not wrap one end
+/// onto the other), each FFT bin multiplied by `gain(|f|, negative)`, transformed back.
+fn filter_padded(x: &[f64], rate_hz: f64, mut gain: impl FnMut(f64, bool) -> C) -> Vec<f64> {
     let n = x.len();
     if n == 0 {
         return Vec::new();
@@ -273,12 +229,49 @@ pub fn band_limited(x: &[f64], rate_hz: f64, max_hz: f64) -> Vec<f64> {
         .collect();
     fft(&mut y, false);
     for (k, yk) in y.iter_mut().enumerate() {
-        if k.min(nfft - k) as f64 * rate_hz / nfft as f64 > max_hz {
-            *yk = C::new(0.0, 0.0);
-        }
+        let f = k.min(nfft - k) as f64 * rate_hz / nfft as f64;
+        *yk *= gain(f, k > nfft / 2);
     }
     fft(&mut y, true);
     y[..n].iter().map(|v| v.re / nfft as f64).collect()
+}
+
+/// The command correction Δc for the error `e` (sampled at `rate_hz`), from `frf`:
+/// g · w · H* / (|H|² + δ²) · E.
+pub fn correction(e: &[f64], frf: &FrfEstimate, rate_hz: f64, s: &UpdateSettings) -> Vec<f64> {
+    if frf.segments() == 0 {
+        return vec![0.0; e.len()];
+    }
+    let peak2 = (0..)
+        .map(|i| i as f64 * frf.df_hz())
+        .take_while(|f| *f <= s.max_hz.min(0.5 * rate_hz))
+        .map(|f| frf.at(f))
+        .filter(|(_, coherence)| *coherence >= s.min_coherence)
+        .fold(0.0f64, |m, (h, _)| m.max(h.norm_sqr()));
+    let delta2 = s.regularisation * peak2;
+    filter_padded(e, rate_hz, |f, negative| {
+        let (h, coherence) = frf.at(f);
+        let w = if f > s.max_hz || coherence < s.min_coherence {
+            0.0
+        } else {
+            coherence
+        };
+        let mag2 = h.norm_sqr();
+        if w == 0.0 || mag2 == 0.0 {
+            return C::new(0.0, 0.0);
+        }
+        // Negative frequencies: H(−f) = H(f)*, so its regularised inverse is H / (…).
+        let h = if negative { h.conj() } else { h };
+        h.conj() * (s.gain * w / (mag2 + delta2))
+    })
+}
+
+/// `x` without its content above `max_hz` (a zero-phase brick wall: FFT, bins cleared,
+/// inverse), for errors judged in the band a record occupies.
+pub fn band_limited(x: &[f64], rate_hz: f64, max_hz: f64) -> Vec<f64> {
+    filter_padded(x, rate_hz, |f, _| {
+        C::new(if f > max_hz { 0.0 } else { 1.0 }, 0.0)
+    })
 }
 
 /// RMS and peak of `x`.
