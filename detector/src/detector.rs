@@ -89,7 +89,7 @@ impl Default for DetectorConfig {
             notch: NotchDesign::default(),
             spacing_hz: 2.0,
             priming_s: 0.1,
-            settle_s: 0.3,
+            settle_s: 0.15,
             estimator: crate::tracker::Estimator::BlockLs,
             mu: 5e-3,
             normalised: true,
@@ -432,15 +432,13 @@ impl Detector {
         });
         if self.blocks >= self.cfg.warmup_blocks && interval_ok && changed {
             self.sequence += 1;
+            // The windows keep sliding under a new set: the tones enter after the notches,
+            // and the ratio of response to drive at them is the plant's whatever the loop.
             for (p, t) in self.published_hz.iter_mut().zip(&self.trackers) {
                 *p = t.estimate_hz();
             }
             self.last_publish_cycle = Some(cycle);
             out.notch_set = Some(self.notch_set(cycle + 1));
-            // The loop changes under the new notches: let its transient pass unmeasured.
-            for t in self.trackers.iter_mut() {
-                t.start_settling();
-            }
         }
         out
     }

@@ -122,6 +122,16 @@ impl BlockLambda {
         self.x1 = x;
     }
 
+    /// The block's sums (Σ x²_{k−1}, Σ x_{k−1}(x_k + x_{k−2})), and a new block starts; sums
+    /// of consecutive blocks add to those of the whole (λ* of a sliding window from its
+    /// parts, [`lambda_of_sums`]).
+    pub fn take_sums(&mut self) -> (f64, f64) {
+        let sums = (self.sxx, self.sxy);
+        self.sxx = 0.0;
+        self.sxy = 0.0;
+        sums
+    }
+
     /// λ* of the block so far, and a new block starts (the signal history is kept).
     pub fn take(&mut self) -> Option<f64> {
         let l = (self.sxx > 0.0).then(|| self.sxy / (2.0 * self.sxx));
@@ -129,4 +139,11 @@ impl BlockLambda {
         self.sxy = 0.0;
         l.filter(|v| v.is_finite())
     }
+}
+
+/// λ* = Σ x_{k−1}(x_k + x_{k−2}) / (2 Σ x²_{k−1}) from the sums of [`BlockLambda::take_sums`].
+pub fn lambda_of_sums(sxx: f64, sxy: f64) -> Option<f64> {
+    (sxx > 0.0)
+        .then(|| sxy / (2.0 * sxx))
+        .filter(|v| v.is_finite())
 }

@@ -10,6 +10,8 @@ pub use dsp::design;
 pub mod detector;
 pub mod faults;
 pub mod fir_lms;
+pub mod lock_in;
+pub mod peak_fit;
 pub mod tracker;
 pub mod weighting;
 

@@ -18,7 +18,10 @@ use protocol::{BiquadCoeffs, ExcitationComponent, MAX_NOTCHES};
 use serde::{Deserialize, Serialize};
 
 use crate::design::{bandpass, notch_eq34};
-use crate::fir_lms::{BlockLambda, FirLms, hz_to_lambda};
+use crate::fir_lms::{BlockLambda, FirLms, hz_to_lambda, lambda_of_sums};
+use crate::lock_in::{LockIn, LockInSums, fit_mode, fit_quadratic};
+use crate::peak_fit::{PeakFit, fit_peak, pair_vertex};
+use nalgebra::Complex;
 
 /// One mode to track.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -76,6 +79,55 @@ pub struct TrackerSettings {
 /// The cascade notches inside the detector are wide and full-depth.
 const CASCADE_XI: f64 = 0.3;
 
+/// Hops per window: the window (one beat period of the tones) slides by 1/HOPS of itself.
+pub const HOPS: usize = 8;
+
+/// Two windows whose estimates differ by at most this fraction of the tone spacing agree
+/// (a jump of the tones needs two that agree).
+const STEADY_FRACTION: f64 = 0.05;
+
+/// The tones move when the estimate leaves their centre by more than this fraction of the
+/// spacing (and two windows agree).
+const MOVE_FRACTION: f64 = 0.25;
+
+/// The four-point estimate is used while it lies within this fraction of the spacing of the
+/// newest pair's.
+const CONSISTENT_FRACTION: f64 = 0.15;
+
+/// Moves from cold at which the bias calibration is tried.
+const CALIBRATION_ATTEMPTS: u8 = 2;
+
+/// Sums of one hop, of the band-passed response y, drive u and reference r; the sums of
+/// consecutive hops add to those of their union.
+#[derive(Debug, Clone, Copy, Default)]
+struct HopSums {
+    y_sxx: f64,
+    y_sxy: f64,
+    u_sxx: f64,
+    u_sxy: f64,
+    yy: f64,
+    uu: f64,
+    rr: f64,
+    lambda_sum: f64,
+    n: u64,
+    lock: LockInSums,
+}
+
+impl HopSums {
+    fn add(&mut self, o: &HopSums) {
+        self.y_sxx += o.y_sxx;
+        self.y_sxy += o.y_sxy;
+        self.u_sxx += o.u_sxx;
+        self.u_sxy += o.u_sxy;
+        self.yy += o.yy;
+        self.uu += o.uu;
+        self.rr += o.rr;
+        self.lambda_sum += o.lambda_sum;
+        self.n += o.n;
+        self.lock.add(&o.lock);
+    }
+}
+
 /// A tracker's state.
 #[derive(Debug, Clone)]
 pub struct Tracker {
@@ -94,15 +146,20 @@ pub struct Tracker {
     pre: [(BiquadCoeffs, Df1State); MAX_NOTCHES],
     pre_drive: [Df1State; MAX_NOTCHES],
     drive_block: BlockLambda,
-    drive_sq: f64,
     pre_centres: [f64; MAX_NOTCHES],
     pre_count: usize,
-    lambda_sum: f64,
-    in_sq: f64,
-    ref_sq: f64,
-    measured: u64,
+    /// The hop being measured.
+    hop: HopSums,
+    lock_in: LockIn,
+    /// The last [`HOPS`] hops: their sum is one beat period, the sliding window.
+    ring: [HopSums; HOPS],
+    ring_next: usize,
+    /// Hops measured since the window last restarted (tones, cascade or amplitude changed).
+    hops_measured: u64,
+    /// The estimate of the previous window, Hz (steadiness of a jump).
+    last_window_hz: f64,
     n: u64,
-    measure_len: u64,
+    hop_len: u64,
     priming_len: u64,
     settle_len: u64,
     settling: bool,
@@ -110,9 +167,19 @@ pub struct Tracker {
     held_blocks: u64,
     points: [(f64, f64); 4],
     point_count: usize,
+    /// The complex response at the last two tone positions.
+    cpoints: [(f64, Complex<f64>); 4],
+    cpoint_count: usize,
     /// Sharpness of the peak, q = (α/γ_min)·v*² of the fit (≈ 1/(4ζ²) for one mode);
     /// NaN until the first fit.
     shape_q: f64,
+    /// A fit of the shape is due (the tones moved since the last).
+    fit_due: bool,
+    /// A calibration of the lock-in fit's bias is due (the tones moved since the last).
+    quad_due: bool,
+    /// The two-point mode fit's bias against the four-point quadratic, Hz (NaN: none yet).
+    bias_hz: f64,
+    calibration_attempts: u8,
 }
 
 impl Tracker {
@@ -145,15 +212,22 @@ impl Tracker {
             pre: [(BiquadCoeffs::IDENTITY, Df1State::default()); MAX_NOTCHES],
             pre_drive: [Df1State::default(); MAX_NOTCHES],
             drive_block: BlockLambda::default(),
-            drive_sq: 0.0,
             pre_centres: [f64::NAN; MAX_NOTCHES],
             pre_count: 0,
-            lambda_sum: 0.0,
-            in_sq: 0.0,
-            ref_sq: 0.0,
-            measured: 0,
+            hop: HopSums::default(),
+            lock_in: LockIn::new(
+                [
+                    mode.expected_hz - 0.5 * spacing_hz,
+                    mode.expected_hz + 0.5 * spacing_hz,
+                ],
+                s.period_s,
+            ),
+            ring: [HopSums::default(); HOPS],
+            ring_next: 0,
+            hops_measured: 0,
+            last_window_hz: f64::NAN,
             n: 0,
-            measure_len: samples(1.0 / spacing_hz),
+            hop_len: samples(1.0 / (spacing_hz * HOPS as f64)),
             priming_len: samples(s.priming_s),
             settle_len: samples(s.settle_s),
             settling: false,
@@ -161,13 +235,24 @@ impl Tracker {
             held_blocks: 0,
             points: [(0.0, 0.0); 4],
             point_count: 0,
+            cpoints: [(0.0, Complex::new(0.0, 0.0)); 4],
+            cpoint_count: 0,
             shape_q: f64::NAN,
+            fit_due: true,
+            quad_due: false,
+            bias_hz: f64::NAN,
+            calibration_attempts: 0,
         }
     }
 
     /// The current estimate, Hz.
     pub fn estimate_hz(&self) -> f64 {
         self.estimate_hz
+    }
+
+    /// Spacing of the two tones, Hz.
+    pub fn spacing_hz(&self) -> f64 {
+        self.spacing_hz
     }
 
     /// Centre of the two tones, Hz.
@@ -187,11 +272,12 @@ impl Tracker {
 
     /// Longest block, cycles: settling plus one beat period.
     pub fn block_len(&self) -> u64 {
-        self.settle_len + self.measure_len
+        self.settle_len + self.hop_len * HOPS as u64
     }
 
-    /// Sets the cascade: notches at the tone centres of the trackers before this one. A
-    /// change makes the next block settle first.
+    /// Sets the cascade: notches at the tone centres of the other trackers. A change makes
+    /// the next window settle first (measured: without, eq 35 from cold takes 1.05 s, not
+    /// 0.55 s).
     pub fn set_cascade(&mut self, centres_hz: &[f64], period_s: f64) {
         self.pre_count = centres_hz.len().min(MAX_NOTCHES);
         let mut changed = false;
@@ -221,14 +307,10 @@ impl Tracker {
     }
 
     fn restart_block(&mut self) {
-        (
-            self.lambda_sum,
-            self.in_sq,
-            self.ref_sq,
-            self.measured,
-            self.n,
-        ) = (0.0, 0.0, 0.0, 0, 0);
-        self.drive_sq = 0.0;
+        self.n = 0;
+        self.hop = HopSums::default();
+        self.hops_measured = 0;
+        self.last_window_hz = f64::NAN;
         self.block.take();
         self.drive_block.take();
     }
@@ -267,6 +349,7 @@ impl Tracker {
         if self.settling {
             self.block.restart(x);
             self.drive_block.restart(u);
+            self.lock_in.advance();
             if self.n >= self.settle_len {
                 self.settling = false;
                 self.n = 0;
@@ -275,41 +358,89 @@ impl Tracker {
         }
         self.block.push(x);
         self.drive_block.push(u);
-        self.drive_sq += u * u;
+        self.lock_in.push(x, u, &mut self.hop.lock);
+        let h = &mut self.hop;
+        h.uu += u * u;
         if lms {
-            self.lambda_sum += self.lms.lambda();
+            h.lambda_sum += self.lms.lambda();
         }
-        self.in_sq += x * x;
-        self.ref_sq += r * r;
-        self.measured += 1;
+        h.yy += x * x;
+        h.rr += r * r;
+        h.n += 1;
         let len = if self.blocks == 0 {
             self.priming_len
         } else {
-            self.measure_len
+            self.hop_len
         };
         self.n >= len
     }
 
-    /// Ends a block: updates the estimate (unless held), the amplitude, and moves the tones
-    /// if the estimate left them. Returns true if the tones moved (a new plan is needed).
+    /// Closes the hop that [`Self::step`] reported complete; the window of the last
+    /// [`HOPS`] hops if it is whole (with whether it is a fresh one, whose hops none of the
+    /// previous windows evaluated).
+    fn close_hop(&mut self) -> Option<(HopSums, bool)> {
+        let mut hop = core::mem::take(&mut self.hop);
+        (hop.y_sxx, hop.y_sxy) = self.block.take_sums();
+        (hop.u_sxx, hop.u_sxy) = self.drive_block.take_sums();
+        self.n = 0;
+        if self.blocks == 0 {
+            // The priming block is a window of its own.
+            return Some((hop, true));
+        }
+        self.ring[self.ring_next] = hop;
+        self.ring_next = (self.ring_next + 1) % HOPS;
+        self.hops_measured += 1;
+        if self.hops_measured < HOPS as u64 {
+            return None;
+        }
+        // Oldest first: the window's lock-in phase is that of its first sample.
+        let mut w = HopSums::default();
+        for k in 0..HOPS {
+            w.add(&self.ring[(self.ring_next + k) % HOPS]);
+        }
+        Some((w, self.hops_measured.is_multiple_of(HOPS as u64)))
+    }
+
+    /// Ends a hop: with a whole window (the last beat period), updates the estimate (unless
+    /// held), and on a fresh window the amplitude and the peak's shape; moves the tones if
+    /// the estimate left them. Returns true if the tones moved (a new plan is needed).
+    ///
+    /// The window slides by one hop (1/[`HOPS`] of a beat period), so a resonance that
+    /// steps is seen one hop after the window holds the new response, not a block later;
+    /// with the peak's shape known the vertex through the window's pair lands on the new
+    /// peak wherever it is ([`pair_vertex`]), and the tones follow once two windows agree.
     pub fn end_block(&mut self, s: &TrackerSettings) -> bool {
-        let n = self.measured.max(1) as f64;
-        let block_lambda = self.block.take();
-        let drive_lambda = self.drive_block.take().unwrap_or(f64::NAN);
-        let drive_ms = self.drive_sq / n;
+        let Some((w, fresh)) = self.close_hop() else {
+            return false;
+        };
+        let n = w.n.max(1) as f64;
+        let block_lambda = lambda_of_sums(w.y_sxx, w.y_sxy);
+        let drive_lambda = lambda_of_sums(w.u_sxx, w.u_sxy).unwrap_or(f64::NAN);
+        let drive_ms = w.uu / n;
         let mean_lambda = match s.estimator {
             Estimator::BlockLs => block_lambda.unwrap_or(f64::NAN),
-            Estimator::Lms => self.lambda_sum / n,
+            Estimator::Lms => w.lambda_sum / n,
         };
-        let (rms_in, rms_ref) = ((self.in_sq / n).sqrt(), (self.ref_sq / n).sqrt());
-        self.restart_block();
-        self.blocks += 1;
+        let (rms_in, rms_ref) = ((w.yy / n).sqrt(), (w.rr / n).sqrt());
+        if self.blocks == 0 {
+            // The priming block holds the start-up transient: it only sets the amplitude.
+            self.blocks = 1;
+            self.restart_block();
+            let changed = self.adjust_amplitude(rms_in, s);
+            self.settling |= changed;
+            return changed;
+        }
+        if fresh {
+            self.blocks += 1;
+        }
         let held = rms_ref > s.reference_guard_m_s2 || !mean_lambda.is_finite();
         if held {
-            self.held_blocks += 1;
+            if fresh {
+                self.held_blocks += 1;
+            }
             return false;
         }
-        // Powers first, with the amplitude the block was measured at.
+        // Powers first, with the amplitude the window was measured at.
         let tones = self
             .tone_powers(mean_lambda, rms_in * rms_in, s.period_s)
             .zip(self.tone_powers(drive_lambda, drive_ms, s.period_s))
@@ -317,38 +448,116 @@ impl Tracker {
                 let ratio = |i: usize| y[i].1 / u[i].1 * s.weighting.power_correction(y[i].0);
                 [(y[0].0, ratio(0)), (y[1].0, ratio(1))]
             });
-        let amplitude_changed = self.adjust_amplitude(rms_in, s);
-        if amplitude_changed {
-            self.settling = true;
-        }
-        if self.blocks == 1 {
-            // The priming block holds the start-up transient: it only sets the amplitude.
-            return amplitude_changed;
-        }
-        let Some(tones) = tones else {
-            return amplitude_changed;
-        };
-        self.add_points(tones);
         let lo = self.mode.expected_hz - self.mode.search_hz;
         let hi = self.mode.expected_hz + self.mode.search_hz;
-        self.estimate_hz = self.next_estimate(tones).clamp(lo, hi);
-        let offset = self.estimate_hz - self.centre_hz;
-        // With a single tone position the fit is not possible yet: move at least δ/2.
-        let moved = self.point_count < 4 || offset.abs() > 0.1 * self.spacing_hz;
-        if moved {
-            let min_step = if self.point_count < 4 {
-                0.25 * self.spacing_hz
-            } else {
-                0.0
-            };
-            let step = offset.signum() * offset.abs().max(min_step).min(self.spacing_hz);
-            self.centre_hz += step;
-            self.bp = bandpass(self.centre_hz, s.bandpass_q, s.period_s);
+        let near =
+            |f: &f64| (lo..=hi).contains(f) && (f - self.centre_hz).abs() <= 3.0 * self.spacing_hz;
+        let response = self.tone_response(&w, s);
+        let pair = response.and_then(fit_mode).map(|m| m.peak_hz).filter(near);
+        if let Some(h) = response {
+            add_pair(&mut self.cpoints, &mut self.cpoint_count, h);
         }
+        if let Some(t) = tones {
+            add_pair(&mut self.points, &mut self.point_count, t);
+        }
+        self.calibrate_bias(fresh, pair, (lo, hi));
+        let calibrated = self.bias_hz.is_finite();
+        let estimate = match (pair, tones) {
+            // The mode through the window's complex response, less its calibrated bias.
+            (Some(p), t) if calibrated => {
+                if let Some(t) = t {
+                    self.update_shape(fresh, t);
+                }
+                p - self.bias_hz
+            }
+            // Before the first calibration, and where the lock-in fails: eq 30's powers,
+            // from fresh windows only.
+            (_, Some(t)) if fresh => self.next_estimate(t, fresh),
+            (Some(p), _) => p,
+            _ => return false,
+        }
+        .clamp(lo, hi);
+        let steady = (estimate - self.last_window_hz).abs() <= STEADY_FRACTION * self.spacing_hz;
+        self.last_window_hz = estimate;
+        self.estimate_hz = estimate;
+        let offset = self.estimate_hz - self.centre_hz;
+        let moved = if calibrated {
+            // The tones follow once two windows agree, as far as two spacings: the lock-in's
+            // estimate holds far from them.
+            steady && offset.abs() > MOVE_FRACTION * self.spacing_hz
+        } else {
+            // Cold: every fresh window moves them, by δ/2 at least until there are two
+            // positions (the calibration needs them), by a spacing at most.
+            fresh && (self.point_count < 4 || offset.abs() > 0.1 * self.spacing_hz)
+        };
+        if moved {
+            let (min_step, max_step) = match (calibrated, self.point_count < 4) {
+                (true, _) => (0.0, 2.0 * self.spacing_hz),
+                (false, true) => (0.25 * self.spacing_hz, self.spacing_hz),
+                (false, false) => (0.0, self.spacing_hz),
+            };
+            self.centre_hz += offset.signum() * offset.abs().max(min_step).min(max_step);
+            self.retune(s);
+        }
+        // The amplitude changes with a move or in a steady fresh window (a change restarts
+        // the window: not while a jump is under way); cold, with every fresh window.
+        let amplitude_changed =
+            (moved || (fresh && (steady || !calibrated))) && self.adjust_amplitude(rms_in, s);
         if moved || amplitude_changed {
             self.settling = true;
+            self.restart_block();
         }
         moved || amplitude_changed
+    }
+
+    /// The band-pass and the lock-in at the tones around the current centre.
+    fn retune(&mut self, s: &TrackerSettings) {
+        self.bp = bandpass(self.centre_hz, s.bandpass_q, s.period_s);
+        let delta = 0.5 * self.spacing_hz;
+        self.lock_in = LockIn::new([self.centre_hz - delta, self.centre_hz + delta], s.period_s);
+        self.fit_due = true;
+        self.quad_due = true;
+    }
+
+    /// On the first fresh window after the tones first moved: the bias of the two-point mode fit
+    /// ([`fit_mode`], exact for one mode alone) against the general quadratic through the
+    /// pairs at both positions ([`fit_quadratic`]), which takes up what else shapes the plant
+    /// nearby. Kept while the two agree within [`CONSISTENT_FRACTION`] of the spacing (the
+    /// older pair is then still this resonance's, not one before a step).
+    fn calibrate_bias(&mut self, fresh: bool, pair: Option<f64>, range_hz: (f64, f64)) {
+        if !(fresh && self.quad_due && self.cpoint_count == 4) || self.bias_hz.is_finite() {
+            return;
+        }
+        self.quad_due = false;
+        // Only from cold (later the older pair may be from before a step), at the first
+        // moves; without a calibration by then the bias is taken as none.
+        self.calibration_attempts += 1;
+        if self.calibration_attempts >= CALIBRATION_ATTEMPTS {
+            self.bias_hz = 0.0;
+        }
+        // Interpolated only: the peak between the inner two of the four frequencies (a
+        // quadratic extrapolated past its points bends where the plant does not).
+        let mut f: [f64; 4] = self.cpoints.map(|p| p.0);
+        f.sort_by(f64::total_cmp);
+        let quad = fit_quadratic(&self.cpoints, range_hz).filter(|q| (f[1]..=f[2]).contains(q));
+        if let (Some(p), Some(q)) = (pair, quad) {
+            let bias = p - q;
+            if bias.abs() <= CONSISTENT_FRACTION * self.spacing_hz {
+                self.bias_hz = bias;
+            }
+        }
+    }
+
+    /// The plant's complex response at the two tones over the window, the input
+    /// weighting's exact deviation from the ideal divided out.
+    fn tone_response(&self, w: &HopSums, s: &TrackerSettings) -> Option<[(f64, Complex<f64>); 2]> {
+        let h = self.lock_in.response(&w.lock)?;
+        let delta = 0.5 * self.spacing_hz;
+        let f = [self.centre_hz - delta, self.centre_hz + delta];
+        Some([
+            (f[0], h[0] * s.weighting.correction(f[0])),
+            (f[1], h[1] * s.weighting.correction(f[1])),
+        ])
     }
 
     /// Moves the amplitude towards the target response RMS (square-root steps), only when
@@ -389,42 +598,17 @@ impl Tracker {
             .then_some([(c - delta, lower), (c + delta, upper)])
     }
 
-    /// Keeps the latest power at up to four distinct frequencies (two tone positions).
-    fn add_points(&mut self, tones: [(f64, f64); 2]) {
-        let same = self.point_count >= 2
-            && (self.points[self.point_count - 2].0 - tones[0].0).abs() < 1e-9;
-        if same {
-            let k = self.point_count - 2;
-            self.points[k..k + 2].copy_from_slice(&tones);
-        } else if self.point_count < 4 {
-            self.points[self.point_count..self.point_count + 2].copy_from_slice(&tones);
-            self.point_count += 2;
-        } else {
-            self.points.rotate_left(2);
-            self.points[2..].copy_from_slice(&tones);
-        }
-    }
-
     /// The estimate. With points at two tone positions, a least-squares quadratic in
     /// v = (f/c)² through 1/P — exact for one mode, whose
     /// 1/|H(jω)|² = (ω⁴ − 2ω_n²(1 − 2ζ²)ω² + ω_n⁴)/K is least at ω² = ω_n²(1 − 2ζ²) —
     /// updates the peak's shape (smoothed over fits); the estimate is the vertex of that
     /// shape through the newest pair ([`pair_vertex`]). Before the first fit, or when
     /// neither lands nearby: a mean-shift step c + b δ towards the stronger tone.
-    fn next_estimate(&mut self, tones: [(f64, f64); 2]) -> f64 {
+    fn next_estimate(&mut self, tones: [(f64, f64); 2], fresh: bool) -> f64 {
         let c = self.centre_hz;
         let (pl, pu) = (tones[0].1, tones[1].1);
         let shift = c + 0.5 * self.spacing_hz * (pu - pl) / (pu + pl);
-        let fitted = (self.point_count == 4)
-            .then(|| fit_peak(&self.points, c))
-            .flatten();
-        if let Some(fit) = fitted {
-            self.shape_q = if self.shape_q.is_finite() {
-                0.5 * (self.shape_q + fit.shape_q)
-            } else {
-                fit.shape_q
-            };
-        }
+        let fitted = self.update_shape(fresh, tones);
         let near = |f: &f64| (f - c).abs() <= 2.0 * self.spacing_hz;
         let v_prev = (self.estimate_hz / c).powi(2);
         let from_pair = self
@@ -436,6 +620,25 @@ impl Tracker {
         from_pair
             .or(fitted.map(|fit| fit.peak_hz).filter(near))
             .unwrap_or(shift)
+    }
+
+    /// Updates the peak's shape from the points (smoothed over fits): from a fresh window
+    /// only (a sliding one repeats most of the last), and once per tone position (the older
+    /// pair is from before the last move; while the tones stay it only grows staler, and a
+    /// resonance that stepped would skew the shape).
+    fn update_shape(&mut self, fresh: bool, _tones: [(f64, f64); 2]) -> Option<PeakFit> {
+        let fitted = (fresh && self.fit_due && self.point_count == 4)
+            .then(|| fit_peak(&self.points, self.centre_hz))
+            .flatten();
+        if let Some(fit) = fitted {
+            self.fit_due = false;
+            self.shape_q = if self.shape_q.is_finite() {
+                0.5 * (self.shape_q + fit.shape_q)
+            } else {
+                fit.shape_q
+            };
+        }
+        fitted
     }
 
     /// The two tones at the centre ∓ δ (δ = spacing / 2), phases 0 and π/2.
@@ -451,125 +654,18 @@ impl Tracker {
     }
 }
 
-/// A fitted peak: where it is and how sharp.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct PeakFit {
-    peak_hz: f64,
-    /// q = (α/γ_min)·v*², dimensionless.
-    shape_q: f64,
-}
-
-/// Least-squares fit of 1/P = α v² + β v + γ = α (v − v*)² + γ_min, v = (f/c)², through
-/// `points`; the peak of P if the parabola opens upwards above zero.
-fn fit_peak(points: &[(f64, f64); 4], c: f64) -> Option<PeakFit> {
-    let scale = points.iter().map(|p| 1.0 / p.1).sum::<f64>() / 4.0;
-    let mut m = nalgebra::Matrix3::<f64>::zeros();
-    let mut r = nalgebra::Vector3::<f64>::zeros();
-    for (f, p) in points {
-        let v = (f / c) * (f / c);
-        let row = nalgebra::Vector3::new(v * v, v, 1.0);
-        m += row * row.transpose();
-        r += row * (1.0 / (p * scale));
-    }
-    let x = m.lu().solve(&r)?;
-    let (alpha, beta, gamma) = (x[0], x[1], x[2]);
-    if alpha.is_nan() || alpha <= 0.0 {
-        return None;
-    }
-    let v_star = -beta / (2.0 * alpha);
-    let gamma_min = gamma - alpha * v_star * v_star;
-    let fit = PeakFit {
-        peak_hz: c * v_star.max(0.0).sqrt(),
-        shape_q: alpha / gamma_min * v_star * v_star,
-    };
-    (v_star > 0.0 && gamma_min > 0.0 && fit.peak_hz.is_finite() && fit.shape_q.is_finite())
-        .then_some(fit)
-}
-
-/// The vertex v* of 1/P = γ (r (v − v*)² + 1), v = (f/c)², through the two tones of one
-/// block, given the sharpness r (γ cancels in the ratio ρ = P₋/P₊ of the two powers).
-///
-/// With a = v₋ − v* and d = v₊ − v₋: r(1 − ρ) a² + 2 r d a + r d² + 1 − ρ = 0; of its two
-/// roots the one whose vertex is nearer the pair's middle.
-fn pair_vertex(tones: [(f64, f64); 2], c: f64, r: f64) -> Option<f64> {
-    let v_lo = (tones[0].0 / c).powi(2);
-    let d = (tones[1].0 / c).powi(2) - v_lo;
-    let rho = tones[0].1 / tones[1].1;
-    let (qa, qb, qc) = (r * (1.0 - rho), 2.0 * r * d, r * d * d + 1.0 - rho);
-    let a = if qa.abs() <= 1e-12 * qb.abs() {
-        -qc / qb
+/// Keeps the latest value at up to four distinct frequencies (two tone positions): a pair
+/// at the newest position replaces it, a new position pushes the oldest out.
+fn add_pair<T: Copy>(points: &mut [(f64, T); 4], count: &mut usize, pair: [(f64, T); 2]) {
+    let same = *count >= 2 && (points[*count - 2].0 - pair[0].0).abs() < 1e-9;
+    if same {
+        let k = *count - 2;
+        points[k..k + 2].copy_from_slice(&pair);
+    } else if *count < 4 {
+        points[*count..*count + 2].copy_from_slice(&pair);
+        *count += 2;
     } else {
-        let disc = qb * qb - 4.0 * qa * qc;
-        if disc.is_nan() || disc < 0.0 {
-            return None;
-        }
-        let roots = [
-            (-qb + disc.sqrt()) / (2.0 * qa),
-            (-qb - disc.sqrt()) / (2.0 * qa),
-        ];
-        let middle = -0.5 * d;
-        if (roots[0] - middle).abs() <= (roots[1] - middle).abs() {
-            roots[0]
-        } else {
-            roots[1]
-        }
-    };
-    let v_star = v_lo - a;
-    (v_star > 0.0)
-        .then(|| c * v_star.sqrt())
-        .filter(|f| f.is_finite())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// 1/|H|² of one mode ω_n, ζ (unit gain), at f.
-    fn inverse_power(f: f64, fn_hz: f64, zeta: f64) -> f64 {
-        let (w, wn) = (f * f, fn_hz * fn_hz);
-        (wn - w).powi(2) + (2.0 * zeta * fn_hz * f).powi(2)
-    }
-
-    /// Closed form of one mode's |H| peak: f_n √(1 − 2ζ²).
-    fn peak_hz(fn_hz: f64, zeta: f64) -> f64 {
-        fn_hz * (1.0 - 2.0 * zeta * zeta).sqrt()
-    }
-
-    #[test]
-    fn fit_and_pair_vertex_find_one_modes_peak_in_closed_form() {
-        let (fn_hz, zeta) = (42.0, 0.035);
-        let p = |f: f64| 1.0 / inverse_power(f, fn_hz, zeta);
-        let points = [39.0, 43.0, 40.0, 44.0].map(|f| (f, p(f)));
-        let fit = fit_peak(&points, 41.5).unwrap();
-        assert!((fit.peak_hz - peak_hz(fn_hz, zeta)).abs() < 1e-9, "{fit:?}");
-        // q = v*² / (4ζ²(1 − ζ²)) in units of the peak: exactly, with v = (f/c)².
-        let v_star = (peak_hz(fn_hz, zeta) / 41.5).powi(2);
-        let v_n = (fn_hz / 41.5).powi(2);
-        let q = v_star * v_star / (4.0 * zeta * zeta * (1.0 - zeta * zeta) * v_n * v_n);
-        assert!(
-            (fit.shape_q / q - 1.0).abs() < 1e-9,
-            "{} vs {q}",
-            fit.shape_q
-        );
-        // One pair, anywhere around the peak, with that sharpness gives the same vertex.
-        for c in [40.0, 41.2, 42.0, 43.5] {
-            let tones = [(c - 2.0, p(c - 2.0)), (c + 2.0, p(c + 2.0))];
-            let r = fit.shape_q / (v_star * 41.5 * 41.5 / (c * c)).powi(2);
-            let f = pair_vertex(tones, c, r).unwrap();
-            assert!((f - peak_hz(fn_hz, zeta)).abs() < 1e-9, "c {c}: {f}");
-        }
-    }
-
-    #[test]
-    fn pair_vertex_of_a_balanced_pair_is_its_middle_and_bad_input_gives_none() {
-        let tones = [(40.0, 1.0), (44.0, 1.0)];
-        let f = pair_vertex(tones, 42.0, 50.0).unwrap();
-        let middle = 42.0 * (0.5 * ((40.0f64 / 42.0).powi(2) + (44.0f64 / 42.0).powi(2))).sqrt();
-        assert!((f - middle).abs() < 1e-12, "{f} vs {middle}");
-        assert_eq!(
-            pair_vertex([(40.0, f64::NAN), (44.0, 1.0)], 42.0, 50.0),
-            None
-        );
-        assert!(fit_peak(&[(40.0, 1.0); 4], 42.0).is_none());
+        points.rotate_left(2);
+        points[2..].copy_from_slice(&pair);
     }
 }

@@ -66,6 +66,18 @@ impl Weighting {
         (ideal / actual).powi(self.n as i32)
     }
 
+    /// ideal / actual at `f_hz` as a complex ratio (what multiplies a measured response to
+    /// give the ideally weighted one); |·|² is [`Self::power_correction`].
+    pub fn correction(&self, f_hz: f64) -> nalgebra::Complex<f64> {
+        use nalgebra::Complex;
+        let w = core::f64::consts::TAU * f_hz * self.period_s;
+        let p = 1.0 - self.k;
+        let z_inv = Complex::from_polar(1.0, -w);
+        let actual = Complex::new(self.gain * self.k, 0.0) / (Complex::new(1.0, 0.0) - z_inv * p);
+        let ideal = Complex::new(0.0, -WEIGHT_REF_HZ / f_hz);
+        (ideal / actual).powi(self.n as i32)
+    }
+
     #[inline]
     pub(crate) fn apply(&mut self, x: f64) -> f64 {
         let mut v = x;
