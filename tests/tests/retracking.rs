@@ -47,9 +47,9 @@ impl Trace {
     fn settled(&self, series: &[f64], from_s: f64, tol_hz: f64) -> Option<f64> {
         let start = self.t.iter().position(|t| *t >= from_s)?;
         let last_bad = (start..self.t.len()).rev().find(|&i| {
-                let err = (series[i] - self.truth[i]).abs();
-                err.is_nan() || err > tol_hz
-            }));
+            let err = (series[i] - self.truth[i]).abs();
+            err.is_nan() || err > tol_hz
+        });
         match last_bad {
             None => Some(self.t[start]),
             Some(i) if i + 1 < self.t.len() => Some(self.t[i + 1]),
