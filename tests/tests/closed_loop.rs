@@ -55,9 +55,9 @@ fn eq35_estimates_settle_within_half_a_hertz_in_one_second() {
 #[test]
 fn hydraulic_estimate_settles_within_half_a_hertz() {
     // The hydraulic model's one resonance (the 84.1 Hz velocity-response peak), started at
-    // 80 Hz. Measured: within 0.5 Hz from 0.75 s with the gentle loop (the issue asked
-    // 1 s), from 1.10 s inside the bandwidth tuning's loop, which the notch must first make
-    // stable (its tones then see the loop's own resonance move).
+    // 80 Hz. Measured: within 0.5 Hz from 0.90 s with the gentle loop (the issue asked
+    // 1 s; 0.75 s before the sliding lock-in), from 1.05 s inside the bandwidth tuning's
+    // loop, which the notch must first make stable.
     for (preset, bound_s) in [("hydraulic-gentle", 1.0), ("hydraulic", 1.5)] {
         let (h, truth) = estimate_history(preset, 4.0);
         assert_eq!(truth.len(), 1, "{truth:?}");
@@ -226,10 +226,10 @@ fn drift_worst_error_hz(ramp_at_s: f64) -> f64 {
 
 #[test]
 fn drifting_resonance_39_to_45_hz_is_tracked_within_1_hz() {
-    // The estimate moves in steps one settle-and-measure block (0.55 s) behind the
-    // 0.6 Hz/s ramp, so the worst error depends on where the ramp starts against the block
-    // clock: the issue's case (ramp from 2 s) must hold 1 Hz, and 13 start phases over one
-    // block and more 1.1 Hz (measured: up to 1.006 Hz).
+    // The window slides every 31 ms, but each move of the tones holds the estimate for a
+    // settle and a window (0.4 s), so the worst error depends on where the ramp starts: the
+    // issue's case (ramp from 2 s) must hold 1 Hz, and 13 start phases 1.1 Hz (measured:
+    // 0.54 Hz, up to 0.57 Hz; 0.82 / 1.006 Hz with the blocks of before).
     let issue_case = drift_worst_error_hz(2.0);
     let phases: Vec<f64> = (0..13)
         .map(|k| drift_worst_error_hz(1.8 + 0.1 * k as f64))
