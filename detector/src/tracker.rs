@@ -464,10 +464,9 @@ impl Tracker {
         let calibrated = self.bias_hz.is_finite();
         let estimate = match (pair, tones) {
             // The mode through the window's complex response, less its calibrated bias.
-            (Some(p), t) if calibrated => {
-                if let Some(t) = t {
-                    self.update_shape(fresh, t);
-                }
+            (Some(p), _) if calibrated => {
+                // The powers' shape stays current for the fallback.
+                self.update_shape(fresh);
                 p - self.bias_hz
             }
             // Before the first calibration, and where the lock-in fails: eq 30's powers,
@@ -608,7 +607,7 @@ impl Tracker {
         let c = self.centre_hz;
         let (pl, pu) = (tones[0].1, tones[1].1);
         let shift = c + 0.5 * self.spacing_hz * (pu - pl) / (pu + pl);
-        let fitted = self.update_shape(fresh, tones);
+        let fitted = self.update_shape(fresh);
         let near = |f: &f64| (f - c).abs() <= 2.0 * self.spacing_hz;
         let v_prev = (self.estimate_hz / c).powi(2);
         let from_pair = self
@@ -626,7 +625,7 @@ impl Tracker {
     /// only (a sliding one repeats most of the last), and once per tone position (the older
     /// pair is from before the last move; while the tones stay it only grows staler, and a
     /// resonance that stepped would skew the shape).
-    fn update_shape(&mut self, fresh: bool, _tones: [(f64, f64); 2]) -> Option<PeakFit> {
+    fn update_shape(&mut self, fresh: bool) -> Option<PeakFit> {
         let fitted = (fresh && self.fit_due && self.point_count == 4)
             .then(|| fit_peak(&self.points, self.centre_hz))
             .flatten();
