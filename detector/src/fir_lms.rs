@@ -134,10 +134,8 @@ impl BlockLambda {
 
     /// λ* of the block so far, and a new block starts (the signal history is kept).
     pub fn take(&mut self) -> Option<f64> {
-        let l = (self.sxx > 0.0).then(|| self.sxy / (2.0 * self.sxx));
-        self.sxx = 0.0;
-        self.sxy = 0.0;
-        l.filter(|v| v.is_finite())
+        let (sxx, sxy) = self.take_sums();
+        lambda_of_sums(sxx, sxy)
     }
 }
 

@@ -109,7 +109,7 @@ struct HopSums {
     uu: f64,
     rr: f64,
     lambda_sum: f64,
-    n: u64,
+    /// The lock-in's sums, which also count the samples.
     lock: LockInSums,
 }
 
@@ -123,7 +123,6 @@ impl HopSums {
         self.uu += o.uu;
         self.rr += o.rr;
         self.lambda_sum += o.lambda_sum;
-        self.n += o.n;
         self.lock.add(&o.lock);
     }
 }
@@ -250,11 +249,6 @@ impl Tracker {
         self.estimate_hz
     }
 
-    /// Spacing of the two tones, Hz.
-    pub fn spacing_hz(&self) -> f64 {
-        self.spacing_hz
-    }
-
     /// Centre of the two tones, Hz.
     pub fn centre_hz(&self) -> f64 {
         self.centre_hz
@@ -366,7 +360,6 @@ impl Tracker {
         }
         h.yy += x * x;
         h.rr += r * r;
-        h.n += 1;
         let len = if self.blocks == 0 {
             self.priming_len
         } else {
@@ -413,7 +406,7 @@ impl Tracker {
         let Some((w, fresh)) = self.close_hop() else {
             return false;
         };
-        let n = w.n.max(1) as f64;
+        let n = w.lock.n.max(1) as f64;
         let block_lambda = lambda_of_sums(w.y_sxx, w.y_sxy);
         let drive_lambda = lambda_of_sums(w.u_sxx, w.u_sxy).unwrap_or(f64::NAN);
         let drive_ms = w.uu / n;
