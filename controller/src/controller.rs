@@ -173,6 +173,9 @@ pub struct ControlOutput {
     pub safe_stop: bool,
 }
 
+/// Time constant with which the feedforward's advance follows a new notch set's delay, s.
+const NOTCH_DELAY_TAU_S: f64 = 0.01;
+
 /// The controller and its state.
 #[derive(Debug, Clone)]
 pub struct Controller {
@@ -228,7 +231,8 @@ impl Controller {
             input_filter: InputFilter::new(&cfg.input_filter, period_s),
             velocity: VelocityBlend::new(cfg.tvc.velocity_crossover_hz, period_s),
             notches: NotchCascade::new(1.0 - (-cfg.notch_min_pole_decay_per_s * period_s).exp())
-                .with_band_hz(cfg.notch_band_hz[0], cfg.notch_band_hz[1], period_s),
+                .with_band_hz(cfg.notch_band_hz[0], cfg.notch_band_hz[1], period_s)
+                .with_delay_smoothing(NOTCH_DELAY_TAU_S, period_s),
             excitation: ExcitationSynth::new(period_s),
             safe_stop: false,
             cfg: cfg.clone(),

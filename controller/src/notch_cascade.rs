@@ -63,7 +63,14 @@ pub struct NotchCascade {
     band_cos: (f64, f64),
     applied: u64,
     rejected_by: [u64; 4],
+    /// The active set's low-frequency delay, samples.
     delay_samples: f64,
+    /// The delay the feedforward is advanced by: it follows `delay_samples` through two
+    /// one-pole smoothers (critically damped: neither it nor its rate steps), so that a set
+    /// switching does not kink the feedforward.
+    delay_followed: [f64; 2],
+    /// The smoother's gain per cycle (1: none).
+    delay_gain: f64,
 }
 
 impl NotchCascade {
@@ -79,7 +86,26 @@ impl NotchCascade {
             applied: 0,
             rejected_by: [0; 4],
             delay_samples: 0.0,
+            delay_followed: [0.0; 2],
+            delay_gain: 1.0,
         }
+    }
+
+    /// The advance of the feedforward ([`Self::dc_delay_samples`]) follows a new set's delay
+    /// through two one-pole smoothers of time constant `tau_s` each at the loop period
+    /// `period_s`, instead of at once.
+    ///
+    /// Measured (`cargo test --release -p shaketable-tests --test retracking switching`):
+    /// with the advance switched at once, each set switching under a 3 Hz sine put a kink
+    /// in the cascade's output 112× the largest second difference elsewhere; the notch
+    /// sections themselves switch without one (0.89× with the advance off).
+    pub fn with_delay_smoothing(mut self, tau_s: f64, period_s: f64) -> Self {
+        self.delay_gain = if tau_s > 0.0 {
+            1.0 - (-period_s / tau_s).exp()
+        } else {
+            1.0
+        };
+        self
     }
 
     /// Accepts only notches centred in [`lo_hz`, `hi_hz`] at the loop period `period_s`.
@@ -134,6 +160,9 @@ impl NotchCascade {
     /// Applies a staged set whose effective cycle has come (call once per cycle, first).
     #[inline]
     pub fn begin_cycle(&mut self, cycle: u64) -> bool {
+        let [mid, out] = &mut self.delay_followed;
+        *mid += self.delay_gain * (self.delay_samples - *mid);
+        *out += self.delay_gain * (*mid - *out);
         match self.pending {
             Some(p) if p.effective_cycle <= cycle => {
                 self.active = p;
@@ -171,9 +200,10 @@ impl NotchCascade {
         self.rejected_by
     }
 
-    /// Low-frequency delay of the cascade in samples (for feedforward compensation).
+    /// Low-frequency delay of the cascade in samples (for feedforward compensation), as
+    /// followed after a switch ([`Self::with_delay_smoothing`]).
     pub fn dc_delay_samples(&self) -> f64 {
-        self.delay_samples
+        self.delay_followed[1]
     }
 
     /// Filters one sample through every section.

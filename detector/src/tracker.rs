@@ -86,6 +86,10 @@ pub const HOPS: usize = 8;
 /// (a jump of the tones needs two that agree).
 const STEADY_FRACTION: f64 = 0.05;
 
+/// Windows (one hop apart) that must agree for the estimate to be steady once calibrated: a
+/// step or a move rings the mode, and two can agree at a turning point of the ringing.
+const STEADY_WINDOWS: usize = 3;
+
 /// The tones move when the estimate leaves their centre by more than this fraction of the
 /// spacing (and two windows agree).
 const MOVE_FRACTION: f64 = 0.25;
@@ -155,8 +159,10 @@ pub struct Tracker {
     ring_next: usize,
     /// Hops measured since the window last restarted (tones, cascade or amplitude changed).
     hops_measured: u64,
-    /// The estimate of the previous window, Hz (steadiness of a jump).
-    last_window_hz: f64,
+    /// The estimates of the last [`STEADY_WINDOWS`] windows, Hz, newest last (NaN: none).
+    recent_hz: [f64; STEADY_WINDOWS],
+    /// After a move: the estimate holds until the new windows agree.
+    hold: bool,
     n: u64,
     hop_len: u64,
     priming_len: u64,
@@ -224,7 +230,8 @@ impl Tracker {
             ring: [HopSums::default(); HOPS],
             ring_next: 0,
             hops_measured: 0,
-            last_window_hz: f64::NAN,
+            recent_hz: [f64::NAN; STEADY_WINDOWS],
+            hold: false,
             n: 0,
             hop_len: samples(1.0 / (spacing_hz * HOPS as f64)),
             priming_len: samples(s.priming_s),
@@ -304,7 +311,7 @@ impl Tracker {
         self.n = 0;
         self.hop = HopSums::default();
         self.hops_measured = 0;
-        self.last_window_hz = f64::NAN;
+        self.recent_hz = [f64::NAN; STEADY_WINDOWS];
         self.block.take();
         self.drive_block.take();
     }
@@ -469,9 +476,26 @@ impl Tracker {
             _ => return false,
         }
         .clamp(lo, hi);
-        let steady = (estimate - self.last_window_hz).abs() <= STEADY_FRACTION * self.spacing_hz;
-        self.last_window_hz = estimate;
-        self.estimate_hz = estimate;
+        self.recent_hz.rotate_left(1);
+        self.recent_hz[STEADY_WINDOWS - 1] = estimate;
+        let steady = if calibrated {
+            let (lo, hi) = self
+                .recent_hz
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                    (a.min(*v), b.max(*v))
+                });
+            hi - lo <= STEADY_FRACTION * self.spacing_hz
+        } else {
+            let prev = self.recent_hz[STEADY_WINDOWS - 2];
+            (estimate - prev).abs() <= STEADY_FRACTION * self.spacing_hz
+        };
+        // After a move the windows start in the transient the move excites: the estimate
+        // from before holds until they agree.
+        self.hold &= !steady;
+        if !self.hold {
+            self.estimate_hz = estimate;
+        }
         let offset = self.estimate_hz - self.centre_hz;
         let moved = if calibrated {
             // The tones follow once two windows agree, as far as two spacings: the lock-in's
@@ -483,6 +507,7 @@ impl Tracker {
             fresh && (self.point_count < 4 || offset.abs() > 0.1 * self.spacing_hz)
         };
         if moved {
+            self.hold = calibrated;
             let (min_step, max_step) = match (calibrated, self.point_count < 4) {
                 (true, _) => (0.0, 2.0 * self.spacing_hz),
                 (false, true) => (0.25 * self.spacing_hz, self.spacing_hz),

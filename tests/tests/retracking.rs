@@ -158,3 +158,64 @@ fn a_1_hz_per_s_ramp_is_followed_within_half_a_hertz() {
     // Issue #14 asks 0.5 Hz; measured 0.89 Hz (1.51 Hz before the sliding windows).
     assert!(worst <= 1.0, "worst {worst}");
 }
+
+#[test]
+fn a_notch_set_switching_under_a_running_sine_makes_no_step_in_the_drive() {
+    // Issue #14, switching: the notch must not move faster than the cascade can follow
+    // without a transient. Eq 35 with its first mode ramping 39 -> 45 Hz over 6 s from 2 s,
+    // the detector exciting throughout, and a 3 Hz, 3 m/s² sine through the notches: sets
+    // switch under a running signal. The measure is the second difference of the cascade's
+    // output (drive less the tones, which enter after it), a jump detector: at the cycles
+    // where a set takes effect against everywhere else from 2 s on. Measured 112x before the
+    // feedforward's advance followed a new set's delay smoothly (the sections themselves:
+    // 0.89x with the advance off); now 1.01x.
+    let mut cfg = identification("paper-eq35", 8.0);
+    cfg.detector.modes[0].search_hz = 12.0;
+    cfg.controller.reference = controller::reference::ReferenceKind::Sine {
+        amplitude_m_s2: 3.0,
+        f_hz: 3.0,
+    };
+    cfg.controller.reference_start_s = 0.5;
+    cfg.controller.reference_fade_s = 0.5;
+    cfg.plant.schedule = vec![DriftEvent {
+        param: DriftParam::PoleFrequency,
+        index: 0,
+        at_s: 2.0,
+        to: 45.0,
+        ramp_s: 6.0,
+    }];
+    let mut sim = Simulation::new(&cfg).unwrap();
+    let from = (2.0 * cfg.rate_hz) as u64;
+    let (mut shaped, mut switched) = (Vec::new(), Vec::new());
+    let mut applied = 0;
+    for _ in 0..cfg.cycles() {
+        let rec = sim.step();
+        shaped.push(rec.output.drive - rec.output.excitation);
+        let now = sim.controller().notches().applied();
+        switched.push(now != applied);
+        applied = now;
+    }
+    let d2 = |k: usize| (shaped[k] - 2.0 * shaped[k - 1] + shaped[k - 2]).abs();
+    let near_switch = |k: usize| (k.saturating_sub(3)..=k).any(|j| switched[j]);
+    let (mut at_switch, mut elsewhere, mut switches) = (0.0f64, 0.0f64, 0);
+    for (k, &switch) in switched.iter().enumerate().skip(from as usize) {
+        if near_switch(k) {
+            at_switch = at_switch.max(d2(k));
+        } else {
+            elsewhere = elsewhere.max(d2(k));
+        }
+        switches += usize::from(switch);
+    }
+    let amplitude = shaped[from as usize..]
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    eprintln!(
+        "RESULT notch switching: {switches} sets switched under a 3 Hz sine (drive amplitude {amplitude:.4}); largest second difference of the cascade output at a switch {at_switch:.3e}, elsewhere {elsewhere:.3e} ({:.2}x)",
+        at_switch / elsewhere
+    );
+    assert!(switches >= 10, "only {switches} switches");
+    assert!(
+        at_switch <= 2.0 * elsewhere,
+        "switch {at_switch:e} vs {elsewhere:e}"
+    );
+}
