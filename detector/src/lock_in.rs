@@ -42,6 +42,15 @@ impl LockInSums {
     }
 }
 
+/// Σ_{k=0}^{n−1} qᵏ for any complex q, in closed form.
+fn power_sum(q: Complex<f64>, n: u64) -> Complex<f64> {
+    let one = Complex::new(1.0, 0.0);
+    if (q - one).norm() < 1e-12 {
+        return Complex::new(n as f64, 0.0);
+    }
+    (one - q.powu(n as u32)) / (one - q)
+}
+
 /// Σ_{k=0}^{n−1} e^{jθk}, in closed form.
 fn geometric(theta: f64, n: u64) -> Complex<f64> {
     let half = 0.5 * theta;
@@ -100,6 +109,69 @@ impl LockIn {
         };
         let cy = lu.solve(&rhs(&w.y))?;
         let cu = lu.solve(&rhs(&w.u))?;
+        let h = [cy[0] / cu[0], cy[1] / cu[1]];
+        h.iter()
+            .all(|h| h.re.is_finite() && h.im.is_finite())
+            .then_some(h)
+    }
+
+    /// H(jωᵢ) at the two tones from the window's hops (oldest first), with a decaying
+    /// component z₃ = e^{(−σ + jω_d)T} in the model besides the tones: the free ring of a mode
+    /// that just stepped (or was disturbed), which leaks into the tones' sums.
+    ///
+    /// Each hop's sums at the tones are linear in the components' amplitudes (c₀, c₁, c₃ and
+    /// conjugates) through geometric sums in closed form, so the per-hop sums of the window
+    /// give 4 equations per hop for 6 unknowns; their least-squares solution is exact for
+    /// two pure tones plus one damped sinusoid of known z₃.
+    pub fn response_with_decay(
+        &self,
+        hops: &[LockInSums],
+        z3: Complex<f64>,
+    ) -> Option<[Complex<f64>; 2]> {
+        use nalgebra::{SMatrix, SVector};
+        let z = [
+            Complex::from_polar(1.0, self.step_rad[0]),
+            Complex::from_polar(1.0, self.step_rad[1]),
+            z3,
+        ];
+        let mut ata = SMatrix::<Complex<f64>, 6, 6>::zeros();
+        let (mut aty, mut atu) = (
+            SVector::<Complex<f64>, 6>::zeros(),
+            SVector::<Complex<f64>, 6>::zeros(),
+        );
+        let mut offset = 0u64;
+        for h in hops {
+            if h.n == 0 {
+                return None;
+            }
+            for i in 0..2 {
+                let rot = Complex::from_polar(1.0, -self.step_rad[i]);
+                // Row for Yᵢ/startᵢ: ½ Σₘ cₘ zₘ^o S(zₘ rot) + c̄ₘ z̄ₘ^o S(z̄ₘ rot).
+                let mut row = SVector::<Complex<f64>, 6>::zeros();
+                for (m, zm) in z.iter().enumerate() {
+                    row[m] = 0.5 * zm.powu(offset as u32) * power_sum(zm * rot, h.n);
+                    let zc = zm.conj();
+                    row[m + 3] = 0.5 * zc.powu(offset as u32) * power_sum(zc * rot, h.n);
+                }
+                // The conjugate row, for (c̄, c): the same unknowns in swapped halves.
+                let mut conj_row = SVector::<Complex<f64>, 6>::zeros();
+                for m in 0..3 {
+                    conj_row[m] = row[m + 3].conj();
+                    conj_row[m + 3] = row[m].conj();
+                }
+                let (yb, ub) = (h.y[i] / h.start[i], h.u[i] / h.start[i]);
+                for (r, yv, uv) in [(row, yb, ub), (conj_row, yb.conj(), ub.conj())] {
+                    let rc = r.conjugate();
+                    ata += rc * r.transpose();
+                    aty += rc * yv;
+                    atu += rc * uv;
+                }
+            }
+            offset += h.n;
+        }
+        let lu = ata.lu();
+        let cy = lu.solve(&aty)?;
+        let cu = lu.solve(&atu)?;
         let h = [cy[0] / cu[0], cy[1] / cu[1]];
         h.iter()
             .all(|h| h.re.is_finite() && h.im.is_finite())
@@ -319,5 +391,57 @@ mod tests {
         let pts = [37.0, 41.0, 38.0, 42.0].map(|f| (f, one(f)));
         let peak = 39.0 * (1.0f64 - 2.0 * 0.035 * 0.035).sqrt();
         assert!((fit_quadratic(&pts, (30.0, 50.0)).unwrap() - peak).abs() < 0.01);
+    }
+
+    #[test]
+    fn a_decaying_ring_beside_the_tones_is_separated_when_its_pole_is_known() {
+        // The free ring of a mode that stepped to 36 Hz (ζ 0.035), 3x the tones at first.
+        let period = 1e-4;
+        let f = [37.0, 41.0];
+        let (fd, sigma) = (
+            36.0 * (1.0f64 - 0.035 * 0.035).sqrt(),
+            0.035 * core::f64::consts::TAU * 36.0,
+        );
+        let z3 = Complex::from_polar(
+            (-sigma * period).exp(),
+            core::f64::consts::TAU * fd * period,
+        );
+        let li0 = LockIn::new(f, period);
+        let mut li = li0;
+        let tone = |k: u64, a: f64, f: f64, ph: f64| {
+            a * (core::f64::consts::TAU * f * k as f64 * period + ph).cos()
+        };
+        let ring = |k: u64| {
+            6.0 * (-sigma * k as f64 * period).exp()
+                * (core::f64::consts::TAU * fd * k as f64 * period + 0.4).cos()
+        };
+        let mut hops = [LockInSums::default(); 8];
+        let mut w = LockInSums::default();
+        for (j, h) in hops.iter_mut().enumerate() {
+            for k in (j as u64 * 312)..((j as u64 + 1) * 312) {
+                let y = tone(k, 2.0, f[0], 0.3) + tone(k, 5.0, f[1], -1.0) + ring(k);
+                let u = tone(k, 0.5, f[0], -0.4) + tone(k, 0.1, f[1], 2.0);
+                li.push(y, u, h);
+            }
+            w.add(h);
+        }
+        let expect = [
+            Complex::from_polar(4.0, 0.7),
+            Complex::from_polar(50.0, -3.0),
+        ];
+        let plain = li0.response(&w).unwrap();
+        let with = li0.response_with_decay(&hops, z3).unwrap();
+        for i in 0..2 {
+            assert!(
+                (plain[i] - expect[i]).norm() > 0.05 * expect[i].norm(),
+                "{i}: {}",
+                plain[i]
+            );
+            assert!(
+                (with[i] - expect[i]).norm() < 1e-6 * expect[i].norm(),
+                "{i}: {}",
+                with[i]
+            );
+        }
     }
 }

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::design::{bandpass, notch_eq34};
 use crate::fir_lms::{BlockLambda, FirLms, hz_to_lambda, lambda_of_sums};
-use crate::lock_in::{LockIn, LockInSums, fit_mode, fit_quadratic};
+use crate::lock_in::{LockIn, LockInSums, ModeFit, fit_mode, fit_quadratic};
 use crate::peak_fit::{PeakFit, fit_peak, pair_vertex};
 use nalgebra::Complex;
 
@@ -98,6 +98,16 @@ const MOVE_FRACTION: f64 = 0.25;
 /// newest pair's.
 const CONSISTENT_FRACTION: f64 = 0.15;
 
+/// The free ring is modelled while the two-point fit is this fraction of the spacing away
+/// from the estimate (a change under way), or after a restart.
+const CHANGE_FRACTION: f64 = 0.1;
+
+/// The free ring is modelled for modes damped at most this much.
+const DECAY_MAX_ZETA: f64 = 0.08;
+
+/// Passes of the fit with the mode's free ring in the model, once warm.
+const DECAY_PASSES: usize = 2;
+
 /// Moves from cold at which the bias calibration is tried.
 const CALIBRATION_ATTEMPTS: u8 = 2;
 
@@ -161,8 +171,10 @@ pub struct Tracker {
     hops_measured: u64,
     /// The estimates of the last [`STEADY_WINDOWS`] windows, Hz, newest last (NaN: none).
     recent_hz: [f64; STEADY_WINDOWS],
-    /// After a move: the estimate holds until the new windows agree.
+    /// After a restart: the estimate holds until the new windows agree.
     hold: bool,
+    /// Windows evaluated since the last restart.
+    held_windows: u64,
     n: u64,
     hop_len: u64,
     priming_len: u64,
@@ -232,6 +244,7 @@ impl Tracker {
             hops_measured: 0,
             recent_hz: [f64::NAN; STEADY_WINDOWS],
             hold: false,
+            held_windows: 0,
             n: 0,
             hop_len: samples(1.0 / (spacing_hz * HOPS as f64)),
             priming_len: samples(s.priming_s),
@@ -308,6 +321,10 @@ impl Tracker {
     }
 
     fn restart_block(&mut self) {
+        // Warm, a restarted window starts in a transient (the tones, the cascade or the
+        // amplitude changed): the estimate holds until the new windows agree.
+        self.hold = self.bias_hz.is_finite();
+        self.held_windows = 0;
         self.n = 0;
         self.hop = HopSums::default();
         self.hops_measured = 0;
@@ -452,8 +469,30 @@ impl Tracker {
         let hi = self.mode.expected_hz + self.mode.search_hz;
         let near =
             |f: &f64| (lo..=hi).contains(f) && (f - self.centre_hz).abs() <= 3.0 * self.spacing_hz;
-        let response = self.tone_response(&w, s);
-        let pair = response.and_then(fit_mode).map(|m| m.peak_hz).filter(near);
+        let mut response = self.tone_response(&w, s);
+        let mut mode = response.and_then(fit_mode);
+        let changing = mode.is_some_and(|m| {
+            self.hold || (m.peak_hz - self.estimate_hz).abs() > CHANGE_FRACTION * self.spacing_hz
+        });
+        if self.bias_hz.is_finite() && changing {
+            // Warm, and the mode moved or the window restarted: the ring a step (or a move)
+            // leaves at the mode leaks into the tones' sums; take it out with the mode as
+            // last fitted, twice. (In a steady state there is no ring, and in a noisy loop
+            // its model only adds noise.)
+            for _ in 0..DECAY_PASSES {
+                // Only a lightly damped mode rings long enough to matter; a broad one's ring
+                // overlaps the tones and its model only adds noise.
+                let Some(m) = mode.filter(|m| m.zeta <= DECAY_MAX_ZETA) else {
+                    break;
+                };
+                let refined = self.tone_response_with_decay(&m, s);
+                let Some(refit) = refined.and_then(fit_mode) else {
+                    break;
+                };
+                (response, mode) = (refined, Some(refit));
+            }
+        }
+        let pair = mode.map(|m| m.peak_hz).filter(near);
         if let Some(h) = response {
             add_pair(&mut self.cpoints, &mut self.cpoint_count, h);
         }
@@ -485,14 +524,20 @@ impl Tracker {
                 .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
                     (a.min(*v), b.max(*v))
                 });
-            hi - lo <= STEADY_FRACTION * self.spacing_hz
+            self.recent_hz.iter().all(|v| v.is_finite())
+                && hi - lo <= STEADY_FRACTION * self.spacing_hz
         } else {
             let prev = self.recent_hz[STEADY_WINDOWS - 2];
             (estimate - prev).abs() <= STEADY_FRACTION * self.spacing_hz
         };
-        // After a move the windows start in the transient the move excites: the estimate
-        // from before holds until they agree.
-        self.hold &= !steady;
+        // After a restart the windows start in the transient it excites: the estimate from
+        // before holds until they agree, or for one window's worth of hops at most (a broad
+        // mode in a loop may not settle to the tolerance).
+        self.held_windows += 1;
+        self.hold &= !steady && self.held_windows <= HOPS as u64;
+        // The tones move on two windows that agree (a move restarts the windows anyway).
+        let prev = self.recent_hz[STEADY_WINDOWS - 2];
+        let steady = (estimate - prev).abs() <= STEADY_FRACTION * self.spacing_hz;
         if !self.hold {
             self.estimate_hz = estimate;
         }
@@ -507,7 +552,6 @@ impl Tracker {
             fresh && (self.point_count < 4 || offset.abs() > 0.1 * self.spacing_hz)
         };
         if moved {
-            self.hold = calibrated;
             let (min_step, max_step) = match (calibrated, self.point_count < 4) {
                 (true, _) => (0.0, 2.0 * self.spacing_hz),
                 (false, true) => (0.25 * self.spacing_hz, self.spacing_hz),
@@ -563,6 +607,32 @@ impl Tracker {
                 self.bias_hz = bias;
             }
         }
+    }
+
+    /// [`Self::tone_response`] with the free ring of `mode` in the model
+    /// ([`LockIn::response_with_decay`]).
+    fn tone_response_with_decay(
+        &self,
+        mode: &ModeFit,
+        s: &TrackerSettings,
+    ) -> Option<[(f64, Complex<f64>); 2]> {
+        let mut hops = [LockInSums::default(); HOPS];
+        for (k, h) in hops.iter_mut().enumerate() {
+            *h = self.ring[(self.ring_next + k) % HOPS].lock;
+        }
+        let wn = core::f64::consts::TAU * mode.natural_hz;
+        let zeta = mode.zeta.min(0.99);
+        let z3 = Complex::from_polar(
+            (-zeta * wn * s.period_s).exp(),
+            wn * (1.0 - zeta * zeta).sqrt() * s.period_s,
+        );
+        let h = self.lock_in.response_with_decay(&hops, z3)?;
+        let delta = 0.5 * self.spacing_hz;
+        let f = [self.centre_hz - delta, self.centre_hz + delta];
+        Some([
+            (f[0], h[0] * s.weighting.correction(f[0])),
+            (f[1], h[1] * s.weighting.correction(f[1])),
+        ])
     }
 
     /// The plant's complex response at the two tones over the window, the input

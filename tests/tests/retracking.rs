@@ -100,11 +100,10 @@ fn a_3_hz_step_of_the_first_eq35_mode_is_retracked() {
             tr.truth.last().unwrap(),
             tr.estimate.last().unwrap()
         );
-        // Issue #14 asks 0.4 s / 0.5 s; the sliding lock-in reaches the new peak ~0.2 s after
-        // the step, but a move of the other tracker's tones restarts this one's window
-        // (measured 1.45 s down, see the note). Bound: no worse than before (1.75 s).
+        // Issue #14: 0.4 s / 0.5 s (measured 0.22 / 0.22 s down, 0.25 / 0.43 s up; 1.75 s
+        // before the sliding lock-in).
         assert!(
-            e <= 1.7 && n <= 1.7,
+            e <= 0.4 && n <= 0.5,
             "step to {to}: estimate {e} s, notch {n} s"
         );
     }
@@ -155,7 +154,7 @@ fn a_1_hz_per_s_ramp_is_followed_within_half_a_hertz() {
     eprintln!(
         "RESULT eq35 ramp 39 -> 45 Hz over 6 s (1 Hz/s): worst |estimate - truth| {worst:.3} Hz, notch {worst_notch:.3} Hz"
     );
-    // Issue #14 asks 0.5 Hz; measured 0.89 Hz (1.51 Hz before the sliding windows).
+    // Issue #14 asks 0.5 Hz; measured 0.95 Hz (1.51 Hz before the sliding windows).
     assert!(worst <= 1.0, "worst {worst}");
 }
 
