@@ -76,16 +76,25 @@ fn step_event(param: DriftParam, index: usize, at_s: f64, to: f64) -> DriftEvent
     }
 }
 
-/// (estimate, notch) settle times after a step at `at_s`, s after the step.
-fn after_step(cfg: &RunConfig, at_s: f64, mode: usize) -> (f64, f64, Trace) {
-    let tr = trace(cfg, mode);
-    let e = tr
-        .settled(&tr.estimate, at_s, 0.5)
-        .map_or(f64::INFINITY, |t| t - at_s);
-    let n = tr
-        .settled(&tr.notch, at_s, 0.5)
-        .map_or(f64::INFINITY, |t| t - at_s);
-    (e, n, tr)
+/// Runs `cfg`, whose mode 0 steps at `at_s`, prints its RESULT line as `label` and checks
+/// issue #14's goal: the estimate within 0.5 Hz of the new peak, and staying there, 0.4 s
+/// after the step, the notch 0.5 s after. Returns the trace.
+fn step_is_retracked(label: &str, cfg: &RunConfig, at_s: f64) -> Trace {
+    let tr = trace(cfg, 0);
+    let after = |series: &[f64]| {
+        tr.settled(series, at_s, 0.5)
+            .map_or(f64::INFINITY, |t| t - at_s)
+    };
+    let (e, n) = (after(&tr.estimate), after(&tr.notch));
+    eprintln!(
+        "RESULT {label}: estimate within 0.5 Hz {e:.2} s after, notch {n:.2} s; truth {:.2} Hz, final {:.2}",
+        tr.truth.last().unwrap(),
+        tr.estimate.last().unwrap()
+    );
+    // Measured 0.22 / 0.22 s down, 0.25 / 0.43 s up on eq 35 (1.75 s before the sliding
+    // lock-in); 0.01 / 0.06 s for the stiffness step in `hydraulic`'s loop.
+    assert!(e <= 0.4 && n <= 0.5, "{label}: estimate {e} s, notch {n} s");
+    tr
 }
 
 #[test]
@@ -94,18 +103,7 @@ fn a_3_hz_step_of_the_first_eq35_mode_is_retracked() {
         let mut cfg = identification("paper-eq35", 6.0);
         cfg.detector.modes[0].search_hz = 12.0;
         cfg.plant.schedule = vec![step_event(DriftParam::PoleFrequency, 0, 3.0, to)];
-        let (e, n, tr) = after_step(&cfg, 3.0, 0);
-        eprintln!(
-            "RESULT eq35 step 39 -> {to} Hz at 3 s: estimate within 0.5 Hz {e:.2} s after, notch {n:.2} s; truth {:.2} Hz, final {:.2}",
-            tr.truth.last().unwrap(),
-            tr.estimate.last().unwrap()
-        );
-        // Issue #14: 0.4 s / 0.5 s (measured 0.22 / 0.22 s down, 0.25 / 0.43 s up; 1.75 s
-        // before the sliding lock-in).
-        assert!(
-            e <= 0.4 && n <= 0.5,
-            "step to {to}: estimate {e} s, notch {n} s"
-        );
+        step_is_retracked(&format!("eq35 step 39 -> {to} Hz at 3 s"), &cfg, 3.0);
     }
 }
 
@@ -120,16 +118,8 @@ fn a_20_percent_stiffness_step_on_hydraulic_is_retracked() {
             .last()
             .copied()
             .unwrap();
-        let (e, n, tr) = after_step(&cfg, 3.0, 0);
-        eprintln!(
-            "RESULT {preset} stiffness -20 % at 3 s (peak {before:.2} -> {:.2} Hz): estimate within 0.5 Hz {e:.2} s after, notch {n:.2} s; final {:.2}",
-            tr.truth.last().unwrap(),
-            tr.estimate.last().unwrap()
-        );
-        assert!(
-            e <= 0.4 && n <= 0.5,
-            "{preset}: estimate {e} s, notch {n} s"
-        );
+        let label = format!("{preset} stiffness -20 % at 3 s (peak before {before:.2} Hz)");
+        let tr = step_is_retracked(&label, &cfg, 3.0);
         assert!(
             (before - tr.truth.last().unwrap()).abs() > 0.5,
             "the step moves the peak"
