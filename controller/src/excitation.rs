@@ -1,6 +1,12 @@
 //! Synthesis of the detector's excitation, eq 23: x_exc(k) = Σ aᵢ cos(ωᵢ T k + θᵢ), by
 //! phase-continuous recursive oscillators (a rotation per sample, renormalised), so a new
 //! plan changes frequencies and amplitudes without a jump.
+//!
+//! The bank follows the cycle index, not the number of calls: a cycle the controller skips
+//! (it was late and took the newest sensor sample) advances the oscillators all the same.
+//! Without that every skip slipped each tone's phase by ωT (12° at 66 Hz and 2 kHz), and the
+//! detector, which measures the tones' response through a lightly damped mode, read the
+//! transients as a moving resonance (2 Hz off in a loaded realtime run).
 
 use protocol::{ExcitationPlan, MAX_EXCITATION};
 
@@ -15,6 +21,8 @@ pub struct ExcitationSynth {
     c: [f64; MAX_EXCITATION],
     s: [f64; MAX_EXCITATION],
     pending: Option<ExcitationPlan>,
+    /// The cycle the oscillators' phase belongs to (the next one expected).
+    next_cycle: u64,
 }
 
 impl ExcitationSynth {
@@ -29,6 +37,7 @@ impl ExcitationSynth {
             c: [1.0; MAX_EXCITATION],
             s: [0.0; MAX_EXCITATION],
             pending: None,
+            next_cycle: 0,
         }
     }
 
@@ -63,6 +72,10 @@ impl ExcitationSynth {
     /// The excitation at this cycle; the oscillators then advance one sample.
     #[inline]
     pub fn next(&mut self, cycle: u64) -> f64 {
+        if cycle > self.next_cycle {
+            self.skip(cycle - self.next_cycle);
+        }
+        self.next_cycle = cycle.saturating_add(1);
         if let Some(p) = self.pending
             && p.effective_cycle <= cycle
         {
@@ -80,5 +93,67 @@ impl ExcitationSynth {
             self.s[i] = s2 * g;
         }
         out
+    }
+
+    /// Advances every oscillator by `samples` at once (cycles that were never computed).
+    #[cold]
+    fn skip(&mut self, samples: u64) {
+        for i in 0..self.count {
+            // The step's rotation angle, recovered from its cosine and sine, times the gap.
+            let angle = self.sin_d[i].atan2(self.cos_d[i]) * samples as f64;
+            let (sd, cd) = angle.sin_cos();
+            let (c, s) = (self.c[i], self.s[i]);
+            self.c[i] = c * cd - s * sd;
+            self.s[i] = s * cd + c * sd;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::ExcitationComponent;
+
+    fn plan(f_hz: &[f64]) -> ExcitationPlan {
+        let mut p = ExcitationPlan {
+            count: f_hz.len() as u32,
+            ..ExcitationPlan::EMPTY
+        };
+        for (c, f) in p.components.iter_mut().zip(f_hz) {
+            *c = ExcitationComponent {
+                f_hz: *f,
+                amplitude: 0.5,
+                phase_rad: 0.3,
+            };
+        }
+        p
+    }
+
+    /// Eq 23 in closed form: Σ a cos(2π f T k + θ).
+    fn closed_form(f_hz: &[f64], period_s: f64, k: u64) -> f64 {
+        f_hz.iter()
+            .map(|f| 0.5 * (core::f64::consts::TAU * f * period_s * k as f64 + 0.3).cos())
+            .sum()
+    }
+
+    #[test]
+    fn tones_follow_eq_23_every_cycle_and_across_skipped_cycles() {
+        let period_s = 1.0 / 2_000.0;
+        let f_hz = [38.4, 66.7];
+        let mut synth = ExcitationSynth::new(period_s);
+        synth.propose(&plan(&f_hz));
+        let mut worst: f64 = 0.0;
+        let mut k = 0;
+        let mut skipped = 0;
+        while k < 20_000 {
+            let x = synth.next(k);
+            worst = worst.max((x - closed_form(&f_hz, period_s, k)).abs());
+            // Skip 1 to 7 cycles every 97 (a late controller taking the newest sample).
+            let gap = if k % 97 == 0 { 1 + (k / 97) % 7 } else { 0 };
+            skipped += gap;
+            k += 1 + gap;
+        }
+        assert!(skipped > 500, "{skipped}");
+        assert!(worst < 1e-9, "worst deviation from eq 23: {worst:e}");
     }
 }
