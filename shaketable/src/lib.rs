@@ -7,6 +7,7 @@ pub mod latency;
 pub mod launcher;
 pub mod margins;
 pub mod replay;
+pub mod report;
 pub mod sim;
 pub mod summary;
 pub mod supervise;

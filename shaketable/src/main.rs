@@ -163,6 +163,18 @@ enum Command {
         /// The MCAP file.
         file: PathBuf,
     },
+    /// Draw a recording: estimates vs truth, tracking, spectra, notch sets, drive, faults,
+    /// as PNGs and `DIR/index.html` (streams the file; works on a truncated one).
+    Report {
+        /// The MCAP file.
+        file: PathBuf,
+        /// Directory for the figures and `index.html`.
+        #[arg(long)]
+        out: PathBuf,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Replay a recording.
     Replay {
         /// The MCAP file.
@@ -479,6 +491,15 @@ fn real_main(command: Command) -> anyhow::Result<()> {
             Ok(())
         }
         Command::PingPeer { kind, id, n } => shaketable::latency::baseline::peer(kind, &id, n),
+        Command::Report { file, out, quiet } => {
+            let w = shaketable::report::run(&file, &out, quiet)?;
+            println!(
+                "wrote {} figures and {}",
+                w.figures.len(),
+                w.index.display()
+            );
+            Ok(())
+        }
         Command::Info { file } => {
             print!("{}", shaketable::replay::info(&file)?);
             Ok(())

@@ -1,0 +1,154 @@
+//! `index.html`: the run's metadata, its state (complete, truncated, damaged), the
+//! figures, and the recorded config. Self-contained (no scripts, no external files).
+
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+use super::Collected;
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// The state line: complete, truncated, or damaged with the reason.
+pub fn state(c: &Collected) -> String {
+    match (&c.damage, c.complete) {
+        (None, true) => "complete".to_owned(),
+        (Some(d), _) => format!("damaged: the figures show the readable prefix ({d})"),
+        (None, false) => "truncated (no footer): the figures show what it holds".to_owned(),
+    }
+}
+
+/// The page.
+pub fn page(c: &Collected, source: &Path, figures: &[PathBuf]) -> String {
+    let meta = c.metadata.get("shaketable");
+    let get = |k: &str| meta.and_then(|m| m.get(k)).map_or("—", |s| s.as_str());
+    let mut rows: Vec<(String, String)> = vec![
+        ("recording".into(), source.display().to_string()),
+        ("state".into(), state(c)),
+        ("run id".into(), get("run_id").into()),
+        ("mode".into(), get("mode").into()),
+        (
+            "loop rate".into(),
+            if c.rate_known {
+                format!("{} Hz", c.rate_hz)
+            } else {
+                format!("{} Hz (assumed: no config in the recording)", c.rate_hz)
+            },
+        ),
+        ("shaketable".into(), get("shaketable_version").into()),
+        ("protocol".into(), get("protocol_version").into()),
+    ];
+    if let Some((a, b)) = c.cycles {
+        rows.push((
+            "cycles".into(),
+            format!("{a} … {b} ({:.3} s … {:.3} s)", c.t_s(a), c.t_s(b)),
+        ));
+    }
+    if let Some((rms, max)) = c.error_stats() {
+        rows.push((
+            "tracking error".into(),
+            format!(
+                "rms {rms:.5} m/s², max {max:.5} m/s² (from t = {:.3} s, the config's report_after_s)",
+                c.t_s(c.report_from)
+            ),
+        ));
+    }
+    let counts = c
+        .counts
+        .iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    rows.push(("messages".into(), counts));
+    if c.undecodable + c.foreign > 0 {
+        rows.push((
+            "not read".into(),
+            format!(
+                "{} of a wrong schema, {} on unknown channels",
+                c.undecodable, c.foreign
+            ),
+        ));
+    }
+    for e in &c.events {
+        rows.push((
+            if e.kind == protocol::event::TRIP {
+                "trip".into()
+            } else {
+                "degraded".into()
+            },
+            format!(
+                "{} = {} (limit {}) at cycle {} ({:.4} s)",
+                e.signal(),
+                e.value,
+                e.limit,
+                e.cycle,
+                c.t_s(e.cycle)
+            ),
+        ));
+    }
+    if let Some(closing) = c.metadata.get("recorder") {
+        let text = closing
+            .iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        rows.push(("recorder".into(), text));
+    }
+
+    let mut html = String::new();
+    let title = format!("shaketable run {}", get("run_id"));
+    let _ = write!(
+        html,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
+         <title>{}</title>\n<style>\nbody {{ font-family: sans-serif; margin: 2em; max-width: 1450px; }}\n\
+         table {{ border-collapse: collapse; }}\ntd, th {{ border: 1px solid #ccc; padding: 4px 8px; text-align: left; vertical-align: top; }}\n\
+         img {{ max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0 1.5em; }}\n\
+         pre {{ background: #f6f6f6; padding: 1em; overflow-x: auto; }}\n</style>\n</head>\n<body>\n<h1>{}</h1>\n<table>\n",
+        escape(&title),
+        escape(&title)
+    );
+    for (k, v) in rows {
+        let _ = writeln!(
+            html,
+            "<tr><th>{}</th><td>{}</td></tr>",
+            escape(&k),
+            escape(&v)
+        );
+    }
+    html += "</table>\n";
+    for f in figures {
+        let name = f
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let _ = writeln!(
+            html,
+            "<h2>{}</h2>\n<img src=\"{}\" alt=\"{}\">",
+            escape(heading(&name)),
+            escape(&name),
+            escape(&name)
+        );
+    }
+    if let Some(cfg) = meta.and_then(|m| m.get("config")) {
+        let _ = writeln!(html, "<h2>Configuration</h2>\n<pre>{}</pre>", escape(cfg));
+    }
+    html += "</body>\n</html>\n";
+    html
+}
+
+fn heading(file: &str) -> &'static str {
+    match file {
+        "estimates.png" => "Resonance estimates and truth (paper Figs. 7, 11)",
+        "tracking.png" => "Reference, measured acceleration and tracking error (Figs. 10, 14, 15)",
+        "tracking_zoom.png" => "The window around the largest tracking error",
+        "spectra.png" => "Power spectra of the response and of the error (Fig. 13)",
+        "notches.png" => "Notch sets: centres, depths, and when each took effect",
+        "drive.png" => "Valve drive and the excitation's share",
+        "faults.png" => "Deadline misses and trips",
+        _ => "Figure",
+    }
+}

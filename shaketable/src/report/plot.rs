@@ -1,0 +1,553 @@
+//! The report's figures (plotters, the shipped font): each a titled PNG with units on its
+//! axes and a legend. A figure whose data the recording lacks says so in its title.
+
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+
+use super::Collected;
+use super::collect::Envelope;
+
+/// Figure size, px.
+pub const SIZE: (u32, u32) = (1400, 900);
+
+const COLOURS: [RGBColor; 4] = [
+    RGBColor(30, 90, 200),
+    RGBColor(200, 40, 40),
+    RGBColor(20, 140, 60),
+    RGBColor(150, 60, 170),
+];
+const GREY: RGBColor = RGBColor(90, 90, 90);
+
+fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+    anyhow::anyhow!("plot: {e:?}")
+}
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws every figure into `out`; returns their paths in page order.
+pub fn all(c: &Collected, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    crate::latency::plot::register_font()?;
+    type Draw = fn(&Collected, &Area) -> anyhow::Result<()>;
+    let figures: [(&str, Draw); 7] = [
+        ("estimates.png", estimates),
+        ("tracking.png", tracking),
+        ("tracking_zoom.png", zoom),
+        ("spectra.png", spectra),
+        ("notches.png", notches),
+        ("drive.png", drive),
+        ("faults.png", faults),
+    ];
+    let mut paths = Vec::new();
+    for (name, draw) in figures {
+        let path = out.join(name);
+        {
+            let root = BitMapBackend::new(&path, SIZE).into_drawing_area();
+            root.fill(&WHITE).map_err(err)?;
+            draw(c, &root)?;
+            root.present().map_err(err)?;
+        }
+        paths.push(path);
+    }
+    Ok(paths)
+}
+
+/// The run's time span, s (at least a millisecond).
+fn span_s(c: &Collected) -> (f64, f64) {
+    let (a, b) = c.cycles.unwrap_or((0, 0));
+    let (t0, t1) = (c.t_s(a), c.t_s(b));
+    (t0, if t1 > t0 { t1 } else { t0 + 1e-3 })
+}
+
+/// A symmetric or padded range around `lo..hi`.
+fn padded_range(lo: f64, hi: f64) -> std::ops::Range<f64> {
+    if !(lo.is_finite() && hi.is_finite()) || hi < lo {
+        return -1.0..1.0;
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-9 + hi.abs().max(lo.abs()) * 0.02);
+    (lo - pad)..(hi + pad)
+}
+
+fn envelope_range(envelopes: &[&Envelope]) -> std::ops::Range<f64> {
+    let (lo, hi) = envelopes
+        .iter()
+        .flat_map(|e| e.buckets())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), (_, lo, hi)| {
+            (l.min(lo), h.max(hi))
+        });
+    padded_range(lo, hi)
+}
+
+fn caption(title: &str, empty: bool) -> String {
+    if empty {
+        format!("{title} (not in this recording)")
+    } else {
+        title.to_owned()
+    }
+}
+
+/// A time-axis chart on `area`.
+fn time_chart<'a, 'b>(
+    area: &'a Area<'b>,
+    title: &str,
+    x: (f64, f64),
+    y: std::ops::Range<f64>,
+    y_desc: &str,
+) -> anyhow::Result<Chart<'a, 'b>> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 24))
+        .margin(14)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x.0..x.1, y)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("time, s")
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
+fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> anyhow::Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(err)
+}
+
+/// An envelope as a band: a vertical stroke per bucket from its min to its max.
+fn draw_envelope(
+    chart: &mut Chart<'_, '_>,
+    c: &Collected,
+    e: &Envelope,
+    colour: RGBColor,
+    label: &str,
+) -> anyhow::Result<()> {
+    if e.is_empty() {
+        return Ok(());
+    }
+    let style = colour.mix(0.8).stroke_width(1);
+    chart
+        .draw_series(
+            e.buckets()
+                .map(|(k, lo, hi)| PathElement::new([(c.t_s(k), lo), (c.t_s(k), hi)], style)),
+        )
+        .map_err(err)?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3)));
+    chart
+        .draw_series(LineSeries::new(
+            e.buckets().map(|(k, _, hi)| (c.t_s(k), hi)),
+            style,
+        ))
+        .map_err(err)?;
+    chart
+        .draw_series(LineSeries::new(
+            e.buckets().map(|(k, lo, _)| (c.t_s(k), lo)),
+            style,
+        ))
+        .map_err(err)?;
+    Ok(())
+}
+
+/// Figs. 7, 11: the detector's estimates beside the plant's natural frequencies.
+fn estimates(c: &Collected, root: &Area) -> anyhow::Result<()> {
+    let values = c
+        .estimates
+        .points()
+        .chain(c.truth.points())
+        .flat_map(|(_, v)| v.iter().copied())
+        .filter(|v| v.is_finite());
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+        (l.min(v), h.max(v))
+    });
+    let (lo, hi) = c
+        .peaks_hz
+        .iter()
+        .fold((lo, hi), |(l, h), f| (l.min(*f), h.max(*f)));
+    let empty = c.estimates.is_empty() && c.truth.is_empty();
+    let mut chart = time_chart(
+        root,
+        &caption(
+            "resonance frequencies: detector estimates and the plant's truth",
+            empty,
+        ),
+        span_s(c),
+        padded_range(lo, hi),
+        "frequency, Hz",
+    )?;
+    for i in 0..4 {
+        let colour = COLOURS[i];
+        let est: Vec<(f64, f64)> = c
+            .estimates
+            .points()
+            .map(|(k, v)| (c.t_s(k), v[i]))
+            .filter(|p| p.1.is_finite())
+            .collect();
+        if !est.is_empty() {
+            chart
+                .draw_series(LineSeries::new(est, colour.stroke_width(2)))
+                .map_err(err)?
+                .label(format!("estimate, mode {}", i + 1))
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+        }
+        let truth: Vec<(f64, f64)> = c
+            .truth
+            .points()
+            .map(|(k, v)| (c.t_s(k), v[i]))
+            .filter(|p| p.1.is_finite())
+            .collect();
+        if !truth.is_empty() {
+            chart
+                .draw_series(
+                    truth
+                        .into_iter()
+                        .map(|p| Cross::new(p, 4, BLACK.stroke_width(1))),
+                )
+                .map_err(err)?
+                .label(format!("truth (natural frequency), mode {}", i + 1))
+                .legend(move |(x, y)| Cross::new((x + 10, y), 4, BLACK));
+        }
+    }
+    for (i, f) in c.peaks_hz.iter().enumerate() {
+        let (t0, t1) = span_s(c);
+        let s = chart
+            .draw_series(DashedLineSeries::new(
+                [(t0, *f), (t1, *f)],
+                8,
+                6,
+                GREY.stroke_width(1),
+            ))
+            .map_err(err)?;
+        if i == 0 {
+            s.label("acceleration response peak (recorded config, at the start)")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY));
+        }
+    }
+    if !empty {
+        legend(&mut chart)?;
+    }
+    Ok(())
+}
+
+/// Figs. 10, 14, 15: reference and measured acceleration, and the tracking error.
+fn tracking(c: &Collected, root: &Area) -> anyhow::Result<()> {
+    let (top, bottom) = root.split_vertically(SIZE.1 / 2);
+    let empty = c.reference.is_empty();
+    let title = match c.error_stats() {
+        Some((rms, max)) => format!(
+            "table acceleration: reference and measured (error from {:.2} s: rms {rms:.4}, max {max:.4} m/s²)",
+            c.t_s(c.report_from)
+        ),
+        None => "table acceleration: reference and measured".to_owned(),
+    };
+    let mut chart = time_chart(
+        &top,
+        &caption(&title, empty),
+        span_s(c),
+        envelope_range(&[&c.reference, &c.measured]),
+        "acceleration, m/s²",
+    )?;
+    draw_envelope(&mut chart, c, &c.measured, COLOURS[1], "measured a")?;
+    draw_envelope(&mut chart, c, &c.reference, COLOURS[0], "reference a_r")?;
+    if !empty {
+        legend(&mut chart)?;
+    }
+    let mut chart = time_chart(
+        &bottom,
+        &caption(
+            "tracking error a_r − a (min/max per pixel)",
+            c.error.is_empty(),
+        ),
+        span_s(c),
+        envelope_range(&[&c.error]),
+        "error, m/s²",
+    )?;
+    draw_envelope(&mut chart, c, &c.error, COLOURS[1], "a_r − a")?;
+    if !c.error.is_empty() {
+        legend(&mut chart)?;
+    }
+    Ok(())
+}
+
+/// The window around the largest tracking error, every sample.
+fn zoom(c: &Collected, root: &Area) -> anyhow::Result<()> {
+    let w = c.zoom.as_ref().map(|z| z.window()).unwrap_or(&[]);
+    let title = match c.zoom.as_ref().and_then(|z| z.worst()) {
+        Some((k, e)) => format!(
+            "around the largest tracking error, {e:.4} m/s² at t = {:.4} s",
+            c.t_s(k)
+        ),
+        None => "around the largest tracking error".to_owned(),
+    };
+    let x = match (w.first(), w.last()) {
+        (Some(a), Some(b)) if b.0 > a.0 => (c.t_s(a.0), c.t_s(b.0)),
+        _ => span_s(c),
+    };
+    let (lo, hi) = w
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), s| {
+            (l.min(s.1).min(s.2).min(s.3), h.max(s.1).max(s.2).max(s.3))
+        });
+    let mut chart = time_chart(
+        root,
+        &caption(&title, w.is_empty()),
+        x,
+        padded_range(lo, hi),
+        "acceleration, m/s²",
+    )?;
+    let series: [(usize, &str); 3] = [
+        (0, "reference a_r"),
+        (1, "measured a"),
+        (2, "error a_r − a"),
+    ];
+    for (i, label) in series {
+        let colour = COLOURS[i];
+        let pts = w.iter().map(|s| {
+            let v = [s.1, s.2, s.3][i];
+            (c.t_s(s.0), v)
+        });
+        chart
+            .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+            .map_err(err)?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+    }
+    if !w.is_empty() {
+        legend(&mut chart)?;
+    }
+    Ok(())
+}
+
+/// Fig. 13: power spectral densities of the response and of the tracking error.
+fn spectra(c: &Collected, root: &Area) -> anyhow::Result<()> {
+    let curves: Vec<(&str, Vec<(f64, f64)>)> = [
+        ("measured acceleration a", &c.response_psd),
+        ("tracking error a_r − a", &c.error_psd),
+    ]
+    .into_iter()
+    .map(|(name, w)| {
+        let d = w.as_ref().map(|w| w.density(c.rate_hz)).unwrap_or_default();
+        (
+            name,
+            d.into_iter()
+                .filter(|(f, p)| *f > 0.0 && *p > 0.0)
+                .collect(),
+        )
+    })
+    .collect();
+    let empty = curves.iter().all(|(_, d)| d.is_empty());
+    let f_lo = curves
+        .iter()
+        .filter_map(|(_, d)| d.first().map(|p| p.0))
+        .fold(f64::INFINITY, f64::min);
+    let f_lo = if f_lo.is_finite() { f_lo } else { 1.0 };
+    let f_hi = (c.rate_hz / 2.0).max(f_lo * 10.0);
+    let (p_lo, p_hi) = curves
+        .iter()
+        .flat_map(|(_, d)| d.iter().map(|p| p.1))
+        .fold((f64::INFINITY, 0.0f64), |(l, h), p| (l.min(p), h.max(p)));
+    let p_hi = if p_hi > 0.0 { p_hi * 10.0 } else { 1.0 };
+    // Twelve decades below the peak at most: the floor of a clean simulation is ~1e-30.
+    let p_lo = if p_lo.is_finite() {
+        p_lo.max(p_hi * 1e-12)
+    } else {
+        p_hi * 1e-6
+    };
+    let segment = c.response_psd.as_ref().map_or(0, |w| w.segments());
+    let title = format!(
+        "power spectral density (Welch, Hann, {:.1} s segments, {segment} averaged)",
+        super::WELCH_S
+    );
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption(&title, empty), ("sans-serif", 24))
+        .margin(14)
+        .x_label_area_size(45)
+        .y_label_area_size(90)
+        .build_cartesian_2d((f_lo..f_hi).log_scale(), (p_lo..p_hi).log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("frequency, Hz")
+        .y_desc("PSD, (m/s²)²/Hz")
+        .x_label_formatter(&|f| format!("{f:.0}"))
+        .y_label_formatter(&|p| format!("{p:.0e}"))
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    for (i, (name, d)) in curves.into_iter().enumerate() {
+        let colour = COLOURS[i];
+        let pts = d.into_iter().map(|(f, p)| (f, p.max(p_lo)));
+        chart
+            .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+            .map_err(err)?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+    }
+    if !empty {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 16))
+            .draw()
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// Notch sets: centres and depths at each set's effective cycle; markers where the
+/// controller began to apply a new one.
+fn notches(c: &Collected, root: &Area) -> anyhow::Result<()> {
+    let (top, bottom) = root.split_vertically(SIZE.1 / 2);
+    let empty = c.notch_sets.is_empty();
+    let range = |from: usize| {
+        let (lo, hi) = c
+            .notch_sets
+            .points()
+            .flat_map(|(_, v)| v[from..from + 4].iter().copied())
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                (l.min(v), h.max(v))
+            });
+        padded_range(lo, hi)
+    };
+    let panels = [
+        (&top, 0, "notch centres of each published set", "centre, Hz"),
+        (&bottom, 4, "notch depth at each centre", "|N(f_c)|, dB"),
+    ];
+    for (area, from, title, y_desc) in panels {
+        let y = range(from);
+        let mut chart = time_chart(area, &caption(title, empty), span_s(c), y.clone(), y_desc)?;
+        let applied: Vec<f64> = c.applied.points().map(|(k, _)| c.t_s(k)).collect();
+        if !applied.is_empty() {
+            chart
+                .draw_series(
+                    applied
+                        .iter()
+                        .map(|t| PathElement::new([(*t, y.start), (*t, y.end)], GREY.mix(0.35))),
+                )
+                .map_err(err)?
+                .label("a new set takes effect (drive)")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY));
+        }
+        for i in 0..4 {
+            let colour = COLOURS[i];
+            let pts: Vec<(f64, f64)> = c
+                .notch_sets
+                .points()
+                .map(|(k, v)| (c.t_s(k), v[from + i]))
+                .filter(|p| p.1.is_finite())
+                .collect();
+            if pts.is_empty() {
+                continue;
+            }
+            chart
+                // Earlier sections wider: sets of equal depth stay visible one over another.
+                .draw_series(LineSeries::new(
+                    pts.clone(),
+                    colour.stroke_width(2 + 2 * (3 - i as u32)),
+                ))
+                .map_err(err)?
+                .label(format!("section {}", i + 1))
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+            chart
+                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, colour.filled())))
+                .map_err(err)?;
+        }
+        if !empty {
+            legend(&mut chart)?;
+        }
+    }
+    Ok(())
+}
+
+/// The valve drive and the excitation's share of it.
+fn drive(c: &Collected, root: &Area) -> anyhow::Result<()> {
+    let share = match (c.drive.peak_abs(), c.excitation.peak_abs()) {
+        (d, e) if d > 0.0 => format!(", excitation peak {:.1} % of the drive's", 100.0 * e / d),
+        _ => String::new(),
+    };
+    let mut chart = time_chart(
+        root,
+        &caption(
+            &format!("valve drive and its excitation part{share}"),
+            c.drive.is_empty(),
+        ),
+        span_s(c),
+        envelope_range(&[&c.drive, &c.excitation]),
+        "drive (normalised valve command)",
+    )?;
+    draw_envelope(&mut chart, c, &c.drive, COLOURS[0], "drive")?;
+    draw_envelope(&mut chart, c, &c.excitation, COLOURS[2], "excitation tones")?;
+    if !c.drive.is_empty() {
+        legend(&mut chart)?;
+    }
+    Ok(())
+}
+
+/// Deadline misses (cumulative) and trips over time.
+fn faults(c: &Collected, root: &Area) -> anyhow::Result<()> {
+    let misses: Vec<(f64, f64)> = c.misses.points().map(|(k, v)| (c.t_s(k), v[0])).collect();
+    let total = misses.last().map_or(0.0, |p| p.1);
+    let trips: Vec<&protocol::Event> = c.events.iter().collect();
+    let title = format!(
+        "deadline misses (cumulative, {total:.0} in all) and events ({} trips)",
+        c.trips().count()
+    );
+    let y = 0.0..(total.max(1.0) * 1.15);
+    let mut chart = time_chart(root, &title, span_s(c), y.clone(), "deadline misses")?;
+    chart
+        .draw_series(LineSeries::new(misses, COLOURS[0].stroke_width(2)))
+        .map_err(err)?
+        .label("deadline misses")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], COLOURS[0].stroke_width(2)));
+    for e in trips {
+        let t = c.t_s(e.cycle);
+        let colour = if e.kind == protocol::event::TRIP {
+            COLOURS[1]
+        } else {
+            COLOURS[3]
+        };
+        chart
+            .draw_series([PathElement::new(
+                [(t, y.start), (t, y.end)],
+                colour.stroke_width(2),
+            )])
+            .map_err(err)?;
+        chart
+            .draw_series([Text::new(
+                format!(
+                    "{} {} = {:.3} (limit {:.3})",
+                    if e.kind == protocol::event::TRIP {
+                        "trip:"
+                    } else {
+                        "degraded:"
+                    },
+                    e.signal(),
+                    e.value,
+                    e.limit
+                ),
+                (t, y.end * 0.92),
+                ("sans-serif", 16).into_font().color(&colour),
+            )])
+            .map_err(err)?;
+    }
+    legend(&mut chart)?;
+    Ok(())
+}
