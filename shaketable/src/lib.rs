@@ -8,6 +8,7 @@ pub mod launcher;
 pub mod margins;
 pub mod replay;
 pub mod report;
+pub mod reproduce;
 pub mod sim;
 pub mod summary;
 pub mod supervise;

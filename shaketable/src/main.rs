@@ -175,6 +175,16 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Run every experiment of the paper's section 5 through the process set (lockstep),
+    /// record and draw each, and write `DIR/REPRODUCTION.md` (paper beside ours).
+    Reproduce {
+        /// Output directory.
+        #[arg(long, default_value = "reproduction")]
+        out: PathBuf,
+        /// Shortened runs (for CI; the figures are a check, not the results).
+        #[arg(long)]
+        quick: bool,
+    },
     /// Replay a recording.
     Replay {
         /// The MCAP file.
@@ -497,6 +507,16 @@ fn real_main(command: Command) -> anyhow::Result<()> {
                 "wrote {} figures and {}",
                 w.figures.len(),
                 w.index.display()
+            );
+            Ok(())
+        }
+        Command::Reproduce { out, quick } => {
+            let r = shaketable::reproduce::run(&out, quick)?;
+            println!(
+                "{} rows from {} runs: {}",
+                r.rows.len(),
+                r.experiments.len(),
+                out.join("REPRODUCTION.md").display()
             );
             Ok(())
         }

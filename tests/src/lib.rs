@@ -1,41 +1,14 @@
 //! Helpers for the end-to-end tests: run configurations and frequency-response estimates.
 
+pub mod figures;
 pub mod procs;
 pub mod python;
 
 use shaketable::config::RunConfig;
 use shaketable::sim::Simulation;
 
-/// The preset `name` with the reference switched off (identification only), `duration_s` long.
-pub fn identification(name: &str, duration_s: f64) -> RunConfig {
-    let mut c = RunConfig::preset(name).expect("preset");
-    c.controller.reference = controller::reference::ReferenceKind::None;
-    c.controller.reference_start_s = 0.0;
-    c.detector.excite_until_s = 0.0;
-    c.report_after_s = 2.0;
-    c.duration_s = duration_s;
-    c
-}
-
-/// The preset `name`: identify for `identify_s`, then stop exciting and run `reference`
-/// (faded in over 0.5 s) until `duration_s`; statistics from `identify_s + 2` s.
-pub fn after_identification(
-    name: &str,
-    reference: controller::reference::ReferenceKind,
-    identify_s: f64,
-    duration_s: f64,
-    notches: bool,
-) -> RunConfig {
-    let mut c = RunConfig::preset(name).expect("preset");
-    c.controller.reference = reference;
-    c.controller.reference_start_s = identify_s;
-    c.controller.reference_fade_s = 0.5;
-    c.controller.notches_enabled = notches;
-    c.detector.excite_until_s = identify_s;
-    c.duration_s = duration_s;
-    c.report_after_s = identify_s + 2.0;
-    c
-}
+pub use figures::{assert_figure, assert_figure_with, error_stats};
+pub use shaketable::reproduce::experiments::{after_identification, identification};
 
 /// Runs `cfg` and returns the simulation and the (reference, measured) accelerations.
 pub fn run_recording(cfg: &RunConfig) -> (Simulation, Vec<f64>, Vec<f64>) {

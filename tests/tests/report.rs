@@ -9,7 +9,7 @@ use runtime::Mode;
 use shaketable::config::RunConfig;
 use shaketable::report::collect::MAX_BUCKETS;
 use shaketable_tests::procs::*;
-use shaketable_tests::python::python;
+use shaketable_tests::{assert_figure, error_stats};
 
 const FIGURES: [&str; 7] = [
     "estimates.png",
@@ -36,51 +36,10 @@ fn record(dir: &Path, name: &str) -> (PathBuf, PathBuf) {
     (mcap, json)
 }
 
-/// (width, height, variance of the grey level, share of coloured pixels) of a PNG: the
-/// axes, grid and text are grey; only the data series are in colour.
-fn png_stats(path: &Path) -> (u32, u32, f64, f64) {
-    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    let channels = info.color_type.samples();
-    let px = &buf[..info.buffer_size()];
-    let grey: Vec<f64> = px
-        .chunks(channels)
-        .map(|p| p.iter().take(3).map(|v| *v as f64).sum::<f64>() / 3.0_f64.min(channels as f64))
-        .collect();
-    let mean = grey.iter().sum::<f64>() / grey.len() as f64;
-    let var = grey.iter().map(|g| (g - mean).powi(2)).sum::<f64>() / grey.len() as f64;
-    let coloured = px
-        .chunks(channels)
-        .filter(|p| {
-            let (lo, hi) = p
-                .iter()
-                .take(3)
-                .fold((255u8, 0u8), |(l, h), v| (l.min(*v), h.max(*v)));
-            hi - lo > 60
-        })
-        .count();
-    (
-        info.width,
-        info.height,
-        var,
-        coloured as f64 / grey.len() as f64,
-    )
-}
-
 fn check_figures(out: &Path) {
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     for name in FIGURES {
-        let (w, h, var, coloured) = png_stats(&out.join(name));
-        eprintln!(
-            "RESULT report figure {name}: {w}x{h}, grey variance {var:.0}, coloured {:.2} %",
-            100.0 * coloured
-        );
-        assert_eq!((w, h), (1400, 900), "{name}");
-        assert!(var > 150.0, "{name} looks blank: variance {var}");
-        // Data drawn: a figure with axes and grid only has no coloured pixel.
-        assert!(coloured > 1e-3, "{name} has no data drawn: {coloured}");
+        assert_figure(&out.join(name), (1400, 900));
         assert!(
             html.contains(&format!("src=\"{name}\"")),
             "{name} not on the page"
@@ -118,22 +77,7 @@ fn report_draws_a_real_recording_and_its_numbers_are_the_runs() {
     let s = summary(&json);
     let c = shaketable::report::collect(&mcap, |_, _| {}).unwrap();
     let (rms, max) = c.error_stats().unwrap();
-    let py = std::process::Command::new(python())
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("python/error_stats.py"))
-        .arg(&mcap)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&py.stdout);
-    assert!(
-        py.status.success(),
-        "{stdout}{}",
-        String::from_utf8_lossy(&py.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
-    let (py_rms, py_max) = (
-        v["rms_m_s2"].as_f64().unwrap(),
-        v["max_m_s2"].as_f64().unwrap(),
-    );
+    let (py_rms, py_max) = error_stats(&mcap);
     eprintln!(
         "RESULT report tracking error: summary rms {:.6} max {:.6}; report rms {rms:.6} max {max:.6}; \
          python rms {py_rms:.6} max {py_max:.6} m/s2",

@@ -62,6 +62,13 @@ pub struct Collected {
     pub estimates: Points<4>,
     /// The plant's natural frequencies, Hz (truth).
     pub truth: Points<4>,
+    /// The plant's acceleration response peaks at each truth message, Hz: a plant built from
+    /// the recorded config and stepped through its drift schedule (the peaks depend on the
+    /// schedule's time only, not on the loop).
+    pub truth_peaks: Points<4>,
+    /// Single-bin transforms of a_r and a at chosen frequencies ([`Options::probe_hz`]).
+    pub probes: Vec<Probe>,
+    shadow: Option<(plant_sim::Plant, i32)>,
     /// Notch sets by effective cycle: centres, Hz, then depths at the centres, dB.
     pub notch_sets: Points<8>,
     /// Cycles at which the controller began to apply a new set (drive.notch_sequence).
@@ -81,6 +88,10 @@ pub struct Collected {
     /// Sum of squared errors, count and largest |error| from [`Self::report_from`] (the
     /// run summary's window).
     pub error_ss: (f64, u64, f64),
+    /// Sum of squares, count and peak |a_r| of the reference from [`Self::report_from`].
+    pub reference_ss: (f64, u64, f64),
+    /// The last notch set published.
+    pub last_notch_set: Option<protocol::NotchSet>,
     /// The file ended with its footer.
     pub complete: bool,
     /// Where reading stopped early.
@@ -105,6 +116,9 @@ impl Default for Collected {
             zoom: None,
             estimates: Points::default(),
             truth: Points::default(),
+            truth_peaks: Points::default(),
+            probes: Vec::new(),
+            shadow: None,
             notch_sets: Points::default(),
             applied: Points::default(),
             misses: Points::default(),
@@ -114,6 +128,8 @@ impl Default for Collected {
             foreign: 0,
             cycles: None,
             error_ss: (0.0, 0, 0.0),
+            reference_ss: (0.0, 0, 0.0),
+            last_notch_set: None,
             complete: false,
             damage: None,
         }
@@ -145,6 +161,7 @@ impl Collected {
             self.report_from = (cfg.report_after_s * cfg.rate_hz).round() as u64;
             if let Ok(plant) = plant_sim::Plant::new(&cfg.plant, cfg.rate_hz) {
                 self.peaks_hz = plant.resonance_peaks_hz(cfg.truth_derivative());
+                self.shadow = Some((plant, cfg.truth_derivative()));
             }
         }
         self.metadata.insert(name, m);
@@ -181,6 +198,10 @@ impl Collected {
                 self.drive.push(d.cycle, d.drive);
                 self.excitation.push(d.cycle, d.excitation);
                 let zoom_len = (ZOOM_S * self.rate_hz) as usize;
+                let t_s = d.cycle as f64 / self.rate_hz;
+                for p in &mut self.probes {
+                    p.push(t_s, d.reference_m_s2, d.acceleration_m_s2);
+                }
                 self.zoom.get_or_insert_with(|| Zoom::new(zoom_len)).push((
                     d.cycle,
                     d.reference_m_s2,
@@ -192,6 +213,10 @@ impl Collected {
                     self.error_ss.0 += e * e;
                     self.error_ss.1 += 1;
                     self.error_ss.2 = self.error_ss.2.max(e.abs());
+                    let r = d.reference_m_s2;
+                    self.reference_ss.0 += r * r;
+                    self.reference_ss.1 += 1;
+                    self.reference_ss.2 = self.reference_ss.2.max(r.abs());
                     self.error_psd
                         .get_or_insert_with(|| Welch::new(segment))
                         .push(d.tracking_error_m_s2);
@@ -214,6 +239,7 @@ impl Collected {
                     v[4 + i] = 20.0 * mag.max(1e-12).log10();
                 }
                 self.notch_sets.push(set.effective_cycle, v);
+                self.last_notch_set = Some(*set);
             }
             Message::Status(s) => {
                 self.count("status");
@@ -223,6 +249,15 @@ impl Collected {
             Message::Truth(t) => {
                 self.count("truth");
                 self.truth.push(t.cycle, padded(&t.natural_hz, t.count));
+                if let Some((plant, derivative)) = self.shadow.as_mut() {
+                    // Zero drive: only the schedule's parameters matter to the peaks.
+                    while plant.cycle() < t.cycle {
+                        plant.step(0.0);
+                    }
+                    let peaks = plant.resonance_peaks_hz(*derivative);
+                    self.truth_peaks
+                        .push(t.cycle, padded(&peaks, peaks.len() as u32));
+                }
             }
             Message::Event(e) => {
                 self.count("events");
@@ -242,14 +277,78 @@ impl Collected {
         (n > 0).then(|| ((ss / n as f64).sqrt(), max))
     }
 
+    /// The reference's rms and peak from [`Self::report_from`], m/s².
+    pub fn reference_stats(&self) -> Option<(f64, f64)> {
+        let (ss, n, peak) = self.reference_ss;
+        (n > 0).then(|| ((ss / n as f64).sqrt(), peak))
+    }
+
     /// The named trips, in order.
     pub fn trips(&self) -> impl Iterator<Item = &protocol::Event> {
         self.events.iter().filter(|e| e.kind == event::TRIP)
     }
 }
 
+/// A single-bin transform of the reference a_r and the measured a at one frequency, from a
+/// start time on: |A/R| there is the closed loop's gain for a sweep that passes it.
+#[derive(Debug, Clone)]
+pub struct Probe {
+    /// Frequency, Hz.
+    pub f_hz: f64,
+    /// Samples before this time are left out, s.
+    pub from_s: f64,
+    r: (f64, f64),
+    a: (f64, f64),
+}
+
+impl Probe {
+    /// A probe at `f_hz` from `from_s`.
+    pub fn new(f_hz: f64, from_s: f64) -> Self {
+        Self {
+            f_hz,
+            from_s,
+            r: (0.0, 0.0),
+            a: (0.0, 0.0),
+        }
+    }
+
+    fn push(&mut self, t_s: f64, r: f64, a: f64) {
+        if t_s < self.from_s || !(r.is_finite() && a.is_finite()) {
+            return;
+        }
+        let (s, c) = (core::f64::consts::TAU * self.f_hz * t_s).sin_cos();
+        self.r.0 += r * c;
+        self.r.1 -= r * s;
+        self.a.0 += a * c;
+        self.a.1 -= a * s;
+    }
+
+    /// |A(f) / R(f)|.
+    pub fn gain(&self) -> f64 {
+        self.a.0.hypot(self.a.1) / self.r.0.hypot(self.r.1)
+    }
+}
+
+/// What to compute beyond the figures.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// Probe the closed loop's gain at these frequencies, Hz ([`Probe`]), from `probe_from_s`.
+    pub probe_hz: Vec<f64>,
+    /// Start of the probes, s.
+    pub probe_from_s: f64,
+}
+
 /// Streams `path` into a [`Collected`]; `progress` gets (bytes read, file size).
-pub fn collect(path: &Path, mut progress: impl FnMut(u64, u64)) -> anyhow::Result<Collected> {
+pub fn collect(path: &Path, progress: impl FnMut(u64, u64)) -> anyhow::Result<Collected> {
+    collect_with(path, &Options::default(), progress)
+}
+
+/// [`collect`] with [`Options`].
+pub fn collect_with(
+    path: &Path,
+    options: &Options,
+    mut progress: impl FnMut(u64, u64),
+) -> anyhow::Result<Collected> {
     let file = std::fs::File::open(path)
         .map_err(|e| anyhow::anyhow!("cannot open {}: {e}", path.display()))?;
     let size = file.metadata().map(|m| m.len()).unwrap_or(0);
@@ -257,7 +356,14 @@ pub fn collect(path: &Path, mut progress: impl FnMut(u64, u64)) -> anyhow::Resul
     stream
         .check()
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    let mut c = Collected::default();
+    let mut c = Collected {
+        probes: options
+            .probe_hz
+            .iter()
+            .map(|f| Probe::new(*f, options.probe_from_s))
+            .collect(),
+        ..Collected::default()
+    };
     let mut last_report = 0;
     while let Some(item) = stream.next() {
         match item {

@@ -167,15 +167,12 @@ fn estimates(c: &Collected, root: &Area) -> anyhow::Result<()> {
         .estimates
         .points()
         .chain(c.truth.points())
+        .chain(c.truth_peaks.points())
         .flat_map(|(_, v)| v.iter().copied())
         .filter(|v| v.is_finite());
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
         (l.min(v), h.max(v))
     });
-    let (lo, hi) = c
-        .peaks_hz
-        .iter()
-        .fold((lo, hi), |(l, h), f| (l.min(*f), h.max(*f)));
     let empty = c.estimates.is_empty() && c.truth.is_empty();
     let mut chart = time_chart(
         root,
@@ -218,7 +215,7 @@ fn estimates(c: &Collected, root: &Area) -> anyhow::Result<()> {
                         .map(|p| Cross::new(p, 4, BLACK.stroke_width(1))),
                 )
                 .map_err(err)?
-                .label(format!("truth (natural frequency), mode {}", i + 1))
+                .label(format!("truth: natural frequency (pole), mode {}", i + 1))
                 .legend(move |(x, y)| Cross::new((x + 10, y), 4, BLACK));
         }
     }

@@ -1,0 +1,201 @@
+//! `shaketable reproduce [--out DIR] [--quick]`: every experiment of the paper's section 5
+//! run through the real process set (lockstep: exact, and as fast as the processes go),
+//! each recorded (`DIR/<name>.mcap`) and drawn (`DIR/<name>/index.html`, the `report`
+//! figures), the margins' Bode plot (`DIR/margins.png`), and `DIR/REPRODUCTION.md`: one row
+//! per reported result, the paper's value beside ours, the difference and why. Every number
+//! in the table is computed from the recordings (the margins from their own lockstep
+//! measurement); `DIR/reproduction.json` holds the same rows for machines.
+
+pub mod experiments;
+mod rows;
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::launcher::{self, Launch};
+use crate::report::{self, Collected, Options};
+use crate::summary::Summary;
+use experiments::{Experiment, Measure};
+
+/// One row of the table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// Stable key (`fig10_notches_apc_max`, …).
+    pub id: String,
+    /// The paper's figure or table.
+    pub figure: String,
+    /// What is compared.
+    pub result: String,
+    /// The paper's value.
+    pub paper: String,
+    /// Ours.
+    pub ours: String,
+    /// Ours − the paper's, where the paper gives a number.
+    pub difference: String,
+    /// Why they differ (or agree).
+    pub why: String,
+    /// The number the row is about, in its unit (for tests and machines).
+    pub value: Option<f64>,
+    /// The recording it was computed from.
+    pub recording: Option<String>,
+}
+
+/// What one experiment produced.
+#[derive(Debug)]
+pub struct Outcome {
+    /// The experiment.
+    pub experiment: Experiment,
+    /// The run's summary.
+    pub summary: Summary,
+    /// The recording read back.
+    pub collected: Collected,
+    /// Its recording.
+    pub recording: PathBuf,
+}
+
+/// `reproduce.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Reproduction {
+    /// Shortened runs (`--quick`).
+    pub quick: bool,
+    /// The rows.
+    pub rows: Vec<Row>,
+    /// Experiments: (name, what it runs).
+    pub experiments: Vec<(String, String)>,
+}
+
+/// Runs `e` through the process set in lockstep into `out/<name>.mcap` and draws it.
+fn run_one(e: &Experiment, out: &Path) -> anyhow::Result<Outcome> {
+    let mut cfg = e.cfg.clone();
+    cfg.pipeline.mode = runtime::Mode::Lockstep;
+    cfg.pipeline.record = true;
+    let mut launch = Launch::new(None)?;
+    let recording = out.join(format!("{}.mcap", e.name));
+    launch.out = Some(recording.clone());
+    let summary = launcher::run(&cfg, &launch)
+        .map_err(|err| anyhow::anyhow!("experiment {}: {err:#}", e.name))?;
+    let options = match e.measure {
+        Measure::SweepPeaks => Options {
+            probe_hz: plant_sim::Plant::new(&cfg.plant, cfg.rate_hz)?
+                .resonance_peaks_hz(cfg.truth_derivative()),
+            probe_from_s: cfg.controller.reference_start_s,
+        },
+        _ => Options::default(),
+    };
+    let collected = report::collect_with(&recording, &options, |_, _| {})?;
+    report::write(&collected, &recording, &out.join(&e.name))?;
+    Ok(Outcome {
+        experiment: e.clone(),
+        summary,
+        collected,
+        recording,
+    })
+}
+
+/// Runs everything into `out`; `progress` gets (done, total, name) before each run.
+pub fn reproduce(
+    out: &Path,
+    quick: bool,
+    mut progress: impl FnMut(usize, usize, &str),
+) -> anyhow::Result<Reproduction> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", out.display()))?;
+    let list = experiments::all(quick);
+    let total = list.len() + 1;
+    let mut outcomes = Vec::new();
+    for (i, e) in list.iter().enumerate() {
+        progress(i, total, &e.name);
+        outcomes.push(run_one(e, out)?);
+    }
+    progress(list.len(), total, "margins");
+    let hydraulic = crate::config::RunConfig::preset("hydraulic")?;
+    let (margins, curves) = crate::margins::report(&hydraulic, true)?;
+    crate::margins::plot::png(&margins, &curves, &out.join("margins.png"))?;
+    progress(total, total, "table");
+    let rows = rows::all(&outcomes, &margins);
+    let r = Reproduction {
+        quick,
+        rows,
+        experiments: outcomes
+            .iter()
+            .map(|o| (o.experiment.name.clone(), o.experiment.what.clone()))
+            .collect(),
+    };
+    std::fs::write(
+        out.join("reproduction.json"),
+        serde_json::to_string_pretty(&r)?,
+    )?;
+    std::fs::write(out.join("REPRODUCTION.md"), markdown(&r, &outcomes))?;
+    Ok(r)
+}
+
+fn cell(s: &str) -> String {
+    s.replace('|', "\\|").replace('\n', " ")
+}
+
+/// `REPRODUCTION.md`.
+pub fn markdown(r: &Reproduction, outcomes: &[Outcome]) -> String {
+    let mut md = String::from("# The paper's section 5, reproduced\n\n");
+    md += &format!(
+        "Written by `shaketable reproduce{}`: every experiment below ran through the real \
+         process set (plant-sim, controller, detector, recorder over iceoryx2) in lockstep, \
+         was recorded, and every number of the table is computed from its recording (the \
+         margins from their own lockstep sweep). {}\n\n",
+        if r.quick { " --quick" } else { "" },
+        if r.quick {
+            "`--quick` shortens the identification, the sweeps, the El Centro record and the \
+             drift: its figures are the CI's check, not the results."
+        } else {
+            ""
+        }
+    );
+    md += "| figure | result | paper | ours | difference | why |\n|---|---|---|---|---|---|\n";
+    for row in &r.rows {
+        md += &format!(
+            "| {} | {} | {} | {} | {} | {} |\n",
+            cell(&row.figure),
+            cell(&row.result),
+            cell(&row.paper),
+            cell(&row.ours),
+            cell(&row.difference),
+            cell(&row.why)
+        );
+    }
+    md += "\n## Runs\n\nEach run's figures (resonance estimates against the truth, tracking, \
+           spectra, notch sets, drive, faults) are on its page.\n\n| run | what | page |\n|---|---|---|\n";
+    for o in outcomes {
+        let e = &o.experiment;
+        md += &format!(
+            "| `{}` | {} | [{}/index.html]({}/index.html) |\n",
+            e.name,
+            cell(&e.what),
+            e.name,
+            e.name
+        );
+    }
+    md += "\n## Figures\n\n\
+           Fig. 7, estimates converging on eq 35:\n\n![Fig. 7](identify-eq35/estimates.png)\n\n\
+           Figs. 8–9, the sweep with notches:\n\n![Figs. 8-9](sweep-paper-eq35-notches/tracking.png)\n\n\
+           Fig. 10, 40 Hz sine with notches and APC:\n\n![Fig. 10](sine40-eq35-notches-apc/tracking.png)\n\n\
+           Fig. 12, the `hydraulic` loop's margins:\n\n![Fig. 12](margins.png)\n\n\
+           Fig. 13, the response spectrum with notches:\n\n![Fig. 13](sweep-hydraulic-gentle-notches/spectra.png)\n\n\
+           Fig. 15, El Centro on eq 35 with notches:\n\n![Fig. 15](elcentro-eq35-notches/tracking.png)\n";
+    md
+}
+
+/// `shaketable reproduce`, with a progress bar on stderr.
+pub fn run(out: &Path, quick: bool) -> anyhow::Result<Reproduction> {
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("reproduce [{bar:30}] {pos}/{len} {msg}")
+            .map_err(|e| anyhow::anyhow!("{e}"))?,
+    );
+    let r = reproduce(out, quick, |done, total, name| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+        bar.set_message(name.to_owned());
+    })?;
+    bar.finish_and_clear();
+    Ok(r)
+}

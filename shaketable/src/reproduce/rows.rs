@@ -1,0 +1,523 @@
+//! The rows of `REPRODUCTION.md`, each computed from an experiment's recording.
+
+use super::experiments::STEP_AT_S;
+use super::{Outcome, Row};
+use crate::margins;
+use crate::report::Collected;
+
+/// Tolerance of "converged", Hz.
+const WITHIN_HZ: f64 = 0.5;
+
+/// Table 1 of the paper: (mode, α₂*, α₁*, α₀*, β₁*, β₀*).
+pub const TABLE_1: [(f64, [f64; 5]); 3] = [
+    (39.0, [0.86, 1.92, 0.97, 1.92, 0.60]),
+    (60.0, [0.91, 1.42, 0.56, 1.42, 0.99]),
+    (65.0, [0.98, 1.84, 0.94, 1.84, 0.94]),
+];
+
+fn find<'a>(outcomes: &'a [Outcome], name: &str) -> Option<&'a Outcome> {
+    outcomes.iter().find(|o| o.experiment.name == name)
+}
+
+fn row(id: &str, figure: &str, result: &str, paper: &str, ours: String) -> Row {
+    Row {
+        id: id.to_owned(),
+        figure: figure.to_owned(),
+        result: result.to_owned(),
+        paper: paper.to_owned(),
+        ours,
+        difference: "the paper gives no number".to_owned(),
+        why: String::new(),
+        value: None,
+        recording: None,
+    }
+}
+
+impl Row {
+    fn why(mut self, why: &str) -> Self {
+        self.why = why.to_owned();
+        self
+    }
+
+    fn diff(mut self, d: String) -> Self {
+        self.difference = d;
+        self
+    }
+
+    fn from(mut self, o: &Outcome, value: f64) -> Self {
+        self.value = Some(value);
+        self.recording = o
+            .recording
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned());
+        self
+    }
+}
+
+/// The truth (acceleration response peaks) in force at cycle `k`.
+fn truth_at(c: &Collected, k: u64) -> Option<[f64; 4]> {
+    let mut last = None;
+    for (kt, v) in c.truth_peaks.points() {
+        if kt > k && last.is_some() {
+            break;
+        }
+        last = Some(*v);
+    }
+    last.or_else(|| {
+        (!c.peaks_hz.is_empty()).then(|| {
+            let mut v = [f64::NAN; 4];
+            v[..c.peaks_hz.len().min(4)].copy_from_slice(&c.peaks_hz[..c.peaks_hz.len().min(4)]);
+            v
+        })
+    })
+}
+
+/// (t s, |estimate_i − truth_i| for each tracked mode) over the recording's statuses.
+fn errors(c: &Collected) -> Vec<(f64, Vec<f64>)> {
+    c.estimates
+        .points()
+        .filter_map(|(k, e)| {
+            let t = truth_at(c, k)?;
+            let d: Vec<f64> = e
+                .iter()
+                .zip(&t)
+                .filter(|(e, t)| e.is_finite() && t.is_finite())
+                .map(|(e, t)| (e - t).abs())
+                .collect();
+            (!d.is_empty()).then(|| (c.t_s(k), d))
+        })
+        .collect()
+}
+
+/// First time (≥ `after_s`) from which every error stays within `tol` to the end.
+fn settled_from(errors: &[(f64, Vec<f64>)], after_s: f64, tol: f64) -> Option<f64> {
+    let tail: Vec<_> = errors.iter().filter(|(t, _)| *t >= after_s).collect();
+    let last_bad = tail
+        .iter()
+        .rposition(|(_, d)| d.iter().any(|x| x.is_nan() || *x > tol));
+    match last_bad {
+        None => tail.first().map(|p| p.0),
+        Some(i) => tail.get(i + 1).map(|p| p.0),
+    }
+}
+
+fn list(v: &[f64], digits: usize) -> String {
+    v.iter()
+        .map(|x| format!("{x:.digits$}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn convergence(o: &Outcome, id: &str, figure: &str) -> Vec<Row> {
+    let c = &o.collected;
+    let last = c
+        .estimates
+        .points()
+        .last()
+        .map(|(_, v)| *v)
+        .unwrap_or([f64::NAN; 4]);
+    let est: Vec<f64> = last.iter().copied().filter(|v| v.is_finite()).collect();
+    let errs = errors(c);
+    let t = settled_from(&errs, 0.0, WITHIN_HZ);
+    vec![
+        row(
+            &format!("{id}_estimates"),
+            figure,
+            "estimated resonance frequencies at the end of identification",
+            if figure == "Fig. 7" {
+                "converge on the modes 39, 60, 65 Hz (a plot)"
+            } else {
+                "converge after an initial error (a plot)"
+            },
+            format!(
+                "{} Hz (response peaks {} Hz)",
+                list(&est, 2),
+                list(&c.peaks_hz, 2)
+            ),
+        )
+        .why(if figure == "Fig. 7" {
+            "we track the response's peaks, which eq 35's zero moves off the poles (38.94, 66.31 Hz); its 60 Hz term is a zero (an anti-resonance), not a mode, so two trackers run"
+        } else {
+            "the hydraulic preset is our model of a table (Table 2 with a specimen), not the paper's rig: one oil-column/specimen mode"
+        })
+        .from(o, est.first().copied().unwrap_or(f64::NAN)),
+        row(
+            &format!("{id}_convergence_s"),
+            figure,
+            "time until every estimate stays within 0.5 Hz of its peak",
+            "\"a short time\" (a plot)",
+            t.map_or("never within the run".to_owned(), |t| format!("{t:.2} s")),
+        )
+        .why("a 0.1 s priming block, then one beat period (0.25 s on eq 35) per window; a lightly damped mode needs two to three time constants 1/(ζω) to be seen")
+        .from(o, t.unwrap_or(f64::NAN)),
+    ]
+}
+
+fn table_1(o: &Outcome) -> Vec<Row> {
+    let Some(set) = o.collected.last_notch_set else {
+        return vec![row(
+            "table1",
+            "Table 1",
+            "notch coefficients",
+            "see Table 1",
+            "no notch set in the recording".to_owned(),
+        )];
+    };
+    let mut rows = Vec::new();
+    for (f_paper, p) in TABLE_1 {
+        let ours = (0..set.count as usize)
+            .map(|i| (set.centre_hz[i], set.sections[i]))
+            .find(|(f, _)| (f - f_paper).abs() < 3.0);
+        let paper = format!(
+            "α₂ {:.2}, α₁ {:.2}, α₀ {:.2}, β₁ {:.2}, β₀ {:.2}; α₂ + α₀ − (1 + β₀) = {:+.2}",
+            p[0],
+            p[1],
+            p[2],
+            p[3],
+            p[4],
+            p[0] + p[2] - 1.0 - p[4]
+        );
+        let id = format!("table1_{f_paper:.0}hz");
+        let result = format!("notch coefficients (eq 34), {f_paper:.0} Hz mode");
+        match ours {
+            Some((f, b)) => {
+                let identity = b.alpha2 + b.alpha0 - 1.0 - b.beta0;
+                let ours = [b.alpha2, b.alpha1, b.alpha0, b.beta1, b.beta0];
+                let diff = ours
+                    .iter()
+                    .zip(&p)
+                    .map(|(o, p)| format!("{:+.3}", o - p))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                rows.push(
+                    row(
+                        &id,
+                        "Table 1",
+                        &result,
+                        &paper,
+                        format!(
+                            "at {f:.2} Hz: α₂ {:.4}, α₁ {:.4}, α₀ {:.4}, β₁ {:.4}, β₀ {:.4}; α₂ + α₀ − (1 + β₀) = {identity:+.1e}",
+                            b.alpha2, b.alpha1, b.alpha0, b.beta1, b.beta0
+                        ),
+                    )
+                    .diff(diff)
+                    .why("eq 34 gives α₂ + α₀ = 1 + β₀ and α₁ = β₁ = −2λ/(1 + ξ√(1−λ²)) < 0; Table 1 breaks the identity and prints α₁ positive, so it is not eq 34 at 10 kHz; ours are eq 34 at the converged λ*")
+                    .from(o, identity),
+                );
+            }
+            None => rows.push(
+                row(
+                    &id,
+                    "Table 1",
+                    &result,
+                    &paper,
+                    "no notch: not a resonance of eq 35".to_owned(),
+                )
+                .diff("—".to_owned())
+                .why("60 Hz is eq 35's zero (an anti-resonance): a notch there would deepen a dip, so no tracker is given to it"),
+            ),
+        }
+    }
+    rows
+}
+
+fn sweep(off: &Outcome, on: &Outcome, id: &str, figure: &str) -> Vec<Row> {
+    let mut rows = Vec::new();
+    for (i, (a, b)) in off
+        .collected
+        .probes
+        .iter()
+        .zip(&on.collected.probes)
+        .enumerate()
+    {
+        let (ga, gb) = (a.gain(), b.gain());
+        let drop = 20.0 * (ga / gb).log10();
+        rows.push(
+            row(
+                &format!("{id}_peak{}_drop_db", i + 1),
+                figure,
+                &format!("closed-loop |a/a_r| at the {:.2} Hz peak, sweep, without → with notches", a.f_hz),
+                "\"significantly attenuated\" (a plot)",
+                format!("{ga:.3} → {gb:.4} ({drop:.1} dB)"),
+            )
+            .why("a notch of depth a = 0.02 (−34 dB) centred on the peak; the loop around it gives some back")
+            .from(on, drop),
+        );
+    }
+    rows
+}
+
+fn psd_at(c: &Collected, f_hz: f64) -> f64 {
+    let Some(w) = &c.response_psd else {
+        return f64::NAN;
+    };
+    let d = w.density(c.rate_hz);
+    let df = d.get(1).map_or(1.0, |p| p.0);
+    d.iter()
+        .filter(|(f, _)| (f - f_hz).abs() <= 2.0 * df)
+        .map(|p| p.1)
+        .fold(f64::NAN, f64::max)
+}
+
+fn spectrum(off: &Outcome, on: &Outcome) -> Row {
+    let f = off.collected.peaks_hz.first().copied().unwrap_or(f64::NAN);
+    let (a, b) = (psd_at(&off.collected, f), psd_at(&on.collected, f));
+    let drop = 10.0 * (a / b).log10();
+    row(
+        "fig13_psd_drop_db",
+        "Fig. 13",
+        &format!("response power spectral density at the {f:.2} Hz resonance, sweep, without → with notches"),
+        "\"significantly attenuated at the resonance frequency\" (a plot)",
+        format!("{a:.2e} → {b:.2e} (m/s²)²/Hz ({drop:.1} dB)"),
+    )
+    .why("on `hydraulic-gentle`, whose loop is stable without notches (`hydraulic` without them is not: Fig. 12's row)")
+    .from(on, drop)
+}
+
+fn margins_rows(m: &margins::Report) -> Vec<Row> {
+    let fmt = |c: &margins::Case| {
+        let f = &c.model;
+        let gm = f
+            .gain_margin_db
+            .map_or("∞".to_owned(), |g| format!("{g:.1} dB"));
+        let pm = f
+            .phase_margin_deg
+            .map_or("∞".to_owned(), |p| format!("{p:.1}°"));
+        let measured = c
+            .measured
+            .as_ref()
+            .and_then(|m| m.figures.as_ref())
+            .map_or_else(
+                || " (measured: the run trips)".to_owned(),
+                |g| {
+                    format!(
+                        " (measured {} / {})",
+                        g.gain_margin_db
+                            .map_or("∞".into(), |x| format!("{x:.1} dB")),
+                        g.phase_margin_deg
+                            .map_or("∞".into(), |x| format!("{x:.1}°"))
+                    )
+                },
+            );
+        format!(
+            "{gm} / {pm}{}{measured}",
+            if c.stable { "" } else { ", unstable" }
+        )
+    };
+    vec![
+        row(
+            "fig12_margins",
+            "Fig. 12",
+            "`hydraulic` loop, gain / phase margin, without → with notches (model; lockstep measurement)",
+            "\"greatly improved\" (no number)",
+            format!("{} → {}", fmt(&m.without_notches), fmt(&m.with_notches)),
+        )
+        .why("the bandwidth tuning's 84 Hz mode crosses −180° above 0 dB without a notch; the notch the detector converges to takes it below")
+        .with_value(m.with_notches.model.gain_margin_db.unwrap_or(f64::INFINITY)),
+    ]
+}
+
+impl Row {
+    fn with_value(mut self, v: f64) -> Self {
+        self.value = Some(v);
+        self
+    }
+}
+
+/// "max 0.060 (rms 0.01) m/s²", or the trip.
+fn tracking(o: &Outcome) -> (String, f64) {
+    if let Some(t) = &o.summary.trip {
+        return (
+            format!(
+                "unstable: trips on {} at {:.2} s",
+                t.signal,
+                t.cycle as f64 / o.summary.rate_hz
+            ),
+            f64::INFINITY,
+        );
+    }
+    match o.collected.error_stats() {
+        Some((rms, max)) => (format!("{max:.3} (rms {rms:.3})"), max),
+        None => ("no error recorded".to_owned(), f64::NAN),
+    }
+}
+
+fn sine_rows(outcomes: &[Outcome]) -> Vec<Row> {
+    let mut rows = Vec::new();
+    let (b, n, a) = (
+        find(outcomes, "sine40-eq35-bare"),
+        find(outcomes, "sine40-eq35-notches"),
+        find(outcomes, "sine40-eq35-notches-apc"),
+    );
+    if let (Some(b), Some(n), Some(a)) = (b, n, a) {
+        let (tb, _) = tracking(b);
+        let (tn, _) = tracking(n);
+        let (ta, va) = tracking(a);
+        rows.push(
+            row(
+                "fig10_notches_apc_max",
+                "Fig. 10",
+                "40 Hz 3 m/s² sine on eq 35, max tracking error from 2 s after full amplitude, m/s²: no notch → notches → notches + APC",
+                "1.8 → < 0.1",
+                format!("{tb} → {tn} → {ta}"),
+            )
+            .diff(format!("{:+.3} against the paper's bound 0.1", va - 0.1))
+            .why("eq 35 has a gain of ~10 at 40 Hz (its 38.9 Hz peak): a notch on the peak removes the peak, not the gain a hertz away, so notches alone leave most of the error; amplitude-phase control measures the response at 40 Hz and corrects the command")
+            .from(a, va),
+        );
+    }
+    for (preset, bare, with) in [
+        (
+            "hydraulic",
+            "sine3-hydraulic-bare",
+            "sine3-hydraulic-notches-apc",
+        ),
+        (
+            "hydraulic-gentle",
+            "sine3-gentle-bare",
+            "sine3-gentle-notches-apc",
+        ),
+    ] {
+        let (Some(b), Some(w)) = (find(outcomes, bare), find(outcomes, with)) else {
+            continue;
+        };
+        let (tb, _) = tracking(b);
+        let (tw, vw) = tracking(w);
+        rows.push(
+            row(
+                &format!("fig14_{}_max", preset.replace('-', "_")),
+                "Fig. 14",
+                &format!("3 Hz 3 m/s² sine on `{preset}`, max tracking error from 2 s after full amplitude, m/s²: no notch, no APC → notches + APC"),
+                "1.5 → 0.3",
+                format!("{tb} → {tw}"),
+            )
+            .diff(format!("{:+.3} against the paper's 0.3", vw - 0.3))
+            .why(if preset == "hydraulic" {
+                "without the notch the bandwidth tuning is unstable (the paper's point); with it, APC removes the loop's gain and phase error at 3 Hz"
+            } else {
+                "the gentle tuning is stable without notches and far from its 84 Hz mode at 3 Hz: the notch changes little, APC removes the loop's error"
+            })
+            .from(w, vw),
+        );
+    }
+    rows
+}
+
+fn elcentro_rows(outcomes: &[Outcome]) -> Vec<Row> {
+    let pct = |o: &Outcome| -> (String, f64) {
+        if o.summary.trip.is_some() {
+            return (tracking(o).0, f64::INFINITY);
+        }
+        let (Some((rms, max)), Some((r_rms, r_peak))) =
+            (o.collected.error_stats(), o.collected.reference_stats())
+        else {
+            return ("no error recorded".to_owned(), f64::NAN);
+        };
+        let (a, b) = (100.0 * rms / r_rms, 100.0 * max / r_peak);
+        (format!("{a:.2} % / {b:.2} %"), a)
+    };
+    let mut rows = Vec::new();
+    if let (Some(off), Some(on)) = (
+        find(outcomes, "elcentro-eq35-no-notches"),
+        find(outcomes, "elcentro-eq35-notches"),
+    ) {
+        let ((a, _), (b, vb)) = (pct(off), pct(on));
+        rows.push(
+            row(
+                "fig15_eq35_rms_pct",
+                "Fig. 15",
+                "El Centro 1940 N–S at 0.3 g on eq 35, played once: rms / max tracking error in % of the record's rms / peak, without → with notches",
+                "\"better tracking accuracy\" with the notch (a plot)",
+                format!("{a} → {b}"),
+            )
+            .why("the record's energy lies below 25 Hz, under eq 35's modes; the notch removes their ringing. Iterating (`shaketable iterate`) takes it further")
+            .from(on, vb),
+        );
+    }
+    if let Some(h) = find(outcomes, "elcentro-hydraulic-notches") {
+        let (t, v) = pct(h);
+        rows.push(
+            row(
+                "fig15_hydraulic_rms_pct",
+                "Fig. 15",
+                "El Centro 1940 N–S at 0.3 g on `hydraulic`, played once, with notches: rms / max error in % of the record's rms / peak",
+                "\"better tracking accuracy\" with the notch (a plot)",
+                t,
+            )
+            .why("without notches this loop is unstable (Fig. 12's row): there is no run to compare")
+            .from(h, v),
+        );
+    }
+    rows
+}
+
+fn moving_rows(outcomes: &[Outcome]) -> Vec<Row> {
+    let mut rows = Vec::new();
+    if let Some(o) = find(outcomes, "drift-eq35") {
+        let worst = errors(&o.collected)
+            .iter()
+            .filter(|(t, _)| *t >= 2.0)
+            .map(|(_, d)| d[0])
+            .fold(0.0, f64::max);
+        rows.push(
+            row(
+                "drift_worst_hz",
+                "— (claimed)",
+                "a resonance drifting at 0.6 Hz/s: worst |estimate − peak| of the moving mode from 2 s",
+                "\"the resonance frequency is time-varying\"; no drift is shown",
+                format!("{worst:.2} Hz"),
+            )
+            .why("each estimate is one beat period (0.25 s) old and the tones follow in moves; the truth is the plant model's peak under its schedule")
+            .from(o, worst),
+        );
+    }
+    if let Some(o) = find(outcomes, "step-eq35") {
+        let errs: Vec<(f64, Vec<f64>)> = errors(&o.collected)
+            .into_iter()
+            .map(|(t, d)| (t, vec![d[0]]))
+            .collect();
+        let t = settled_from(&errs, STEP_AT_S, WITHIN_HZ).map(|t| t - STEP_AT_S);
+        rows.push(
+            row(
+                "step_retrack_s",
+                "— (claimed)",
+                "a 3 Hz step of eq 35's first mode: time from the step until the estimate stays within 0.5 Hz",
+                "not shown",
+                t.map_or("never within the run".to_owned(), |t| format!("{t:.2} s")),
+            )
+            .why("the mode itself needs two to three time constants 1/(ζω) ≈ 0.12 s to show its new peak")
+            .from(o, t.unwrap_or(f64::NAN)),
+        );
+    }
+    rows
+}
+
+/// Every row, in the paper's order.
+pub fn all(outcomes: &[Outcome], margins: &margins::Report) -> Vec<Row> {
+    let mut rows = Vec::new();
+    if let Some(o) = find(outcomes, "identify-eq35") {
+        rows.extend(convergence(o, "fig7", "Fig. 7"));
+        rows.extend(table_1(o));
+    }
+    if let (Some(a), Some(b)) = (
+        find(outcomes, "sweep-paper-eq35-no-notches"),
+        find(outcomes, "sweep-paper-eq35-notches"),
+    ) {
+        rows.extend(sweep(a, b, "fig8_9", "Figs. 8, 9"));
+    }
+    rows.extend(sine_rows(outcomes));
+    if let Some(o) = find(outcomes, "identify-hydraulic") {
+        rows.extend(convergence(o, "fig11", "Fig. 11"));
+    }
+    rows.extend(margins_rows(margins));
+    if let (Some(a), Some(b)) = (
+        find(outcomes, "sweep-hydraulic-gentle-no-notches"),
+        find(outcomes, "sweep-hydraulic-gentle-notches"),
+    ) {
+        rows.extend(sweep(a, b, "fig12", "Fig. 12"));
+        rows.push(spectrum(a, b));
+    }
+    rows.extend(elcentro_rows(outcomes));
+    rows.extend(moving_rows(outcomes));
+    rows
+}

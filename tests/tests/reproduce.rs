@@ -1,0 +1,122 @@
+//! `shaketable reproduce --quick`: every experiment of the paper's section 5 through the
+//! real process set, recorded and drawn; every figure a valid, non-blank PNG of its size;
+//! every row of REPRODUCTION.md filled; one row recomputed from its recording by the
+//! official Python reader.
+
+use std::path::Path;
+
+use shaketable::reproduce::Reproduction;
+use shaketable_tests::procs::*;
+use shaketable_tests::{assert_figure_with, error_stats};
+
+fn pngs(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let p = entry.unwrap().path();
+        if p.is_dir() {
+            pngs(&p, out);
+        } else if p.extension().is_some_and(|e| e == "png") {
+            out.push(p);
+        }
+    }
+}
+
+#[test]
+fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
+    let _machine = shared();
+    let dir = scratch("reproduce");
+    let out = dir.join("reproduction");
+    let o = shaketable(
+        &["reproduce", "--quick", "--out", out.to_str().unwrap()],
+        1_800,
+    );
+    assert_ok(&o);
+
+    let r: Reproduction =
+        serde_json::from_str(&std::fs::read_to_string(out.join("reproduction.json")).unwrap())
+            .unwrap();
+    assert!(r.quick);
+    assert_eq!(r.experiments.len(), 18, "{:?}", r.experiments);
+    // Every figure: the margins' Bode plot and each run's seven.
+    let mut figures = Vec::new();
+    pngs(&out, &mut figures);
+    assert_eq!(figures.len(), 1 + 7 * r.experiments.len(), "{figures:?}");
+    for f in &figures {
+        let size = if f.ends_with("margins.png") {
+            (1200, 1300)
+        } else {
+            (1400, 900)
+        };
+        // A run that tripped (an unstable loop without notches) may end before a series
+        // begins; its page names the trip.
+        let page = f.with_file_name("index.html");
+        let tripped = std::fs::read_to_string(&page).is_ok_and(|h| h.contains("<th>trip</th>"));
+        assert_figure_with(f, size, !tripped);
+    }
+    for (name, _) in &r.experiments {
+        assert!(out.join(name).join("index.html").is_file(), "{name}");
+        assert!(out.join(format!("{name}.mcap")).is_file(), "{name}");
+    }
+
+    // Every row filled, in the JSON and in the table.
+    let ids: Vec<&str> = r.rows.iter().map(|x| x.id.as_str()).collect();
+    for want in [
+        "fig7_estimates",
+        "fig7_convergence_s",
+        "table1_39hz",
+        "table1_60hz",
+        "table1_65hz",
+        "fig8_9_peak1_drop_db",
+        "fig10_notches_apc_max",
+        "fig11_convergence_s",
+        "fig12_margins",
+        "fig13_psd_drop_db",
+        "fig14_hydraulic_max",
+        "fig15_eq35_rms_pct",
+        "drift_worst_hz",
+        "step_retrack_s",
+    ] {
+        assert!(ids.contains(&want), "no row {want}: {ids:?}");
+    }
+    for row in &r.rows {
+        for (field, v) in [
+            ("figure", &row.figure),
+            ("result", &row.result),
+            ("paper", &row.paper),
+            ("ours", &row.ours),
+            ("difference", &row.difference),
+            ("why", &row.why),
+        ] {
+            assert!(!v.trim().is_empty(), "row {} has no {field}", row.id);
+        }
+        assert!(!row.ours.contains("NaN"), "row {}: {}", row.id, row.ours);
+    }
+    let md = std::fs::read_to_string(out.join("REPRODUCTION.md")).unwrap();
+    let table: Vec<&str> = md
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| figure") && !l.starts_with("| run"))
+        .filter(|l| !l.contains("index.html"))
+        .collect();
+    assert_eq!(table.len(), r.rows.len(), "{md}");
+    for line in table {
+        let cells: Vec<&str> = line.trim_matches('|').split(" | ").collect();
+        assert_eq!(cells.len(), 6, "{line}");
+        assert!(cells.iter().all(|c| !c.trim().is_empty()), "{line}");
+    }
+
+    // One row recomputed independently: Fig. 10's max error, from its recording, by the
+    // official Python reader.
+    let row = r
+        .rows
+        .iter()
+        .find(|x| x.id == "fig10_notches_apc_max")
+        .unwrap();
+    let file = out.join(row.recording.as_deref().unwrap());
+    let (_, py_max) = error_stats(&file);
+    eprintln!(
+        "RESULT reproduce Fig. 10 row: ours {:?} m/s2, python reader {py_max} m/s2 ({})",
+        row.value,
+        file.display()
+    );
+    assert_eq!(row.value, Some(py_max));
+    assert!(py_max < 0.1, "the paper's bound: {py_max}");
+}
