@@ -94,7 +94,7 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
     let table: Vec<&str> = md
         .lines()
         .filter(|l| l.starts_with("| ") && !l.starts_with("| figure") && !l.starts_with("| run"))
-        .filter(|l| !l.contains("index.html"))
+        .filter(|l| !l.starts_with("| `"))
         .collect();
     assert_eq!(table.len(), r.rows.len(), "{md}");
     for line in table {

@@ -215,23 +215,26 @@ fn estimates(c: &Collected, root: &Area) -> anyhow::Result<()> {
                         .map(|p| Cross::new(p, 4, BLACK.stroke_width(1))),
                 )
                 .map_err(err)?
-                .label(format!("truth: natural frequency (pole), mode {}", i + 1))
+                .label(format!("truth: natural frequency (pole) {}", i + 1))
                 .legend(move |(x, y)| Cross::new((x + 10, y), 4, BLACK));
         }
     }
-    for (i, f) in c.peaks_hz.iter().enumerate() {
-        let (t0, t1) = span_s(c);
+    for i in 0..4 {
+        let pts: Vec<(f64, f64)> = c
+            .truth_peaks
+            .points()
+            .map(|(k, v)| (c.t_s(k), v[i]))
+            .filter(|p| p.1.is_finite())
+            .collect();
+        if pts.is_empty() {
+            continue;
+        }
         let s = chart
-            .draw_series(DashedLineSeries::new(
-                [(t0, *f), (t1, *f)],
-                8,
-                6,
-                GREY.stroke_width(1),
-            ))
+            .draw_series(DashedLineSeries::new(pts, 8, 6, BLACK.stroke_width(1)))
             .map_err(err)?;
         if i == 0 {
-            s.label("acceleration response peak (recorded config, at the start)")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY));
+            s.label("truth: acceleration response peak (the plant's model under its schedule)")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
         }
     }
     if !empty {

@@ -162,17 +162,13 @@ pub fn markdown(r: &Reproduction, outcomes: &[Outcome]) -> String {
             cell(&row.why)
         );
     }
-    md += "\n## Runs\n\nEach run's figures (resonance estimates against the truth, tracking, \
-           spectra, notch sets, drive, faults) are on its page.\n\n| run | what | page |\n|---|---|---|\n";
+    md += "\n## Runs\n\nEach run's recording is `<run>.mcap` and its figures (resonance \
+           estimates against the truth, tracking, spectra, notch sets, drive, faults) are on \
+           its page `<run>/index.html`, both beside this file where the command wrote it.\n\n\
+           | run | what |\n|---|---|\n";
     for o in outcomes {
         let e = &o.experiment;
-        md += &format!(
-            "| `{}` | {} | [{}/index.html]({}/index.html) |\n",
-            e.name,
-            cell(&e.what),
-            e.name,
-            e.name
-        );
+        md += &format!("| `{}` | {} |\n", e.name, cell(&e.what));
     }
     md += "\n## Figures\n\n\
            Fig. 7, estimates converging on eq 35:\n\n![Fig. 7](identify-eq35/estimates.png)\n\n\
