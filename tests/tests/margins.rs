@@ -76,3 +76,24 @@ fn the_bandwidth_tuning_needs_the_notch_and_has_its_margins_with_it() {
     eprintln!("RESULT margins hydraulic: feedback bandwidth {ratio:.1}x the gentle tuning's");
     assert!(ratio >= 3.0, "{ratio}");
 }
+
+#[test]
+fn a_pure_feedforward_loop_measures_its_tracking_bandwidth_as_modelled() {
+    // eq 35 has no feedback (no margins), but its table's |a/a_r| is measured at a
+    // multi-sine reference. With the default amplitude-phase control left on, APC corrected
+    // those very tones and the measured |a/a_r| fell 10–30 dB below the model (1.89 Hz of
+    // bandwidth measured against 53.40 modelled); the measurement now runs without it.
+    let _machine = shared();
+    let r = margins("paper-eq35");
+    for case in ["without_notches", "with_notches"] {
+        let c = &r[case];
+        let (bw, bw_m) = (
+            num(c, "tracking_bandwidth_hz"),
+            num(&c["measured"]["figures"], "tracking_bandwidth_hz"),
+        );
+        eprintln!(
+            "RESULT margins paper-eq35 {case}: tracking bandwidth {bw:.2} Hz (measured {bw_m:.2})"
+        );
+        assert!((bw - bw_m).abs() <= 0.02 * bw, "{case}: {bw} vs {bw_m} Hz");
+    }
+}

@@ -143,6 +143,11 @@ pub fn experiment(
     };
     c.controller.reference_start_s = plan.start_s;
     c.controller.reference_fade_s = 0.1;
+    // The linearised loop has no amplitude-phase control; on by default for a multi-sine,
+    // it would correct the reference tones it is measured with (on eq 35 the measured
+    // |a/a_r| fell 10–30 dB below the model; with APC off it meets it: 53.40 Hz of tracking
+    // bandwidth measured and modelled).
+    c.controller.apc.enabled = false;
     c.pipeline.mode = runtime::Mode::Lockstep;
     c.pipeline.record = true;
     c
