@@ -36,12 +36,12 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
             .unwrap();
     assert!(r.quick);
     assert_eq!(r.experiments.len(), 18, "{:?}", r.experiments);
-    // Every figure: the margins' Bode plot and each run's seven.
+    // Every figure: the two Bode plots and each run's seven.
     let mut figures = Vec::new();
     pngs(&out, &mut figures);
-    assert_eq!(figures.len(), 1 + 7 * r.experiments.len(), "{figures:?}");
+    assert_eq!(figures.len(), 2 + 7 * r.experiments.len(), "{figures:?}");
     for f in &figures {
-        let size = if f.ends_with("margins.png") {
+        let size = if f.ends_with("margins.png") || f.ends_with("margins-eq35.png") {
             (1200, 1300)
         } else {
             (1400, 900)
@@ -66,6 +66,7 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
         "table1_60hz",
         "table1_65hz",
         "fig8_9_peak1_drop_db",
+        "fig8_tracking_bandwidth_hz",
         "fig10_notches_apc_max",
         "fig11_convergence_s",
         "fig12_margins",

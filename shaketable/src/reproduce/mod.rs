@@ -1,7 +1,7 @@
 //! `shaketable reproduce [--out DIR] [--quick]`: every experiment of the paper's section 5
 //! run through the real process set (lockstep: exact, and as fast as the processes go),
 //! each recorded (`DIR/<name>.mcap`) and drawn (`DIR/<name>/index.html`, the `report`
-//! figures), the margins' Bode plot (`DIR/margins.png`), and `DIR/REPRODUCTION.md`: one row
+//! figures), the Bode plots of `hydraulic` and eq 35 (`DIR/margins.png`, `margins-eq35.png`), and `DIR/REPRODUCTION.md`: one row
 //! per reported result, the paper's value beside ours, the difference and why. Every number
 //! in the table is computed from the recordings (the margins from their own lockstep
 //! measurement); `DIR/reproduction.json` holds the same rows for machines.
@@ -102,7 +102,7 @@ pub fn reproduce(
     std::fs::create_dir_all(out)
         .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", out.display()))?;
     let list = experiments::all(quick);
-    let total = list.len() + 1;
+    let total = list.len() + 2;
     let mut outcomes = Vec::new();
     for (i, e) in list.iter().enumerate() {
         progress(i, total, &e.name);
@@ -112,8 +112,12 @@ pub fn reproduce(
     let hydraulic = crate::config::RunConfig::preset("hydraulic")?;
     let (margins, curves) = crate::margins::report(&hydraulic, true)?;
     crate::margins::plot::png(&margins, &curves, &out.join("margins.png"))?;
+    // Fig. 8, the amplitude-phase characteristic of eq 35, without and with the notches.
+    let eq35 = crate::config::RunConfig::preset("paper-eq35")?;
+    let (bode_eq35, curves) = crate::margins::report(&eq35, true)?;
+    crate::margins::plot::png(&bode_eq35, &curves, &out.join("margins-eq35.png"))?;
     progress(total, total, "table");
-    let rows = rows::all(&outcomes, &margins);
+    let rows = rows::all(&outcomes, &margins, &bode_eq35);
     let r = Reproduction {
         quick,
         rows,
@@ -172,6 +176,8 @@ pub fn markdown(r: &Reproduction, outcomes: &[Outcome]) -> String {
     }
     md += "\n## Figures\n\n\
            Fig. 7, estimates converging on eq 35:\n\n![Fig. 7](identify-eq35/estimates.png)\n\n\
+           Fig. 8, eq 35's amplitude-phase characteristic without and with notches (model \
+           lines, lockstep points):\n\n![Fig. 8](margins-eq35.png)\n\n\
            Figs. 8–9, the sweep with notches:\n\n![Figs. 8-9](sweep-paper-eq35-notches/tracking.png)\n\n\
            Fig. 10, 40 Hz sine with notches and APC:\n\n![Fig. 10](sine40-eq35-notches-apc/tracking.png)\n\n\
            Fig. 12, the `hydraulic` loop's margins:\n\n![Fig. 12](margins.png)\n\n\

@@ -492,8 +492,32 @@ fn moving_rows(outcomes: &[Outcome]) -> Vec<Row> {
     rows
 }
 
+fn bandwidth_row(m: &margins::Report) -> Row {
+    let bw = |c: &margins::Case| {
+        let model = c.model.tracking_bandwidth_hz.unwrap_or(f64::NAN);
+        let measured = c
+            .measured
+            .as_ref()
+            .and_then(|m| m.figures.as_ref())
+            .and_then(|f| f.tracking_bandwidth_hz)
+            .unwrap_or(f64::NAN);
+        (model, measured)
+    };
+    let (a, am) = bw(&m.without_notches);
+    let (b, bm) = bw(&m.with_notches);
+    row(
+        "fig8_tracking_bandwidth_hz",
+        "Fig. 8",
+        "eq 35's acceleration tracking bandwidth (−3 dB of |a/a_r|), without → with notches (model; lockstep measurement)",
+        "\"the bandwidth of shaking table is sacrificed\" (a plot)",
+        format!("{a:.2} → {b:.2} Hz (measured {am:.2} → {bm:.2} Hz)"),
+    )
+    .why("the notch on the 38.9 Hz peak takes the −3 dB point below it; the loop stays stable either way (eq 35 has no feedback)")
+    .with_value(bm)
+}
+
 /// Every row, in the paper's order.
-pub fn all(outcomes: &[Outcome], margins: &margins::Report) -> Vec<Row> {
+pub fn all(outcomes: &[Outcome], margins: &margins::Report, eq35: &margins::Report) -> Vec<Row> {
     let mut rows = Vec::new();
     if let Some(o) = find(outcomes, "identify-eq35") {
         rows.extend(convergence(o, "fig7", "Fig. 7"));
@@ -505,6 +529,7 @@ pub fn all(outcomes: &[Outcome], margins: &margins::Report) -> Vec<Row> {
     ) {
         rows.extend(sweep(a, b, "fig8_9", "Figs. 8, 9"));
     }
+    rows.push(bandwidth_row(eq35));
     rows.extend(sine_rows(outcomes));
     if let Some(o) = find(outcomes, "identify-hydraulic") {
         rows.extend(convergence(o, "fig11", "Fig. 11"));
