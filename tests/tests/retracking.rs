@@ -127,9 +127,10 @@ fn a_20_percent_stiffness_step_on_hydraulic_is_retracked() {
     }
 }
 
-#[test]
-fn a_1_hz_per_s_ramp_is_followed_within_half_a_hertz() {
-    let mut cfg = identification("paper-eq35", 10.0);
+/// Eq 35, reference off, its first mode ramping 39 -> 45 Hz over 6 s from 2 s (1 Hz/s),
+/// `duration_s` long, the first tracker's search band widened to follow it.
+fn ramp_1_hz_per_s(duration_s: f64) -> shaketable::config::RunConfig {
+    let mut cfg = identification("paper-eq35", duration_s);
     cfg.detector.modes[0].search_hz = 12.0;
     cfg.plant.schedule = vec![DriftEvent {
         param: DriftParam::PoleFrequency,
@@ -138,6 +139,12 @@ fn a_1_hz_per_s_ramp_is_followed_within_half_a_hertz() {
         to: 45.0,
         ramp_s: 6.0,
     }];
+    cfg
+}
+
+#[test]
+fn a_1_hz_per_s_ramp_is_followed_within_half_a_hertz() {
+    let cfg = ramp_1_hz_per_s(10.0);
     let tr = trace(&cfg, 0);
     let worst = tr.worst(&tr.estimate, 2.0);
     let worst_notch = tr.worst(&tr.notch, 2.0);
@@ -158,21 +165,13 @@ fn a_notch_set_switching_under_a_running_sine_makes_no_step_in_the_drive() {
     // where a set takes effect against everywhere else from 2 s on. Measured 112x before the
     // feedforward's advance followed a new set's delay smoothly (the sections themselves:
     // 0.89x with the advance off); now 1.01x.
-    let mut cfg = identification("paper-eq35", 8.0);
-    cfg.detector.modes[0].search_hz = 12.0;
+    let mut cfg = ramp_1_hz_per_s(8.0);
     cfg.controller.reference = controller::reference::ReferenceKind::Sine {
         amplitude_m_s2: 3.0,
         f_hz: 3.0,
     };
     cfg.controller.reference_start_s = 0.5;
     cfg.controller.reference_fade_s = 0.5;
-    cfg.plant.schedule = vec![DriftEvent {
-        param: DriftParam::PoleFrequency,
-        index: 0,
-        at_s: 2.0,
-        to: 45.0,
-        ramp_s: 6.0,
-    }];
     let mut sim = Simulation::new(&cfg).unwrap();
     let from = (2.0 * cfg.rate_hz) as u64;
     let (mut shaped, mut switched) = (Vec::new(), Vec::new());

@@ -77,14 +77,19 @@ pub struct FrfEstimate {
     segments: usize,
 }
 
+/// The periodic Hann window of `len` samples, w_n = ½ − ½ cos(2πn/len) (Welch segments).
+pub fn hann(len: usize) -> Vec<f64> {
+    (0..len)
+        .map(|n| 0.5 - 0.5 * (core::f64::consts::TAU * n as f64 / len as f64).cos())
+        .collect()
+}
+
 impl FrfEstimate {
     /// An empty estimate with Welch segments of `segment` samples (a power of two) at
     /// `rate_hz`: resolution `rate_hz / segment`.
     pub fn new(segment: usize, rate_hz: f64) -> Self {
         let segment = segment.max(2).next_power_of_two();
-        let window = (0..segment)
-            .map(|n| 0.5 - 0.5 * (core::f64::consts::TAU * n as f64 / segment as f64).cos())
-            .collect();
+        let window = hann(segment);
         Self {
             segment,
             rate_hz,

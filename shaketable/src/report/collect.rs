@@ -4,7 +4,7 @@
 //! Welch power spectrum ([`Welch`]) and the samples around the largest tracking error
 //! ([`Zoom`]).
 
-use crate::iterate::twr::{C, fft};
+use crate::iterate::twr::{C, fft, hann};
 
 /// Buckets an envelope or point series keeps at most (the plots are ~1 500 px wide).
 pub const MAX_BUCKETS: usize = 2_048;
@@ -156,9 +156,7 @@ impl Welch {
     /// An empty estimate with segments of `len` samples (rounded up to a power of two).
     pub fn new(len: usize) -> Self {
         let len = len.max(16).next_power_of_two();
-        let window = (0..len)
-            .map(|n| 0.5 - 0.5 * (core::f64::consts::TAU * n as f64 / len as f64).cos())
-            .collect();
+        let window = hann(len);
         Self {
             len,
             ring: vec![0.0; len],
