@@ -8,7 +8,7 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::Collected;
-use super::collect::Envelope;
+use super::collect::{Envelope, Points};
 
 /// Figure size, px.
 pub const SIZE: (u32, u32) = (1400, 900);
@@ -161,6 +161,15 @@ fn draw_envelope(
     Ok(())
 }
 
+/// Channel `i` of a point series as (t s, value), its NaNs (no value) left out.
+fn channel<const N: usize>(c: &Collected, points: &Points<N>, i: usize) -> Vec<(f64, f64)> {
+    points
+        .points()
+        .map(|(k, v)| (c.t_s(k), v[i]))
+        .filter(|p| p.1.is_finite())
+        .collect()
+}
+
 /// Figs. 7, 11: the detector's estimates beside the plant's natural frequencies.
 fn estimates(c: &Collected, root: &Area) -> anyhow::Result<()> {
     let values = c
@@ -184,14 +193,8 @@ fn estimates(c: &Collected, root: &Area) -> anyhow::Result<()> {
         padded_range(lo, hi),
         "frequency, Hz",
     )?;
-    for i in 0..4 {
-        let colour = COLOURS[i];
-        let est: Vec<(f64, f64)> = c
-            .estimates
-            .points()
-            .map(|(k, v)| (c.t_s(k), v[i]))
-            .filter(|p| p.1.is_finite())
-            .collect();
+    for (i, &colour) in COLOURS.iter().enumerate() {
+        let est: Vec<(f64, f64)> = channel(c, &c.estimates, i);
         if !est.is_empty() {
             chart
                 .draw_series(LineSeries::new(est, colour.stroke_width(2)))
@@ -201,12 +204,7 @@ fn estimates(c: &Collected, root: &Area) -> anyhow::Result<()> {
                     PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2))
                 });
         }
-        let truth: Vec<(f64, f64)> = c
-            .truth
-            .points()
-            .map(|(k, v)| (c.t_s(k), v[i]))
-            .filter(|p| p.1.is_finite())
-            .collect();
+        let truth: Vec<(f64, f64)> = channel(c, &c.truth, i);
         if !truth.is_empty() {
             chart
                 .draw_series(
@@ -220,12 +218,7 @@ fn estimates(c: &Collected, root: &Area) -> anyhow::Result<()> {
         }
     }
     for i in 0..4 {
-        let pts: Vec<(f64, f64)> = c
-            .truth_peaks
-            .points()
-            .map(|(k, v)| (c.t_s(k), v[i]))
-            .filter(|p| p.1.is_finite())
-            .collect();
+        let pts: Vec<(f64, f64)> = channel(c, &c.truth_peaks, i);
         if pts.is_empty() {
             continue;
         }
@@ -444,14 +437,8 @@ fn notches(c: &Collected, root: &Area) -> anyhow::Result<()> {
                 .label("a new set takes effect (drive)")
                 .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY));
         }
-        for i in 0..4 {
-            let colour = COLOURS[i];
-            let pts: Vec<(f64, f64)> = c
-                .notch_sets
-                .points()
-                .map(|(k, v)| (c.t_s(k), v[from + i]))
-                .filter(|p| p.1.is_finite())
-                .collect();
+        for (i, &colour) in COLOURS.iter().enumerate() {
+            let pts: Vec<(f64, f64)> = channel(c, &c.notch_sets, from + i);
             if pts.is_empty() {
                 continue;
             }
