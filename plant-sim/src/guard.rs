@@ -110,6 +110,14 @@ impl Guard {
         self.trip = Some(t);
     }
 
+    /// An operator's trip from off the loop (`remote_stop`, `host_watchdog`): like an
+    /// interlock's, the valve ramps to zero; the first trip stays the run's trip.
+    pub fn operator_trip(&mut self, t: Trip) {
+        if self.trip.is_none() {
+            self.trip(t);
+        }
+    }
+
     /// The trip, if one happened.
     pub fn tripped(&self) -> Option<&Trip> {
         self.trip.as_ref()

@@ -353,3 +353,59 @@ impl Event {
 }
 
 message!(Event => Events);
+
+/// Kinds of [`OperatorCommand`].
+pub mod operator {
+    /// Trip the run: the valve ramps to zero, the trip is named by the command's signal.
+    pub const TRIP: u32 = 1;
+}
+
+/// An operator's command from off the loop (a remote stop, a host's lost heartbeat),
+/// monitor → plant. The plant polls it between cycles; a [`operator::TRIP`] is a trip like
+/// an interlock's, named by `signal` (`remote_stop`, `host_watchdog`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("shaketable/v2/OperatorCommand")
+)]
+pub struct OperatorCommand {
+    /// CLOCK_MONOTONIC at publish, ns.
+    pub publish_ns: u64,
+    /// [`operator`] kind.
+    pub kind: u32,
+    /// Explicit padding.
+    pub _pad: u32,
+    /// The trip's value (`host_watchdog`: the heartbeat's silence, ms).
+    pub value: f64,
+    /// The limit it crossed (`host_watchdog`: the watchdog, ms).
+    pub limit: f64,
+    /// The trip's name, ASCII, zero-padded.
+    pub signal: [u8; 32],
+}
+
+impl OperatorCommand {
+    /// A trip named `signal` (cut to 32 bytes) at `value` against `limit`.
+    pub fn trip(signal: &str, value: f64, limit: f64, publish_ns: u64) -> Self {
+        let mut name = [0u8; 32];
+        let n = signal.len().min(32);
+        name[..n].copy_from_slice(&signal.as_bytes()[..n]);
+        Self {
+            publish_ns,
+            kind: operator::TRIP,
+            _pad: 0,
+            value,
+            limit,
+            signal: name,
+        }
+    }
+
+    /// The trip's name.
+    pub fn signal(&self) -> String {
+        let end = self.signal.iter().position(|b| *b == 0).unwrap_or(32);
+        String::from_utf8_lossy(&self.signal[..end]).into_owned()
+    }
+}
+
+message!(OperatorCommand => Operator);

@@ -22,11 +22,13 @@ pub enum Topic {
     Tap,
     /// [`crate::Event`], plant → recorder: trips and degraded modes.
     Events,
+    /// [`crate::OperatorCommand`], monitor → plant: a remote stop, a lost host heartbeat.
+    Operator,
 }
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 9] = [
+    pub const ALL: [Topic; 10] = [
         Topic::Sensor,
         Topic::Drive,
         Topic::Notch,
@@ -36,6 +38,7 @@ impl Topic {
         Topic::Truth,
         Topic::Tap,
         Topic::Events,
+        Topic::Operator,
     ];
 
     /// The channels of a recording (the tap's contents go to `/sensor` and `/drive`).
@@ -62,6 +65,7 @@ impl Topic {
             Topic::Truth => "truth",
             Topic::Tap => "tap",
             Topic::Events => "events",
+            Topic::Operator => "operator",
         }
     }
 }
@@ -77,15 +81,18 @@ pub enum Role {
     Detector,
     /// The recorder.
     Recorder,
+    /// The live view and the remote gateway (Foxglove WebSocket, Zenoh), off the loop.
+    Monitor,
 }
 
 impl Role {
     /// Every role.
-    pub const ALL: [Role; 4] = [
+    pub const ALL: [Role; 5] = [
         Role::Plant,
         Role::Controller,
         Role::Detector,
         Role::Recorder,
+        Role::Monitor,
     ];
 
     /// The role's name (also its binary's name).
@@ -95,6 +102,7 @@ impl Role {
             Role::Controller => "controller",
             Role::Detector => "detector",
             Role::Recorder => "recorder",
+            Role::Monitor => "monitor",
         }
     }
 }

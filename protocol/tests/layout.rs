@@ -80,6 +80,7 @@ fn every_message_names_its_own_topic_once() {
         PlantTruth::TOPIC,
         CycleRecord::TOPIC,
         Event::TOPIC,
+        OperatorCommand::TOPIC,
     ];
     for t in Topic::ALL {
         assert_eq!(topics.iter().filter(|x| **x == t).count(), 1, "{t:?}");

@@ -47,7 +47,8 @@ mod tests {
             (Topic::Events, size_of::<protocol::Event>()),
         ];
         let tap = (Topic::Tap, size_of::<protocol::CycleRecord>());
-        for (t, n) in sizes.into_iter().chain([tap]) {
+        let operator = (Topic::Operator, size_of::<protocol::OperatorCommand>());
+        for (t, n) in sizes.into_iter().chain([tap, operator]) {
             let (_, text) = schema::schema(t);
             assert_eq!(schema::schema_size(&text), Some(n), "{t:?}");
         }

@@ -242,6 +242,7 @@ impl<R: std::io::Read> Stream<R> {
             Topic::Truth => from_cdr(data).map(Message::Truth),
             Topic::Tap => from_cdr::<protocol::CycleRecord>(data).map(|_| Message::Other),
             Topic::Events => from_cdr(data).map(Message::Event),
+            Topic::Operator => from_cdr::<protocol::OperatorCommand>(data).map(|_| Message::Other),
         };
         match m {
             Some(m) => Item::Message(0, m),

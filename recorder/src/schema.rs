@@ -66,6 +66,10 @@ pub fn schema(topic: Topic) -> (&'static str, String) {
             "shaketable_msgs/msg/Event",
             "uint64 cycle\nuint64 publish_ns\nuint32 kind\nuint32 pad\nfloat64 value\nfloat64 limit\nuint8[32] signal\n".into(),
         ),
+        Topic::Operator => (
+            "shaketable_msgs/msg/OperatorCommand",
+            "uint64 publish_ns\nuint32 kind\nuint32 pad\nfloat64 value\nfloat64 limit\nuint8[32] signal\n".into(),
+        ),
         Topic::Tap => (
             "shaketable_msgs/msg/CycleRecord",
             format!(

@@ -6,7 +6,9 @@ use std::collections::BTreeMap;
 use crossbeam::channel::{Receiver, RecvTimeoutError};
 use protocol::{DetectorStatus, Drive, Event, ExcitationCommand, NotchCommand, PlantTruth, Sensor};
 
+use crate::schema::from_cdr;
 use crate::writer::{RecordingWriter, WriteError};
+use protocol::services::Topic;
 
 /// One message on its way to the writer thread.
 #[derive(Debug)]
@@ -27,6 +29,37 @@ pub enum Item {
     Event(Event),
     /// The end: the closing metadata (counts and gaps).
     End(BTreeMap<String, String>),
+}
+
+impl Item {
+    /// The item of a CDR body on `topic`'s channel (what a remote recorder receives); none
+    /// for a body of the wrong size or header, or a topic that is not recorded.
+    pub fn from_cdr(topic: Topic, body: &[u8]) -> Option<Item> {
+        Some(match topic {
+            Topic::Sensor => Item::Sensor(from_cdr(body)?),
+            Topic::Drive => Item::Drive(from_cdr(body)?),
+            Topic::Notch => Item::Notch(from_cdr(body)?),
+            Topic::Excitation => Item::Excitation(Box::new(from_cdr(body)?)),
+            Topic::Status => Item::Status(from_cdr(body)?),
+            Topic::Truth => Item::Truth(from_cdr(body)?),
+            Topic::Events => Item::Event(from_cdr(body)?),
+            Topic::Recorder | Topic::Tap | Topic::Operator => return None,
+        })
+    }
+
+    /// The message's publish time (its log time in the file), ns; 0 for [`Item::End`].
+    pub fn publish_ns(&self) -> u64 {
+        match self {
+            Item::Sensor(s) => s.publish_ns,
+            Item::Drive(d) => d.publish_ns,
+            Item::Notch(c) => c.publish_ns,
+            Item::Excitation(c) => c.publish_ns,
+            Item::Status(s) => s.publish_ns,
+            Item::Truth(t) => t.publish_ns,
+            Item::Event(e) => e.publish_ns,
+            Item::End(_) => 0,
+        }
+    }
 }
 
 /// Writes every item into `w` until [`Item::End`] or the channel closes, flushing at least

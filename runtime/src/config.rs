@@ -80,6 +80,9 @@ pub struct PipelineConfig {
     pub mode: Mode,
     /// Start the recorder.
     pub record: bool,
+    /// Start the monitor (the live view and the remote gateway of `[monitor]`; set by
+    /// `shaketable run --foxglove` / `--zenoh-listen`).
+    pub monitored: bool,
     /// Drive(k) must arrive within this fraction of the period after the plant's wake-up,
     /// else the cycle is a deadline miss and the plant holds the last drive.
     pub deadline_fraction: f64,
@@ -101,6 +104,8 @@ pub struct PipelineConfig {
     pub detector: ProcessConfig,
     /// The recorder.
     pub recorder: ProcessConfig,
+    /// The monitor (off the loop; its server threads share its CPU).
+    pub monitor: ProcessConfig,
 }
 
 impl Default for PipelineConfig {
@@ -108,6 +113,7 @@ impl Default for PipelineConfig {
         Self {
             mode: Mode::Realtime,
             record: true,
+            monitored: false,
             deadline_fraction: 0.8,
             max_consecutive_misses: 10,
             ramp_down_s: 0.05,
@@ -123,6 +129,10 @@ impl Default for PipelineConfig {
             controller: ProcessConfig::with(WaitStrategy::Spin, Some(1), 0),
             detector: ProcessConfig::with(WaitStrategy::Event, Some(0), 0),
             recorder: ProcessConfig::with(WaitStrategy::Event, Some(0), 0),
+            monitor: ProcessConfig {
+                mlockall: false,
+                ..ProcessConfig::with(WaitStrategy::Event, Some(0), 0)
+            },
         }
     }
 }
@@ -151,6 +161,7 @@ impl PipelineConfig {
             ("controller.fifo_priority", &self.controller),
             ("detector.fifo_priority", &self.detector),
             ("recorder.fifo_priority", &self.recorder),
+            ("monitor.fifo_priority", &self.monitor),
         ] {
             let v = p.fifo_priority as f64;
             check(field, v, p.fifo_priority <= 99, "0..=99")?;
@@ -166,6 +177,7 @@ impl PipelineConfig {
             Role::Controller => &self.controller,
             Role::Detector => &self.detector,
             Role::Recorder => &self.recorder,
+            Role::Monitor => &self.monitor,
         }
     }
 }

@@ -139,7 +139,7 @@ pub struct Bus {
     run_id: String,
     role: Role,
     graph: Graph,
-    waits: [WaitStrategy; 4],
+    waits: [WaitStrategy; Role::ALL.len()],
     watches: RefCell<Vec<Watch>>,
 }
 

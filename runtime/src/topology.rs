@@ -93,6 +93,7 @@ pub const TOPOLOGY: &[TopicSpec] = &[
         subscribers: &[
             sub(Role::Detector, STREAM, true),
             sub(Role::Recorder, STREAM, true),
+            sub(Role::Monitor, STREAM, false),
         ],
         on_loop: false,
         history: 0,
@@ -105,6 +106,7 @@ pub const TOPOLOGY: &[TopicSpec] = &[
         subscribers: &[
             sub(Role::Controller, SMALL, false),
             sub(Role::Recorder, SMALL, true),
+            sub(Role::Monitor, SMALL, false),
         ],
         on_loop: false,
         history: 1,
@@ -117,6 +119,7 @@ pub const TOPOLOGY: &[TopicSpec] = &[
         subscribers: &[
             sub(Role::Controller, SMALL, false),
             sub(Role::Recorder, SMALL, true),
+            sub(Role::Monitor, SMALL, false),
         ],
         on_loop: false,
         history: 1,
@@ -135,6 +138,7 @@ pub const TOPOLOGY: &[TopicSpec] = &[
             },
             sub(Role::Plant, SMALL, false),
             sub(Role::Recorder, STREAM, true),
+            sub(Role::Monitor, STREAM, false),
         ],
         on_loop: false,
         history: 1,
@@ -144,7 +148,7 @@ pub const TOPOLOGY: &[TopicSpec] = &[
     TopicSpec {
         topic: Topic::Truth,
         publisher: Role::Plant,
-        subscribers: &[sub(Role::Recorder, 64, true)],
+        subscribers: &[sub(Role::Recorder, 64, true), sub(Role::Monitor, 64, false)],
         on_loop: false,
         history: 0,
         when: When::Always,
@@ -153,7 +157,7 @@ pub const TOPOLOGY: &[TopicSpec] = &[
     TopicSpec {
         topic: Topic::Events,
         publisher: Role::Plant,
-        subscribers: &[sub(Role::Recorder, 64, true)],
+        subscribers: &[sub(Role::Recorder, 64, true), sub(Role::Monitor, 64, false)],
         on_loop: false,
         history: 0,
         when: When::Always,
@@ -168,6 +172,15 @@ pub const TOPOLOGY: &[TopicSpec] = &[
         when: When::Lockstep,
         carries: "RecorderStatus: progress (lockstep back-pressure)",
     },
+    TopicSpec {
+        topic: Topic::Operator,
+        publisher: Role::Monitor,
+        subscribers: &[sub(Role::Plant, SMALL, false)],
+        on_loop: false,
+        history: 0,
+        when: When::Always,
+        carries: "OperatorCommand: a remote stop or a lost host heartbeat (a named trip)",
+    },
 ];
 
 /// The graph of one run: the roles it starts, its mode.
@@ -177,6 +190,9 @@ pub struct Graph {
     pub mode: Mode,
     /// The recorder runs.
     pub record: bool,
+    /// The monitor runs (the live view and the remote gateway), off the loop: it waits on
+    /// nothing the loop publishes (it polls), and only the plant reads its operator topic.
+    pub monitor: bool,
 }
 
 impl Graph {
@@ -185,6 +201,7 @@ impl Graph {
         Self {
             mode: pipeline.mode,
             record: pipeline.record,
+            monitor: pipeline.monitored,
         }
     }
 
@@ -197,7 +214,11 @@ impl Graph {
 
     /// The role runs in this graph.
     pub fn runs(&self, role: Role) -> bool {
-        role != Role::Recorder || self.record
+        match role {
+            Role::Recorder => self.record,
+            Role::Monitor => self.monitor,
+            _ => true,
+        }
     }
 
     /// The roles started, in start order (readers first, the clock last).
@@ -206,6 +227,7 @@ impl Graph {
             Role::Detector,
             Role::Controller,
             Role::Recorder,
+            Role::Monitor,
             Role::Plant,
         ]
         .into_iter()
@@ -313,6 +335,7 @@ fn node_id(r: Role) -> &'static str {
         Role::Controller => "controller",
         Role::Detector => "detector",
         Role::Recorder => "recorder",
+        Role::Monitor => "monitor",
     }
 }
 
@@ -324,7 +347,13 @@ mod tests {
         let mut v = Vec::new();
         for mode in [Mode::Realtime, Mode::Lockstep] {
             for record in [false, true] {
-                v.push(Graph { mode, record });
+                for monitor in [false, true] {
+                    v.push(Graph {
+                        mode,
+                        record,
+                        monitor,
+                    });
+                }
             }
         }
         v
@@ -347,6 +376,7 @@ mod tests {
         let g = Graph {
             mode: Mode::Realtime,
             record: true,
+            monitor: true,
         };
         let hops: Vec<(Role, Role)> = TOPOLOGY
             .iter()
@@ -367,6 +397,7 @@ mod tests {
         let g = Graph {
             mode: Mode::Lockstep,
             record: false,
+            monitor: false,
         };
         assert!(!g.roles().contains(&Role::Recorder));
         assert!(g.topic(Topic::Recorder).is_none());
@@ -378,6 +409,7 @@ mod tests {
         let rt = Graph {
             mode: Mode::Realtime,
             record: false,
+            monitor: false,
         };
         assert!(rt.subscription(Topic::Status, Role::Controller).is_none());
     }
@@ -387,6 +419,7 @@ mod tests {
         let g = Graph {
             mode: Mode::Lockstep,
             record: true,
+            monitor: true,
         };
         let edges: usize = TOPOLOGY
             .iter()

@@ -29,6 +29,8 @@ pub struct RunConfig {
     pub pipeline: runtime::PipelineConfig,
     /// The interlocks: limits, the error detector, a frozen sensor, detector loss.
     pub safety: plant_sim::SafetyConfig,
+    /// The live view and the remote gateway (with `pipeline.monitored`).
+    pub monitor: shaketable_monitor::MonitorConfig,
 }
 
 /// The default bench identifies the resonances for this long (reference off, detector
@@ -55,6 +57,7 @@ impl Default for RunConfig {
             detector,
             pipeline: runtime::PipelineConfig::default(),
             safety: plant_sim::SafetyConfig::default(),
+            monitor: shaketable_monitor::MonitorConfig::default(),
         }
     }
 }
@@ -117,6 +120,7 @@ impl RunConfig {
         let cfg: Self = toml::from_str(text)?;
         cfg.pipeline.validate()?;
         cfg.safety.validate()?;
+        cfg.monitor.validate()?;
         Ok(cfg)
     }
 

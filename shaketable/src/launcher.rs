@@ -27,7 +27,7 @@ use crate::supervise::{self, Proc};
 pub struct Launch {
     /// The run id.
     pub run_id: String,
-    /// Directory holding `plant-sim`, `controller`, `detector`, `recorder`.
+    /// Directory holding `plant-sim`, `controller`, `detector`, `recorder`, `monitor`.
     pub bin_dir: PathBuf,
     /// The run's directory (config and reports).
     pub run_dir: PathBuf,
@@ -100,13 +100,43 @@ pub fn run(cfg: &RunConfig, launch: &Launch) -> anyhow::Result<Summary> {
     tracing::info!(run_id = %launch.run_id, mode = ?cfg.pipeline.mode, "process set started");
     let continues = cfg.safety.on_detector_loss == plant_sim::DetectorLoss::Continue
         && cfg.pipeline.mode == runtime::Mode::Realtime;
-    let outcome = supervise::supervise(&mut procs, continues)?;
+    let outcome = supervise::supervise(&mut procs, continues);
+    let summary_path = launch.run_dir.join("summary.json");
+    let linger = std::time::Duration::from_secs_f64(cfg.monitor.linger_s);
+    let outcome = match outcome {
+        Ok(o) => o,
+        Err(e) => {
+            supervise::finish_monitor(&mut procs, None, &summary_path, linger);
+            return Err(e.into());
+        }
+    };
     if let Some(died) = outcome.died {
+        supervise::finish_monitor(&mut procs, None, &summary_path, linger);
         return Err(died.into());
     }
-    let mut summary = merge(cfg, launch, &procs)?;
+    let merged = merge(cfg, launch, &procs);
+    let mut summary = match merged {
+        Ok(s) => s,
+        Err(e) => {
+            supervise::finish_monitor(&mut procs, None, &summary_path, linger);
+            return Err(e);
+        }
+    };
     if let Some(p) = summary.pipeline.as_mut() {
         p.degraded = outcome.degraded;
+    }
+    let json = serde_json::to_string_pretty(&summary).ok();
+    supervise::finish_monitor(&mut procs, json.as_deref(), &summary_path, linger);
+    if let (Some(p), Some(m)) = (
+        summary.pipeline.as_mut(),
+        procs.iter().find(|p| p.role == Role::Monitor),
+    ) {
+        p.monitor = std::fs::read_to_string(&m.report)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+        if let Some(st) = m.status.filter(|st| !st.success()) {
+            p.degraded.push(format!("monitor exited: {st}"));
+        }
     }
     let _ = std::fs::remove_dir_all(&launch.run_dir);
     Ok(summary)
@@ -138,6 +168,10 @@ fn spawn(
         .stdin(Stdio::null());
     if let (Role::Recorder, Some(out)) = (role, &launch.out) {
         cmd.arg("--out").arg(out);
+    }
+    if role == Role::Monitor {
+        cmd.arg("--summary")
+            .arg(launch.run_dir.join("summary.json"));
     }
     if role == Role::Plant {
         cmd.args(&launch.plant_args);
@@ -240,6 +274,7 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
             recorder_gaps: rec.map(|r| r.gaps).unwrap_or_default(),
             rt,
             degraded: Vec::new(),
+            monitor: None,
         }),
     })
 }

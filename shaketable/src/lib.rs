@@ -6,6 +6,7 @@ pub mod jitter;
 pub mod latency;
 pub mod launcher;
 pub mod margins;
+pub mod remote;
 pub mod replay;
 pub mod report;
 pub mod reproduce;

@@ -62,6 +62,18 @@ struct ProcessArgs {
     /// Exit with code 4 when more than this fraction of the cycles missed their deadline.
     #[arg(long, default_value_t = 0.05)]
     max_miss_ratio: f64,
+    /// Serve the run live over the Foxglove WebSocket protocol (an off-loop monitor
+    /// process) on ADDR, 127.0.0.1:8765 when the flag has no value.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1,
+          default_missing_value = shaketable_monitor::config::FOXGLOVE_DEFAULT)]
+    foxglove: Option<String>,
+    /// Forward every off-loop topic to Zenoh for a host (`record/monitor/stop --connect`),
+    /// listening on ENDPOINT, e.g. tcp/0.0.0.0:7447.
+    #[arg(long, value_name = "ENDPOINT")]
+    zenoh_listen: Option<String>,
+    /// With --zenoh-listen: cycle 0 waits until a remote recorder is connected.
+    #[arg(long, requires = "zenoh_listen")]
+    wait_remote_recorder: bool,
 }
 
 /// `shaketable run`'s exit codes.
@@ -113,6 +125,11 @@ enum Command {
         /// Round trips per baseline.
         #[arg(long, default_value_t = 20_000)]
         round_trips: u64,
+        /// Instead: what the monitor costs the loop. N pairs of runs without and with the
+        /// monitor (Foxglove server, Zenoh gateway, a remote recorder connected); the
+        /// median loop p50s and their ratio, into DIR/monitor-cost.json.
+        #[arg(long, value_name = "N")]
+        monitor_pairs: Option<usize>,
     },
     /// (internal) The peer of a latency baseline.
     #[command(hide = true)]
@@ -156,6 +173,9 @@ enum Command {
         /// The graph of a run without the recorder.
         #[arg(long)]
         no_record: bool,
+        /// The graph of a run with the monitor (`run --foxglove` / `--zenoh-listen`).
+        #[arg(long)]
+        monitor: bool,
     },
     /// What a recording holds: duration, channels, counts, rates, gaps, config (works on a
     /// truncated file).
@@ -236,6 +256,13 @@ enum Command {
         #[command(flatten)]
         iterate: shaketable::iterate::cli::IterateArgs,
     },
+    /// Record a target's run from this host over Zenoh (`run --zenoh-listen` on the
+    /// target): the same MCAP file a local recorder writes; waits for the run, ends with it.
+    Record(shaketable::remote::RecordArgs),
+    /// Serve a target's runs live to Foxglove from this host (over Zenoh).
+    Monitor(shaketable::remote::MonitorArgs),
+    /// Trip a target's run to safe state (`remote_stop`) over Zenoh.
+    Stop(shaketable::remote::StopArgs),
     /// Configuration helpers.
     Config {
         /// Print the default configuration, every key with its default value.
@@ -303,6 +330,14 @@ fn launch(args: &ProcessArgs) -> anyhow::Result<u8> {
     if args.out.is_some() {
         cfg.pipeline.record = true;
     }
+    if let Some(a) = &args.foxglove {
+        cfg.monitor.foxglove = Some(a.clone());
+    }
+    if let Some(e) = &args.zenoh_listen {
+        cfg.monitor.zenoh_listen = Some(e.clone());
+    }
+    cfg.monitor.wait_remote_recorder |= args.wait_remote_recorder;
+    cfg.pipeline.monitored |= cfg.monitor.foxglove.is_some() || cfg.monitor.zenoh_listen.is_some();
     let mut launch = shaketable::launcher::Launch::new(args.run_id.clone())?;
     if cfg.pipeline.record {
         let out = args
@@ -486,11 +521,21 @@ fn real_main(command: Command) -> anyhow::Result<()> {
             wait,
             out,
             round_trips,
+            monitor_pairs,
         } => {
             let mut cfg = load(&run)?;
             if let Some(w) = wait {
                 cfg.pipeline.controller.wait = w;
                 cfg.pipeline.plant.wait = w;
+            }
+            if let Some(n) = monitor_pairs {
+                let cost = shaketable::latency::monitored::compare(&cfg, n)?;
+                print!("{}", cost.table());
+                std::fs::create_dir_all(&out)?;
+                let path = out.join("monitor-cost.json");
+                std::fs::write(&path, serde_json::to_string_pretty(&cost)?)?;
+                println!("written: {}", path.display());
+                return Ok(());
             }
             let report = shaketable::latency::measure(&cfg, &out, round_trips)?;
             print!("{}", report.table());
@@ -500,6 +545,9 @@ fn real_main(command: Command) -> anyhow::Result<()> {
             );
             Ok(())
         }
+        Command::Record(args) => shaketable::remote::record(&args).map(|_| ()),
+        Command::Monitor(args) => shaketable::remote::monitor(&args),
+        Command::Stop(args) => shaketable::remote::stop(&args),
         Command::PingPeer { kind, id, n } => shaketable::latency::baseline::peer(kind, &id, n),
         Command::Report { file, out, quiet } => {
             let w = shaketable::report::run(&file, &out, quiet)?;
@@ -563,6 +611,7 @@ fn real_main(command: Command) -> anyhow::Result<()> {
             format,
             lockstep,
             no_record,
+            monitor,
         } => {
             let g = runtime::topology::Graph {
                 mode: if lockstep {
@@ -571,6 +620,7 @@ fn real_main(command: Command) -> anyhow::Result<()> {
                     runtime::Mode::Realtime
                 },
                 record: !no_record,
+                monitor,
             };
             print!(
                 "{}",

@@ -91,6 +91,9 @@ pub struct PipelineSummary {
     /// Degraded modes the run went through (the detector lost, the loop went on).
     #[serde(default)]
     pub degraded: Vec<String>,
+    /// The monitor's report (live view and gateway counts, operator trips), when it ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub monitor: Option<serde_json::Value>,
 }
 
 impl Summary {

@@ -96,6 +96,12 @@ pub fn supervise(procs: &mut [Proc], detector_loss_continues: bool) -> std::io::
                 role: p.role.as_str(),
                 status: describe(st),
             };
+            if p.role == Role::Monitor {
+                // Off the loop: the run goes on without its live view.
+                tracing::error!("{died}: the run goes on without the live view and the gateway");
+                out.degraded.push(format!("monitor lost ({})", died.status));
+                continue;
+            }
             if p.role == Role::Detector && detector_loss_continues {
                 tracing::error!("{died}: degraded, the loop goes on with the last good notch set");
                 out.degraded
@@ -107,7 +113,11 @@ pub fn supervise(procs: &mut [Proc], detector_loss_continues: bool) -> std::io::
             shut_down(procs);
             return Ok(out);
         }
-        if procs.iter().all(|p| p.status.is_some()) {
+        // The monitor is not waited for: it serves the summary the launcher writes after.
+        if procs
+            .iter()
+            .all(|p| p.status.is_some() || p.role == Role::Monitor)
+        {
             return Ok(out);
         }
         std::thread::sleep(Duration::from_millis(2));
@@ -144,6 +154,43 @@ pub fn shut_down(procs: &mut [Proc]) {
             let _ = p.child.kill();
             p.status = p.child.wait().ok();
         }
+    }
+}
+
+/// The monitor, once the run is over: it gets the summary (`summary` is written to
+/// `summary_path`, renamed into place whole), serves it for `linger`, and exits by itself;
+/// else SIGTERM, then SIGKILL.
+pub fn finish_monitor(
+    procs: &mut [Proc],
+    summary: Option<&str>,
+    summary_path: &std::path::Path,
+    linger: Duration,
+) {
+    let of = |p: &Proc| p.role == Role::Monitor;
+    if !procs.iter().any(|p| of(p) && p.status.is_none()) {
+        return;
+    }
+    let grace = match summary {
+        Some(json) => {
+            let tmp = summary_path.with_extension("tmp");
+            let written =
+                std::fs::write(&tmp, json).and_then(|_| std::fs::rename(&tmp, summary_path));
+            if let Err(e) = written {
+                tracing::error!("cannot hand the summary to the monitor: {e}");
+            }
+            linger + Duration::from_secs(2)
+        }
+        None => Duration::ZERO,
+    };
+    wait_for(procs, of, grace);
+    for p in procs.iter().filter(|p| p.status.is_none() && of(p)) {
+        signal(&p.child, libc::SIGTERM);
+    }
+    wait_for(procs, of, Duration::from_secs(3));
+    for p in procs.iter_mut().filter(|p| p.status.is_none() && of(p)) {
+        tracing::error!("monitor did not stop: SIGKILL");
+        let _ = p.child.kill();
+        p.status = p.child.wait().ok();
     }
 }
 

@@ -14,8 +14,8 @@ mod replay;
 use plant_sim::{DrivePolicy, Guard, Measurements, Plant, PlantConfig, SafetyConfig};
 use protocol::services::Role;
 use protocol::{
-    CycleRecord, DetectorStatus, Drive, Event, MAX_NOTCHES, PlantTruth, RecorderStatus, Sensor,
-    contents, event, flags,
+    CycleRecord, DetectorStatus, Drive, Event, MAX_NOTCHES, OperatorCommand, PlantTruth,
+    RecorderStatus, Sensor, contents, event, flags,
 };
 use runtime::Mode;
 use runtime::backpressure::RecorderLead;
@@ -54,7 +54,12 @@ struct Ports {
     status: In<DetectorStatus>,
     /// The recorder's progress (lockstep with a recorder only).
     recorder: Option<In<RecorderStatus>>,
+    /// The operator's commands (with the monitor only), polled every [`OPERATOR_EVERY`].
+    operator: Option<In<OperatorCommand>>,
 }
+
+/// Cycles between two polls of the operator's commands (1.6 ms at 10 kHz).
+const OPERATOR_EVERY: u64 = 16;
 
 /// The plant process.
 #[derive(Debug)]
@@ -100,6 +105,10 @@ impl Process for PlantProcess {
             events: bus.publisher()?,
             status: bus.subscriber()?,
             recorder: match bus.graph().topic(protocol::services::Topic::Recorder) {
+                Some(_) => Some(bus.subscriber()?),
+                None => None,
+            },
+            operator: match bus.graph().topic(protocol::services::Topic::Operator) {
                 Some(_) => Some(bus.subscriber()?),
                 None => None,
             },
@@ -296,6 +305,9 @@ impl PlantProcess {
         if k.is_multiple_of(self.truth_every) {
             self.publish_truth(k)?;
         }
+        if k.is_multiple_of(OPERATOR_EVERY) {
+            self.poll_operator(k)?;
+        }
         self.k += 1;
         Ok(Flow::Continue)
     }
@@ -319,6 +331,21 @@ impl PlantProcess {
             })?;
         }
         Ok(None)
+    }
+
+    /// An operator's trip (a remote stop, a lost host heartbeat): the guard ramps the valve.
+    fn poll_operator(&mut self, k: u64) -> Result<(), PortError> {
+        let Some(op) = &self.p.operator else {
+            return Ok(());
+        };
+        while let Some(c) = op.next()? {
+            if c.kind == protocol::operator::TRIP {
+                let t = plant_sim::Trip::new(&c.signal(), c.value, c.limit, k);
+                tracing::warn!(signal = %t.signal, cycle = k, "plant-sim: operator trip");
+                self.guard.operator_trip(t);
+            }
+        }
+        Ok(())
     }
 
     /// The plant's resonances now (cached by the model: a copy, no computation).

@@ -269,8 +269,9 @@ impl RecorderProcess {
     }
 }
 
-/// The recording's `shaketable` metadata: the configuration, versions, run id, mode.
-fn metadata(run: &RunContext) -> BTreeMap<String, String> {
+/// The recording's `shaketable` metadata: the configuration, versions, run id, mode (also
+/// what a remote recorder gets from the target's gateway).
+pub fn metadata(run: &RunContext) -> BTreeMap<String, String> {
     let mut m = BTreeMap::new();
     m.insert("config".to_owned(), run.text.clone());
     m.insert(

@@ -6,6 +6,7 @@
 
 pub mod analyse;
 pub mod baseline;
+pub mod monitored;
 pub mod plot;
 pub mod report;
 

@@ -1,0 +1,174 @@
+//! `shaketable latency --monitor-pairs N`: what the monitor costs the loop. N pairs of
+//! real-time runs, alternating without and with the monitor process — the Foxglove server
+//! and the Zenoh gateway, with a remote recorder connected and receiving every message —
+//! and the loop's latency (Sensor(k) publish → Drive(k) at the plant) of each, as the ratio
+//! of the medians measured in the same series.
+//!
+//! The remote recorder runs in this process, pinned to the monitor's CPU: a host is another
+//! machine, and here it must not take the controller's core either.
+
+use std::time::Duration;
+
+use serde::Serialize;
+use shaketable_monitor::host::{self, RecordOptions};
+
+use crate::config::RunConfig;
+use crate::launcher::{Launch, run};
+
+/// One run of the series.
+#[derive(Debug, Clone, Serialize)]
+pub struct MonitoredRun {
+    /// With the monitor, gateway and a remote recorder.
+    pub monitored: bool,
+    /// Loop latency p50, ns.
+    pub loop_p50_ns: u64,
+    /// Loop latency p99, ns.
+    pub loop_p99_ns: u64,
+    /// Deadline misses.
+    pub deadline_misses: u64,
+    /// `/sensor` messages in the remote recording (monitored runs).
+    pub remote_sensors: Option<u64>,
+    /// Target publish → host receive of `/sensor`, ns: p50, p99, max.
+    pub remote_latency_ns: Option<[u64; 3]>,
+    /// Payload bytes per second on the wire.
+    pub remote_bytes_per_s: Option<f64>,
+}
+
+/// The series and its medians.
+#[derive(Debug, Clone, Serialize)]
+pub struct MonitorCost {
+    /// Every run, in the order run.
+    pub runs: Vec<MonitoredRun>,
+    /// Median loop p50 without / with the monitor, ns.
+    pub p50_ns: [u64; 2],
+    /// Median loop p99 without / with the monitor, ns.
+    pub p99_ns: [u64; 2],
+    /// With / without, of the median p50s.
+    pub p50_ratio: f64,
+}
+
+fn median(mut v: Vec<u64>) -> u64 {
+    v.sort_unstable();
+    v.get(v.len() / 2).copied().unwrap_or(0)
+}
+
+/// A TCP port free on loopback now.
+pub fn free_port() -> anyhow::Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port())
+}
+
+/// Runs `pairs` pairs of `cfg` in real time without and with the monitor.
+pub fn compare(cfg: &RunConfig, pairs: usize) -> anyhow::Result<MonitorCost> {
+    anyhow::ensure!(pairs >= 1, "--monitor-pairs {pairs}: at least 1");
+    let mut runs = Vec::new();
+    let scratch =
+        std::env::temp_dir().join(format!("shaketable-monitor-cost-{}", std::process::id()));
+    std::fs::create_dir_all(&scratch)?;
+    for i in 0..2 * pairs {
+        let monitored = i % 2 == 1;
+        let mut c = cfg.clone();
+        c.pipeline.mode = runtime::Mode::Realtime;
+        c.pipeline.record = false;
+        let mut remote = None;
+        if monitored {
+            let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+            c.pipeline.monitored = true;
+            c.monitor.foxglove = Some("127.0.0.1:0".into());
+            c.monitor.zenoh_listen = Some(endpoint.clone());
+            c.monitor.wait_remote_recorder = true;
+            let opts = RecordOptions {
+                endpoint,
+                out: scratch.join(format!("remote-{i}.mcap")),
+                duration_s: None,
+                watchdog_ms: None,
+            };
+            let cpu = c.pipeline.monitor.cpu;
+            remote = Some(std::thread::spawn(move || {
+                if let Some(core) = cpu.and_then(|n| runtime::rt::core_ids().get(n).copied()) {
+                    runtime::rt::pin_to(core);
+                }
+                host::record(&opts)
+            }));
+        }
+        let summary = run(&c, &Launch::new(None)?);
+        let remote = match remote {
+            Some(h) => Some(
+                h.join()
+                    .map_err(|_| anyhow::anyhow!("the remote recorder panicked"))??,
+            ),
+            None => None,
+        };
+        let s = summary?;
+        let p = s.pipeline.as_ref();
+        let [p50, p99, _] = p.map_or([0; 3], |p| p.loop_latency_ns);
+        tracing::info!(
+            monitored,
+            p50,
+            p99,
+            misses = s.deadline_misses,
+            "monitor cost: run"
+        );
+        runs.push(MonitoredRun {
+            monitored,
+            loop_p50_ns: p50,
+            loop_p99_ns: p99,
+            deadline_misses: s.deadline_misses,
+            remote_sensors: remote
+                .as_ref()
+                .and_then(|r| r.messages.get("sensor").copied()),
+            remote_latency_ns: remote.as_ref().and_then(|r| r.sensor_latency_ns),
+            remote_bytes_per_s: remote.as_ref().map(|r| r.bytes_per_s),
+        });
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let _ = std::fs::remove_dir_all(&scratch);
+    let of = |m: bool, f: fn(&MonitoredRun) -> u64| {
+        median(runs.iter().filter(|r| r.monitored == m).map(f).collect())
+    };
+    let p50_ns = [of(false, |r| r.loop_p50_ns), of(true, |r| r.loop_p50_ns)];
+    let p99_ns = [of(false, |r| r.loop_p99_ns), of(true, |r| r.loop_p99_ns)];
+    Ok(MonitorCost {
+        p50_ratio: p50_ns[1] as f64 / p50_ns[0].max(1) as f64,
+        runs,
+        p50_ns,
+        p99_ns,
+    })
+}
+
+impl MonitorCost {
+    /// The table `latency --monitor-pairs` prints.
+    pub fn table(&self) -> String {
+        let mut s = String::from(
+            "run  monitor   loop p50 us  loop p99 us  misses  remote /sensor  remote p50/p99 us  wire kB/s\n",
+        );
+        for (i, r) in self.runs.iter().enumerate() {
+            let remote = match (r.remote_sensors, r.remote_latency_ns, r.remote_bytes_per_s) {
+                (Some(n), Some([p50, p99, _]), Some(b)) => format!(
+                    "{n:>14}  {:>8.1} / {:<8.1} {:>9.0}",
+                    p50 as f64 / 1e3,
+                    p99 as f64 / 1e3,
+                    b / 1e3
+                ),
+                _ => format!("{:>14}  {:>19} {:>9}", "-", "-", "-"),
+            };
+            s += &format!(
+                "{i:>3}  {:<8} {:>11.2} {:>12.2} {:>7}  {remote}\n",
+                if r.monitored { "yes" } else { "no" },
+                r.loop_p50_ns as f64 / 1e3,
+                r.loop_p99_ns as f64 / 1e3,
+                r.deadline_misses,
+            );
+        }
+        s += &format!(
+            "median loop p50 {:.2} us without, {:.2} us with the monitor: ratio {:.3}; p99 {:.2} / {:.2} us\n",
+            self.p50_ns[0] as f64 / 1e3,
+            self.p50_ns[1] as f64 / 1e3,
+            self.p50_ratio,
+            self.p99_ns[0] as f64 / 1e3,
+            self.p99_ns[1] as f64 / 1e3,
+        );
+        s
+    }
+}
