@@ -1,7 +1,9 @@
 //! Helpers for the end-to-end tests: run configurations and frequency-response estimates.
 
 pub mod figures;
+pub mod node;
 pub mod procs;
+pub mod provision;
 pub mod python;
 
 use shaketable::config::RunConfig;

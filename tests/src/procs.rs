@@ -77,6 +77,7 @@ pub fn polite(cfg: &mut RunConfig) {
         &mut cfg.pipeline.controller,
         &mut cfg.pipeline.detector,
         &mut cfg.pipeline.recorder,
+        &mut cfg.pipeline.monitor,
     ] {
         p.cpu = None;
         p.fifo_priority = 0;

@@ -1,0 +1,235 @@
+//! The host–target split over Zenoh, with real processes on loopback (this machine has no
+//! second host; the host side is its own processes, outside the run's iceoryx2 services):
+//! a remote recording of a 10 kHz real-time run against the run's own local recording and
+//! the official Python reader; `stop --connect`'s trip, timed; the host's watchdog.
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use shaketable::config::RunConfig;
+use shaketable_tests::procs::{
+    assert_ok, bin, exclusive, kill, run_id, run_to_end, scratch, spawn_run, summary,
+    wait_for_process, wait_output, write_config,
+};
+use shaketable_tests::python::python;
+
+fn endpoint() -> String {
+    let port = shaketable::latency::monitored::free_port().expect("a free port");
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// `shaketable record --connect ENDPOINT --out OUT --json OUT.json EXTRA…`, started now.
+fn remote_recorder(endpoint: &str, out: &Path, extra: &[&str]) -> Child {
+    Command::new(bin("shaketable"))
+        .args([
+            "record",
+            "--connect",
+            endpoint,
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .arg("--json")
+        .arg(out.with_extension("json"))
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start the remote recorder")
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).expect("json file")).expect("json")
+}
+
+#[test]
+fn a_10_khz_run_recorded_over_zenoh_holds_its_cycles_and_counts_what_is_missing() {
+    let py = python();
+    let _machine = exclusive();
+    let dir = scratch("remote_record");
+    // The default bench (pinned, 10 kHz, real time), 10 s.
+    let cfg = RunConfig {
+        duration_s: 10.0,
+        ..RunConfig::default()
+    };
+    let config = write_config(&dir, &cfg);
+    let e = endpoint();
+    let (host, local) = (dir.join("host.mcap"), dir.join("local.mcap"));
+    // The host first: it waits for the target, and the target waits for it.
+    let recorder = remote_recorder(&e, &host, &[]);
+    std::thread::sleep(Duration::from_millis(300));
+    let (out, sj) = run_to_end(
+        &dir,
+        "target",
+        &config,
+        &[
+            "--zenoh-listen",
+            &e,
+            "--wait-remote-recorder",
+            "--out",
+            local.to_str().unwrap(),
+            "--max-miss-ratio",
+            "1",
+        ],
+    );
+    assert_ok(&out);
+    let rec_out = wait_output(recorder, 120);
+    assert_ok(&rec_out);
+    let s = summary(&sj);
+    let r = json(&host.with_extension("json"));
+    let cycles = s.cycles;
+    assert_eq!(cycles, 100_000);
+    assert_eq!(
+        r["cycles"].as_u64(),
+        Some(cycles),
+        "the plant's stop came: {r}"
+    );
+    let sensors = r["messages"]["sensor"].as_u64().unwrap();
+    let gaps = r["gaps"]["sensor"].as_u64().unwrap();
+    eprintln!(
+        "RESULT remote: {sensors} of {cycles} sensor messages, {gaps} missing; latency p50/p99/max {} ns; {:.0} B/s; misses {}",
+        r["sensor_latency_ns"],
+        r["bytes_per_s"].as_f64().unwrap(),
+        s.deadline_misses
+    );
+    assert!(sensors * 1000 >= cycles * 999, "{sensors} of {cycles}");
+    assert_eq!(gaps, cycles - sensors, "gaps are what is missing");
+
+    // The host's file, read by this project's reader and by the official Python reader.
+    let h = recorder::reader::read(&std::fs::read(&host).unwrap()).unwrap();
+    let l = recorder::reader::read(&std::fs::read(&local).unwrap()).unwrap();
+    assert!(h.complete, "the remote recording is finished");
+    let live: Vec<&protocol::Sensor> = h.sensors.iter().filter(|s| s.flags & 1 == 0).collect();
+    assert_eq!(live.len() as u64, sensors);
+    let closing = &h.metadata["recorder"];
+    assert_eq!(closing["sensor.gaps"], gaps.to_string());
+    assert_eq!(closing["sensor.messages"], sensors.to_string());
+    assert_eq!(
+        h.metadata["shaketable"], l.metadata["shaketable"],
+        "the same metadata as the local recording"
+    );
+    let py_out = Command::new(&py)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("python/count_recording.py"))
+        .arg(&host)
+        .output()
+        .expect("python");
+    assert!(
+        py_out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&py_out.stderr)
+    );
+    let p: serde_json::Value = serde_json::from_slice(&py_out.stdout).expect("python json");
+    assert_eq!(p["sensor_cycles"].as_u64(), Some(sensors), "{p}");
+    assert_eq!(
+        p["counts"]["/sensor"].as_u64(),
+        Some(h.sensors.len() as u64)
+    );
+    assert_eq!(p["counts"]["/drive"].as_u64(), Some(h.drives.len() as u64));
+    assert_eq!(
+        p["recorder"]["sensor.gaps"],
+        serde_json::json!(gaps.to_string())
+    );
+    assert_eq!(
+        p["run_id"].as_str(),
+        Some(s.pipeline.as_ref().unwrap().run_id.as_str())
+    );
+
+    // Every message the host holds is the local recording's, bit for bit.
+    let local_by_cycle: std::collections::BTreeMap<u64, &protocol::Sensor> =
+        l.sensors.iter().map(|s| (s.cycle, s)).collect();
+    for s in &live {
+        assert_eq!(Some(s), local_by_cycle.get(&s.cycle), "sensor {}", s.cycle);
+    }
+    assert_eq!(h.notches, l.notches);
+    assert_eq!(h.truth.len(), l.truth.len());
+
+    // `info` reads it as it reads a local recording.
+    let info = shaketable_tests::procs::shaketable(&["info", host.to_str().unwrap()], 60);
+    assert_ok(&info);
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(text.contains("state       complete"), "{text}");
+}
+
+/// Starts a long real-time target with the gateway on `e`; waits until its monitor runs.
+fn long_target(dir: &Path, name: &str, e: &str, extra: &[&str]) -> (Child, std::path::PathBuf) {
+    let cfg = RunConfig {
+        duration_s: 60.0,
+        ..RunConfig::default()
+    };
+    let config = write_config(dir, &cfg);
+    let json = dir.join(format!("{name}.json"));
+    let id = run_id(name);
+    let mut args = vec!["--zenoh-listen", e, "--no-record", "--summary-json"];
+    args.push(json.to_str().unwrap());
+    args.extend_from_slice(extra);
+    let child = spawn_run(&config, &id, &args);
+    wait_for_process("monitor", &id, 60);
+    (child, json)
+}
+
+#[test]
+fn stop_connect_trips_a_running_target_within_100_ms() {
+    let _machine = exclusive();
+    let dir = scratch("remote_stop");
+    let e = endpoint();
+    let (target, json) = long_target(&dir, "stopped", &e, &[]);
+    std::thread::sleep(Duration::from_millis(2_500));
+    let t0 = Instant::now();
+    let stop = shaketable_tests::procs::shaketable(&["stop", "--connect", &e], 60);
+    let wall_ms = t0.elapsed().as_secs_f64() * 1e3;
+    assert_ok(&stop);
+    let text = String::from_utf8_lossy(&stop.stdout).into_owned();
+    let ms: f64 = text
+        .split("confirmed ")
+        .nth(1)
+        .and_then(|t| t.split(" ms").next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no confirmation in {text:?}"));
+    let out = wait_output(target, 60);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "a trip: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = summary(&json);
+    let trip = s.trip.expect("the run tripped");
+    eprintln!(
+        "RESULT stop: trip confirmed {ms:.1} ms after the request (the command's whole life {wall_ms:.0} ms, session set-up included); trip at cycle {}",
+        trip.cycle
+    );
+    assert_eq!(trip.signal, "remote_stop");
+    assert!(ms <= 100.0, "{ms} ms");
+    assert!(
+        s.cycles < 60 * 10_000,
+        "the run ended at the trip: {} cycles",
+        s.cycles
+    );
+}
+
+#[test]
+fn a_host_that_asked_for_a_watchdog_and_went_silent_trips_the_run() {
+    let _machine = exclusive();
+    let dir = scratch("remote_watchdog");
+    let e = endpoint();
+    let host = dir.join("host.mcap");
+    let recorder = remote_recorder(&e, &host, &["--watchdog-ms", "300"]);
+    let (target, json) = long_target(&dir, "watchdog", &e, &["--wait-remote-recorder"]);
+    std::thread::sleep(Duration::from_millis(2_000));
+    kill(recorder.id() as i32, libc::SIGKILL);
+    let out = wait_output(target, 60);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "a trip: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let trip = summary(&json).trip.expect("the run tripped");
+    eprintln!(
+        "RESULT watchdog: {} after {:.0} ms of silence (limit {})",
+        trip.signal, trip.value, trip.limit
+    );
+    assert_eq!(trip.signal, "host_watchdog");
+    assert_eq!(trip.limit, 300.0);
+    assert!(trip.value > 300.0 && trip.value < 1_000.0, "{}", trip.value);
+}
