@@ -161,3 +161,73 @@ fn a_foxglove_client_decodes_the_live_streams_as_they_are_recorded() {
     assert_eq!(m["summary_served"], serde_json::json!(true), "{m}");
     assert!(m["live_clients_max"].as_u64() >= Some(1), "{m}");
 }
+
+#[test]
+fn the_live_view_served_on_the_host_over_zenoh_decodes_the_same() {
+    client_dir();
+    let _machine = exclusive();
+    let dir = scratch("live_view_host");
+    let mut cfg = RunConfig {
+        duration_s: 4.0,
+        rate_hz: 2_000.0,
+        ..RunConfig::default()
+    };
+    cfg.pipeline.deadline_fraction = 1.0;
+    polite(&mut cfg);
+    cfg.pipeline.max_consecutive_misses = 1_000_000;
+    cfg.pipeline.plant.wait = runtime::WaitStrategy::Yield;
+    cfg.pipeline.controller.wait = runtime::WaitStrategy::Yield;
+    let config = write_config(&dir, &cfg);
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let fox = format!("127.0.0.1:{}", free_port());
+    // The host's monitor first: it waits for the target.
+    let host = std::process::Command::new(shaketable_tests::procs::bin("shaketable"))
+        .args(["monitor", "--connect", &endpoint, "--foxglove", &fox])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("shaketable monitor");
+    let json = dir.join("summary.json");
+    let mcap = dir.join("run.mcap");
+    let target = spawn_run(
+        &config,
+        &run_id("live_view_host"),
+        &[
+            "--zenoh-listen",
+            &endpoint,
+            "--out",
+            mcap.to_str().unwrap(),
+            "--summary-json",
+            json.to_str().unwrap(),
+            "--max-miss-ratio",
+            "1",
+        ],
+    );
+    wait_listening(
+        fox.rsplit(':').next().unwrap().parse().unwrap(),
+        Duration::from_secs(60),
+    );
+    let (got, _) = foxglove_client(&format!("ws://{fox}"), 40.0, &["/sensor", "/summary"]);
+    assert_ok(&wait_output(target, 120));
+    shaketable_tests::procs::kill(host.id() as i32, libc::SIGTERM);
+    let host_out = wait_output(host, 30);
+    assert!(
+        host_out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&host_out.stderr)
+    );
+    let s = summary(&json);
+    let rec = recorder::reader::read(&std::fs::read(&mcap).unwrap()).unwrap();
+    assert_eq!(got["errors"].as_array().map(Vec::len), Some(0), "{got}");
+    let sensor = &got["topics"]["/sensor"];
+    let n = sensor["count"].as_u64().unwrap();
+    eprintln!("RESULT host live view: {n} sensor messages decoded");
+    assert!(n > 500, "{n}");
+    let m = &sensor["last"];
+    let k = m["cycle"].as_u64().unwrap();
+    let r = rec.sensors.iter().find(|s| s.cycle == k).expect("recorded");
+    assert_eq!(m["acceleration_m_s2"].as_f64(), Some(r.acceleration_m_s2));
+    assert_eq!(m["publish_ns"].as_u64(), Some(r.publish_ns));
+    let sm = &got["topics"]["/summary"]["last"];
+    assert_eq!(sm["cycles"].as_u64(), Some(s.cycles), "{got}");
+}

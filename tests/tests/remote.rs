@@ -233,3 +233,44 @@ fn a_host_that_asked_for_a_watchdog_and_went_silent_trips_the_run() {
     assert_eq!(trip.limit, 300.0);
     assert!(trip.value > 300.0 && trip.value < 1_000.0, "{}", trip.value);
 }
+
+#[test]
+fn the_monitor_gateway_and_a_remote_recorder_cost_the_loop_under_10_percent_p50() {
+    let _machine = exclusive();
+    let dir = scratch("remote_cost");
+    let out = shaketable_tests::procs::shaketable(
+        &[
+            "latency",
+            "--monitor-pairs",
+            "3",
+            "--duration",
+            "4",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        600,
+    );
+    assert_ok(&out);
+    eprintln!(
+        "RESULT monitor cost:\n{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let c = json(&dir.join("monitor-cost.json"));
+    let runs = c["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 6);
+    for r in runs
+        .iter()
+        .filter(|r| r["monitored"] == serde_json::json!(true))
+    {
+        let n = r["remote_sensors"].as_u64().unwrap();
+        assert!(
+            n * 1000 >= 40_000 * 999,
+            "the remote recorder got {n} of 40 000"
+        );
+    }
+    let ratio = c["p50_ratio"].as_f64().unwrap();
+    assert!(
+        ratio <= 1.10,
+        "loop p50 with / without the monitor: {ratio}"
+    );
+}
