@@ -217,6 +217,7 @@ fn a_host_that_asked_for_a_watchdog_and_went_silent_trips_the_run() {
     let (target, json) = long_target(&dir, "watchdog", &e, &["--wait-remote-recorder"]);
     std::thread::sleep(Duration::from_millis(2_000));
     kill(recorder.id() as i32, libc::SIGKILL);
+    let _ = wait_output(recorder, 30);
     let out = wait_output(target, 60);
     assert_eq!(
         out.status.code(),
