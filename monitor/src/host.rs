@@ -22,6 +22,9 @@ use crate::remote::{self, RECORDER_TOKENS, key, parse_key};
 
 /// Samples the host's subscriber holds before Zenoh waits (0.8 s of a 10 kHz run).
 const HOST_QUEUE: usize = 1 << 14;
+/// The remote recorder tells its progress every this many cycles (a quarter of the lead a
+/// lockstep plant keeps).
+const PROGRESS_EVERY: u64 = 256;
 /// After the gateway's `end`, the summary is awaited this long.
 const SUMMARY_WAIT: Duration = Duration::from_secs(5);
 
@@ -109,6 +112,8 @@ pub fn record(opts: &RecordOptions) -> anyhow::Result<RecordReport> {
         rec.take(&s, &tx);
     }
     let mut ended: Option<Instant> = None;
+    let mut progress_at = 0;
+    let progress_key = key(&run_id, "progress");
     loop {
         if runtime::stop::requested()
             || opts
@@ -126,6 +131,13 @@ pub fn record(opts: &RecordOptions) -> anyhow::Result<RecordReport> {
             Ok(Some(s)) => {
                 if rec.take(&s, &tx) && ended.is_none() {
                     ended = Some(Instant::now());
+                }
+                // The progress paces a lockstep run (the target ignores it in real time).
+                let next = rec.next_cycle();
+                if next >= progress_at + PROGRESS_EVERY {
+                    progress_at = next;
+                    let body = serde_json::json!({ "next_cycle": next }).to_string();
+                    let _ = session.put(&progress_key, body).wait();
                 }
             }
             Ok(None) => {}
@@ -215,6 +227,7 @@ struct Remote {
     latency: Vec<u64>,
     bytes: u64,
     undecodable: u64,
+    last_sensor: Option<u64>,
 }
 
 impl Remote {
@@ -229,7 +242,13 @@ impl Remote {
             latency: Vec::with_capacity(1 << 20),
             bytes: 0,
             undecodable: 0,
+            last_sensor: None,
         }
+    }
+
+    /// The cycle after the last sensor received (0 before any).
+    fn next_cycle(&self) -> u64 {
+        self.last_sensor.map_or(0, |k| k + 1)
     }
 
     /// Takes one sample of the run (others are ignored); true when it is the run's `end`.
@@ -273,6 +292,7 @@ impl Remote {
                     self.stop_cycle = Some(*cycle);
                 } else {
                     self.counts[i].push(*cycle);
+                    self.last_sensor = Some(*cycle);
                     self.latency.push(now.saturating_sub(*publish_ns));
                 }
             }

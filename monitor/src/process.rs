@@ -144,7 +144,8 @@ impl Process for MonitorProcess {
         let gateway = match &cfg.zenoh_listen {
             Some(endpoint) => {
                 let metadata = shaketable_recorder_process::metadata(run);
-                let g = Gateway::open(endpoint, &run.run_id, &metadata)?;
+                let paced = run.mode() == runtime::Mode::Lockstep && cfg.wait_remote_recorder;
+                let g = Gateway::open(endpoint, &run.run_id, &metadata, paced)?;
                 tracing::info!(%endpoint, "monitor: Zenoh gateway listening");
                 if cfg.wait_remote_recorder {
                     wait_for_recorder(&g, run.pipeline.connect_timeout_s)?;
@@ -299,6 +300,10 @@ impl MonitorProcess {
         let Some(g) = &mut self.gateway else {
             return Ok(());
         };
+        if let Some(next) = g.progress() {
+            self.operator
+                .send(OperatorCommand::progress(next, monotonic_ns()))?;
+        }
         for q in g.poll() {
             tracing::warn!("monitor: remote stop requested");
             self.pending_stops.push((q, Instant::now()));

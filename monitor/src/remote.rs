@@ -10,6 +10,7 @@
 //! | `shaketable/<run>/summary` | the run's summary, JSON | gateway puts |
 //! | `shaketable/<run>/stop` | trip the run (`remote_stop`); the answer names the trip's cycle | gateway answers |
 //! | `shaketable/<run>/heartbeat` | `{"watchdog_ms": W}`: trip (`host_watchdog`) when silent for W | host puts |
+//! | `shaketable/<run>/progress` | `{"next_cycle": K}`: the remote recorder has every cycle below K (paces a lockstep run) | host puts |
 //! | `shaketable/<run>/gateway` | liveliness: the run is up | gateway token |
 //! | `shaketable-host/recorder/<id>` | liveliness: a remote recorder is listening | host token |
 
@@ -177,6 +178,7 @@ pub struct Gateway {
     metadata: Queryable<FifoChannelHandler<Query>>,
     stop: Queryable<FifoChannelHandler<Query>>,
     heartbeat: Subscriber<FifoChannelHandler<Sample>>,
+    progress: Subscriber<FifoChannelHandler<Sample>>,
     _token: LivelinessToken,
     /// The host's heartbeat: last seen (monitor clock) and its watchdog, ms.
     watchdog: Option<(Instant, f64)>,
@@ -197,20 +199,29 @@ impl std::fmt::Debug for Gateway {
 
 impl Gateway {
     /// Listens on `endpoint` for run `run_id` whose recording metadata is `metadata`.
+    /// `complete`: every message is delivered, the gateway waits for the link (lockstep, a
+    /// run paced by its remote recorder); else a full link drops (the host counts the gap).
     pub fn open(
         endpoint: &str,
         run_id: &str,
         metadata: &BTreeMap<String, String>,
+        complete: bool,
     ) -> Result<Self, RemoteError> {
         let session = open(endpoint, true)?;
         let mut publishers = Vec::new();
         for t in Topic::RECORDED {
             let k = key(run_id, t.as_str());
-            // Streams drop (the host counts the gap) rather than stall the gateway; a full
-            // link never reaches the loop anyway (the gateway reads iceoryx2, which drops).
+            // In real time streams drop (the host counts the gap) rather than stall the
+            // gateway; a full link never reaches the loop anyway (the gateway reads
+            // iceoryx2, which drops).
+            let cc = if complete {
+                CongestionControl::Block
+            } else {
+                CongestionControl::Drop
+            };
             let p = session
                 .declare_publisher(k.clone())
-                .congestion_control(CongestionControl::Drop)
+                .congestion_control(cc)
                 .wait();
             publishers.push(declare(k, p)?);
         }
@@ -221,6 +232,8 @@ impl Gateway {
         let (metadata_q, stop) = (q("metadata")?, q("stop")?);
         let hb = key(run_id, "heartbeat");
         let heartbeat = declare(hb.clone(), session.declare_subscriber(hb).wait())?;
+        let pk = key(run_id, "progress");
+        let progress = declare(pk.clone(), session.declare_subscriber(pk).wait())?;
         let tk = key(run_id, "gateway");
         let token = declare(tk.clone(), session.liveliness().declare_token(tk).wait())?;
         Ok(Self {
@@ -230,6 +243,7 @@ impl Gateway {
             metadata: metadata_q,
             stop,
             heartbeat,
+            progress,
             _token: token,
             watchdog: None,
             sent: [0; Topic::RECORDED.len()],
@@ -282,6 +296,21 @@ impl Gateway {
             stops.push(q);
         }
         stops
+    }
+
+    /// The remote recorder's latest progress (its next cycle), if any came since.
+    pub fn progress(&self) -> Option<u64> {
+        let mut latest = None;
+        while let Ok(Some(s)) = self.progress.try_recv() {
+            let next = s
+                .payload()
+                .try_to_string()
+                .ok()
+                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+                .and_then(|v| v.get("next_cycle").and_then(|n| n.as_u64()));
+            latest = latest.max(next);
+        }
+        latest
     }
 
     /// The heartbeat's silence and the watchdog, ms, once the host that asked for a

@@ -358,6 +358,9 @@ message!(Event => Events);
 pub mod operator {
     /// Trip the run: the valve ramps to zero, the trip is named by the command's signal.
     pub const TRIP: u32 = 1;
+    /// A remote recorder's progress (lockstep, paced by it): it has every cycle below
+    /// the command's `cycle`.
+    pub const PROGRESS: u32 = 2;
 }
 
 /// An operator's command from off the loop (a remote stop, a host's lost heartbeat),
@@ -373,6 +376,8 @@ pub mod operator {
 pub struct OperatorCommand {
     /// CLOCK_MONOTONIC at publish, ns.
     pub publish_ns: u64,
+    /// [`operator::PROGRESS`]: the remote recorder's next cycle.
+    pub cycle: u64,
     /// [`operator`] kind.
     pub kind: u32,
     /// Explicit padding.
@@ -393,11 +398,22 @@ impl OperatorCommand {
         name[..n].copy_from_slice(&signal.as_bytes()[..n]);
         Self {
             publish_ns,
+            cycle: 0,
             kind: operator::TRIP,
             _pad: 0,
             value,
             limit,
             signal: name,
+        }
+    }
+
+    /// A remote recorder's progress: it has every cycle below `next_cycle`.
+    pub fn progress(next_cycle: u64, publish_ns: u64) -> Self {
+        Self {
+            publish_ns,
+            cycle: next_cycle,
+            kind: operator::PROGRESS,
+            ..Self::default()
         }
     }
 

@@ -68,7 +68,7 @@ pub fn schema(topic: Topic) -> (&'static str, String) {
         ),
         Topic::Operator => (
             "shaketable_msgs/msg/OperatorCommand",
-            "uint64 publish_ns\nuint32 kind\nuint32 pad\nfloat64 value\nfloat64 limit\nuint8[32] signal\n".into(),
+            "uint64 publish_ns\nuint64 cycle\nuint32 kind\nuint32 pad\nfloat64 value\nfloat64 limit\nuint8[32] signal\n".into(),
         ),
         Topic::Tap => (
             "shaketable_msgs/msg/CycleRecord",

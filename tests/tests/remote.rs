@@ -275,3 +275,59 @@ fn the_monitor_gateway_and_a_remote_recorder_cost_the_loop_under_10_percent_p50(
         "loop p50 with / without the monitor: {ratio}"
     );
 }
+
+#[test]
+fn a_lockstep_run_paced_by_its_remote_recorder_is_complete_and_replays_bit_for_bit() {
+    let _machine = shaketable_tests::procs::shared();
+    let dir = scratch("remote_lockstep");
+    let mut cfg = RunConfig {
+        duration_s: 2.0,
+        ..RunConfig::default()
+    };
+    cfg.pipeline.mode = runtime::Mode::Lockstep;
+    shaketable_tests::procs::polite(&mut cfg);
+    let config = write_config(&dir, &cfg);
+    let e = endpoint();
+    let host = dir.join("host.mcap");
+    let recorder = remote_recorder(&e, &host, &[]);
+    let (out, sj) = run_to_end(
+        &dir,
+        "lockstep",
+        &config,
+        &[
+            "--zenoh-listen",
+            &e,
+            "--wait-remote-recorder",
+            "--no-record",
+        ],
+    );
+    assert_ok(&out);
+    assert_ok(&wait_output(recorder, 120));
+    let s = summary(&sj);
+    let r = json(&host.with_extension("json"));
+    eprintln!(
+        "RESULT lockstep remote: {} gaps {}",
+        r["messages"], r["gaps"]
+    );
+    assert_eq!(r["messages"]["sensor"].as_u64(), Some(s.cycles));
+    assert_eq!(r["messages"]["drive"].as_u64(), Some(s.cycles));
+    for (t, g) in r["gaps"].as_object().unwrap() {
+        assert_eq!(g.as_u64(), Some(0), "{t}");
+    }
+    let verify =
+        shaketable_tests::procs::shaketable(&["replay", host.to_str().unwrap(), "--verify"], 300);
+    assert_ok(&verify);
+    let report = dir.join("report");
+    let drawn = shaketable_tests::procs::shaketable(
+        &[
+            "report",
+            host.to_str().unwrap(),
+            "--out",
+            report.to_str().unwrap(),
+            "--quiet",
+        ],
+        300,
+    );
+    assert_ok(&drawn);
+    assert!(report.join("index.html").exists());
+}

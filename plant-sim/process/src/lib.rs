@@ -75,6 +75,9 @@ pub struct PlantProcess {
     guard: Guard,
     max_misses: u32,
     lead: RecorderLead,
+    /// A remote recorder's progress, when it paces the run (lockstep with
+    /// `monitor.wait_remote_recorder`): it gets every cycle, as the local recorder does.
+    remote_lead: Option<RecorderLead>,
     clock: Option<realtime::Clock>,
     replay: Option<replay::Replay>,
     digest: DriveDigest,
@@ -128,6 +131,8 @@ impl Process for PlantProcess {
             guard: Guard::new(&safety, policy, rate_hz),
             max_misses: pl.max_consecutive_misses,
             lead: RecorderLead::new(RecorderLead::DEFAULT_LEAD),
+            remote_lead: (pl.mode == Mode::Lockstep && remote_paced(run)?)
+                .then(|| RecorderLead::new(RecorderLead::DEFAULT_LEAD)),
             clock: (pl.mode == Mode::Realtime && replay.is_none())
                 .then(|| realtime::Clock::new(pl, rate_hz)),
             replay,
@@ -253,6 +258,19 @@ impl PlantProcess {
                 return Ok(Flow::Done);
             }
         }
+        if let (Some(op), Some(lead)) = (&self.p.operator, self.remote_lead)
+            && lead.must_wait(k)
+        {
+            let (remote, guard) = (&mut self.remote_lead, &mut self.guard);
+            let got = waiter.until(None, || {
+                read_operator(op, remote, guard, k)?;
+                Ok::<_, PortError>(remote.is_some_and(|l| !l.must_wait(k)).then_some(()))
+            })?;
+            if got != Waited::Got(()) {
+                self.report.interrupted = true;
+                return Ok(Flow::Done);
+            }
+        }
         let m = self.plant.sample();
         self.guard.measured(k, &m);
         let mut s = sensor(k, &m, self.guard.policy().applied(), 0);
@@ -333,19 +351,13 @@ impl PlantProcess {
         Ok(None)
     }
 
-    /// An operator's trip (a remote stop, a lost host heartbeat): the guard ramps the valve.
+    /// The operator's commands: a trip (a remote stop, a lost host heartbeat) ramps the
+    /// valve; a remote recorder's progress moves its lead.
     fn poll_operator(&mut self, k: u64) -> Result<(), PortError> {
-        let Some(op) = &self.p.operator else {
-            return Ok(());
-        };
-        while let Some(c) = op.next()? {
-            if c.kind == protocol::operator::TRIP {
-                let t = plant_sim::Trip::new(&c.signal(), c.value, c.limit, k);
-                tracing::warn!(signal = %t.signal, cycle = k, "plant-sim: operator trip");
-                self.guard.operator_trip(t);
-            }
+        match &self.p.operator {
+            Some(op) => read_operator(op, &mut self.remote_lead, &mut self.guard, k),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// The plant's resonances now (cached by the model: a copy, no computation).
@@ -363,6 +375,43 @@ impl PlantProcess {
         }
         self.p.truth.send(t)
     }
+}
+
+fn read_operator(
+    op: &In<OperatorCommand>,
+    remote_lead: &mut Option<RecorderLead>,
+    guard: &mut Guard,
+    k: u64,
+) -> Result<(), PortError> {
+    while let Some(c) = op.next()? {
+        match c.kind {
+            protocol::operator::TRIP => {
+                let t = plant_sim::Trip::new(&c.signal(), c.value, c.limit, k);
+                tracing::warn!(signal = %t.signal, cycle = k, "plant-sim: operator trip");
+                guard.operator_trip(t);
+            }
+            protocol::operator::PROGRESS => {
+                if let Some(l) = remote_lead.as_mut() {
+                    l.progress(c.cycle);
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// Whether a remote recorder paces the run: the gateway runs and waits for one.
+fn remote_paced(run: &RunContext) -> anyhow::Result<bool> {
+    /// The keys of `[monitor]` the plant reads (the rest is the monitor's).
+    #[derive(Debug, Default, serde::Deserialize)]
+    #[serde(default)]
+    struct Monitor {
+        zenoh_listen: Option<String>,
+        wait_remote_recorder: bool,
+    }
+    let m: Monitor = run.section("monitor")?;
+    Ok(run.pipeline.monitored && m.zenoh_listen.is_some() && m.wait_remote_recorder)
 }
 
 /// Sensor(k) from the measurements.
