@@ -1,6 +1,7 @@
 //! Helpers for the end-to-end tests: run configurations and frequency-response estimates.
 
 pub mod figures;
+pub mod netns;
 pub mod node;
 pub mod procs;
 pub mod provision;

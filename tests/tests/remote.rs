@@ -1,10 +1,13 @@
-//! The host–target split over Zenoh, with real processes on loopback (this machine has no
-//! second host; the host side is its own processes, outside the run's iceoryx2 services):
+//! The host–target split over Zenoh, with real processes: the host side in a network
+//! namespace of its own joined by a veth pair where the machine allows it, else on loopback
+//! (the test says which); either way its own processes, outside the run's iceoryx2 services:
 //! a remote recording of a 10 kHz real-time run against the run's own local recording and
 //! the official Python reader; `stop --connect`'s trip, timed; the host's watchdog.
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+
+use shaketable_tests::netns::HostNet;
 use std::time::{Duration, Instant};
 
 use shaketable::config::RunConfig;
@@ -14,14 +17,33 @@ use shaketable_tests::procs::{
 };
 use shaketable_tests::python::python;
 
-fn endpoint() -> String {
-    let port = shaketable::latency::monitored::free_port().expect("a free port");
-    format!("tcp/127.0.0.1:{port}")
+/// The host side's network and the target's endpoint on it.
+fn endpoint() -> (HostNet, String) {
+    let net = HostNet::new();
+    let port = std::net::TcpListener::bind((net.target_ip.as_str(), 0))
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port();
+    let e = format!("tcp/{}:{port}", net.target_ip);
+    (net, e)
 }
 
-/// `shaketable record --connect ENDPOINT --out OUT --json OUT.json EXTRA…`, started now.
-fn remote_recorder(endpoint: &str, out: &Path, extra: &[&str]) -> Child {
-    Command::new(bin("shaketable"))
+/// `shaketable ARGS` on the host side, to its end.
+fn on_host(net: &HostNet, args: &[&str], timeout_s: u64) -> std::process::Output {
+    let child = net
+        .command(&bin("shaketable"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start shaketable on the host side");
+    wait_output(child, timeout_s)
+}
+
+/// `shaketable record --connect ENDPOINT --out OUT --json OUT.json EXTRA…` on the host
+/// side, started now.
+fn remote_recorder(net: &HostNet, endpoint: &str, out: &Path, extra: &[&str]) -> Child {
+    net.command(&bin("shaketable"))
         .args([
             "record",
             "--connect",
@@ -53,10 +75,10 @@ fn a_10_khz_run_recorded_over_zenoh_holds_its_cycles_and_counts_what_is_missing(
         ..RunConfig::default()
     };
     let config = write_config(&dir, &cfg);
-    let e = endpoint();
+    let (net, e) = endpoint();
     let (host, local) = (dir.join("host.mcap"), dir.join("local.mcap"));
     // The host first: it waits for the target, and the target waits for it.
-    let recorder = remote_recorder(&e, &host, &[]);
+    let recorder = remote_recorder(&net, &e, &host, &[]);
     std::thread::sleep(Duration::from_millis(300));
     let (out, sj) = run_to_end(
         &dir,
@@ -144,7 +166,7 @@ fn a_10_khz_run_recorded_over_zenoh_holds_its_cycles_and_counts_what_is_missing(
     assert_eq!(h.truth.len(), l.truth.len());
 
     // `info` reads it as it reads a local recording.
-    let info = shaketable_tests::procs::shaketable(&["info", host.to_str().unwrap()], 60);
+    let info = on_host(&net, &["info", host.to_str().unwrap()], 60);
     assert_ok(&info);
     let text = String::from_utf8_lossy(&info.stdout);
     assert!(text.contains("state       complete"), "{text}");
@@ -171,11 +193,11 @@ fn long_target(dir: &Path, name: &str, e: &str, extra: &[&str]) -> (Child, std::
 fn stop_connect_trips_a_running_target_within_100_ms() {
     let _machine = exclusive();
     let dir = scratch("remote_stop");
-    let e = endpoint();
+    let (net, e) = endpoint();
     let (target, json) = long_target(&dir, "stopped", &e, &[]);
     std::thread::sleep(Duration::from_millis(2_500));
     let t0 = Instant::now();
-    let stop = shaketable_tests::procs::shaketable(&["stop", "--connect", &e], 60);
+    let stop = on_host(&net, &["stop", "--connect", &e], 60);
     let wall_ms = t0.elapsed().as_secs_f64() * 1e3;
     assert_ok(&stop);
     let text = String::from_utf8_lossy(&stop.stdout).into_owned();
@@ -211,9 +233,9 @@ fn stop_connect_trips_a_running_target_within_100_ms() {
 fn a_host_that_asked_for_a_watchdog_and_went_silent_trips_the_run() {
     let _machine = exclusive();
     let dir = scratch("remote_watchdog");
-    let e = endpoint();
+    let (net, e) = endpoint();
     let host = dir.join("host.mcap");
-    let recorder = remote_recorder(&e, &host, &["--watchdog-ms", "300"]);
+    let recorder = remote_recorder(&net, &e, &host, &["--watchdog-ms", "300"]);
     let (target, json) = long_target(&dir, "watchdog", &e, &["--wait-remote-recorder"]);
     std::thread::sleep(Duration::from_millis(2_000));
     kill(recorder.id() as i32, libc::SIGKILL);
@@ -287,9 +309,9 @@ fn a_lockstep_run_paced_by_its_remote_recorder_is_complete_and_replays_bit_for_b
     cfg.pipeline.mode = runtime::Mode::Lockstep;
     shaketable_tests::procs::polite(&mut cfg);
     let config = write_config(&dir, &cfg);
-    let e = endpoint();
+    let (net, e) = endpoint();
     let host = dir.join("host.mcap");
-    let recorder = remote_recorder(&e, &host, &[]);
+    let recorder = remote_recorder(&net, &e, &host, &[]);
     let (out, sj) = run_to_end(
         &dir,
         "lockstep",
