@@ -100,6 +100,26 @@ impl MonitorConfig {
         Ok(())
     }
 
+    /// Before a run starts: the addresses parse and can be bound now (a port in use is
+    /// named here, not as a monitor that dies while the plant waits for it).
+    pub fn preflight(&self) -> Result<(), String> {
+        let bind = |what: &str, addr: &str| {
+            std::net::TcpListener::bind(addr)
+                .map(drop)
+                .map_err(|e| format!("{what} {addr}: cannot listen there: {e}"))
+        };
+        if let Some(addr) = &self.foxglove {
+            let (host, port) = Self::foxglove_bind(addr)?;
+            bind("--foxglove", &format!("{host}:{port}"))?;
+        }
+        if let Some(e) = &self.zenoh_listen
+            && let Some(addr) = e.strip_prefix("tcp/")
+        {
+            bind("--zenoh-listen", addr.split('#').next().unwrap_or(addr))?;
+        }
+        Ok(())
+    }
+
     /// `HOST:PORT` of the live view, split (a bare port binds 127.0.0.1).
     pub fn foxglove_bind(addr: &str) -> Result<(String, u16), String> {
         let (host, port) = match addr.rsplit_once(':') {
@@ -129,6 +149,28 @@ mod tests {
         );
         let e = MonitorConfig::foxglove_bind("host:port").unwrap_err();
         assert!(e.contains("--foxglove"), "{e}");
+    }
+
+    #[test]
+    fn a_port_in_use_is_named_before_the_run() {
+        let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = taken.local_addr().unwrap().port();
+        let c = MonitorConfig {
+            foxglove: Some(format!("127.0.0.1:{port}")),
+            ..MonitorConfig::default()
+        };
+        let e = c.preflight().unwrap_err();
+        assert!(
+            e.contains("--foxglove") && e.contains(&port.to_string()),
+            "{e}"
+        );
+        let z = MonitorConfig {
+            zenoh_listen: Some(format!("tcp/127.0.0.1:{port}")),
+            ..MonitorConfig::default()
+        };
+        assert!(z.preflight().unwrap_err().contains("--zenoh-listen"));
+        drop(taken);
+        assert_eq!(c.preflight(), Ok(()));
     }
 
     #[test]

@@ -77,6 +77,9 @@ pub fn run(cfg: &RunConfig, launch: &Launch) -> anyhow::Result<Summary> {
     // Every part is built once here, so that a field any process would refuse is named
     // before a process starts or a byte of shared memory exists.
     crate::sim::Simulation::new(cfg)?;
+    if cfg.pipeline.monitored {
+        cfg.monitor.preflight().map_err(anyhow::Error::msg)?;
+    }
     runtime::stop::install();
     clean_stale_resources();
     std::fs::create_dir_all(&launch.run_dir)

@@ -14,132 +14,19 @@
 //! tones, the band-pass and the cascade must settle first).
 
 use dsp::biquad::Df1State;
-use protocol::{BiquadCoeffs, ExcitationComponent, MAX_NOTCHES};
-use serde::{Deserialize, Serialize};
+use protocol::{BiquadCoeffs, MAX_NOTCHES};
 
 use crate::design::{bandpass, notch_eq34};
 use crate::fir_lms::{BlockLambda, FirLms, hz_to_lambda, lambda_of_sums};
-use crate::lock_in::{LockIn, LockInSums, ModeFit, fit_mode, fit_quadratic};
-use crate::peak_fit::{PeakFit, fit_peak, pair_vertex};
+use crate::lock_in::{LockIn, fit_mode};
 use nalgebra::Complex;
 
-/// One mode to track.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ModeConfig {
-    /// Where to start looking, Hz.
-    pub expected_hz: f64,
-    /// The estimate stays within expected ± this, Hz.
-    pub search_hz: f64,
-    /// Tone spacing for this mode, Hz (default: `[detector] spacing_hz`); the block is
-    /// 1/spacing long.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub spacing_hz: Option<f64>,
-}
+mod measure;
+mod settings;
 
-/// How a tracker turns a block of samples into λ*.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Estimator {
-    /// The block's minimiser of eq 27 in closed form (eq 29 = 0): what eq 32 converges to.
-    BlockLs,
-    /// The mean over the block of the LMS λ of eq 32.
-    Lms,
-}
-
-/// Settings shared by every tracker (from `[detector]`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrackerSettings {
-    /// The input weighting (its exact gain is divided out of the tone powers).
-    pub weighting: crate::weighting::Weighting,
-    /// Sample period T, s.
-    pub period_s: f64,
-    /// Default tone spacing, Hz.
-    pub spacing_hz: f64,
-    /// Length of the first block, which only sets the amplitude, s.
-    pub priming_s: f64,
-    /// Unmeasured start of a block after the tones moved, s.
-    pub settle_s: f64,
-    /// Block estimate of λ*.
-    pub estimator: Estimator,
-    /// LMS adaptive gain μ of eq 32 (normalised by signal power when `normalised`).
-    pub mu: f64,
-    /// Power-normalised LMS step.
-    pub normalised: bool,
-    /// Band-pass quality factor.
-    pub bandpass_q: f64,
-    /// Target RMS of the tracker's band-passed response (amplitude control), m/s² (weighted).
-    pub target_rms_m_s2: f64,
-    /// Excitation amplitude bounds per tone, drive units.
-    pub amplitude_range: (f64, f64),
-    /// Hold the estimate while the reference's RMS in the band exceeds this, m/s².
-    pub reference_guard_m_s2: f64,
-}
-
-/// The cascade notches inside the detector are wide and full-depth.
-const CASCADE_XI: f64 = 0.3;
-
-/// Hops per window: the window (one beat period of the tones) slides by 1/HOPS of itself.
-pub const HOPS: usize = 8;
-
-/// Two windows whose estimates differ by at most this fraction of the tone spacing agree
-/// (a jump of the tones needs two that agree).
-const STEADY_FRACTION: f64 = 0.05;
-
-/// Windows (one hop apart) that must agree for the estimate to be steady once calibrated: a
-/// step or a move rings the mode, and two can agree at a turning point of the ringing.
-const STEADY_WINDOWS: usize = 3;
-
-/// The tones move when the estimate leaves their centre by more than this fraction of the
-/// spacing (and two windows agree).
-const MOVE_FRACTION: f64 = 0.25;
-
-/// The four-point estimate is used while it lies within this fraction of the spacing of the
-/// newest pair's.
-const CONSISTENT_FRACTION: f64 = 0.15;
-
-/// The free ring is modelled while the two-point fit is this fraction of the spacing away
-/// from the estimate (a change under way), or after a restart.
-const CHANGE_FRACTION: f64 = 0.1;
-
-/// The free ring is modelled for modes damped at most this much.
-const DECAY_MAX_ZETA: f64 = 0.08;
-
-/// Passes of the fit with the mode's free ring in the model, once warm.
-const DECAY_PASSES: usize = 2;
-
-/// Moves from cold at which the bias calibration is tried.
-const CALIBRATION_ATTEMPTS: u8 = 2;
-
-/// Sums of one hop, of the band-passed response y, drive u and reference r; the sums of
-/// consecutive hops add to those of their union.
-#[derive(Debug, Clone, Copy, Default)]
-struct HopSums {
-    y_sxx: f64,
-    y_sxy: f64,
-    u_sxx: f64,
-    u_sxy: f64,
-    yy: f64,
-    uu: f64,
-    rr: f64,
-    lambda_sum: f64,
-    /// The lock-in's sums, which also count the samples.
-    lock: LockInSums,
-}
-
-impl HopSums {
-    fn add(&mut self, o: &HopSums) {
-        self.y_sxx += o.y_sxx;
-        self.y_sxy += o.y_sxy;
-        self.u_sxx += o.u_sxx;
-        self.u_sxy += o.u_sxy;
-        self.yy += o.yy;
-        self.uu += o.uu;
-        self.rr += o.rr;
-        self.lambda_sum += o.lambda_sum;
-        self.lock.add(&o.lock);
-    }
-}
+use measure::{HopSums, add_pair};
+use settings::*;
+pub use settings::{Estimator, HOPS, ModeConfig, TrackerSettings};
 
 /// A tracker's state.
 #[derive(Debug, Clone)]
@@ -425,7 +312,7 @@ impl Tracker {
     /// The window slides by one hop (1/[`HOPS`] of a beat period), so a resonance that
     /// steps is seen one hop after the window holds the new response, not a block later;
     /// with the peak's shape known the vertex through the window's pair lands on the new
-    /// peak wherever it is ([`pair_vertex`]), and the tones follow once two windows agree.
+    /// peak wherever it is ([`crate::peak_fit::pair_vertex`]), and the tones follow once two windows agree.
     pub fn end_block(&mut self, s: &TrackerSettings) -> bool {
         let Some((w, fresh)) = self.close_hop() else {
             return false;
@@ -569,190 +456,5 @@ impl Tracker {
             self.restart_block();
         }
         moved || amplitude_changed
-    }
-
-    /// The band-pass and the lock-in at the tones around the current centre.
-    fn retune(&mut self, s: &TrackerSettings) {
-        self.bp = bandpass(self.centre_hz, s.bandpass_q, s.period_s);
-        let delta = 0.5 * self.spacing_hz;
-        self.lock_in = LockIn::new([self.centre_hz - delta, self.centre_hz + delta], s.period_s);
-        self.fit_due = true;
-        self.quad_due = true;
-    }
-
-    /// On the first fresh window after the tones first moved: the bias of the two-point mode fit
-    /// ([`fit_mode`], exact for one mode alone) against the general quadratic through the
-    /// pairs at both positions ([`fit_quadratic`]), which takes up what else shapes the plant
-    /// nearby. Kept while the two agree within [`CONSISTENT_FRACTION`] of the spacing (the
-    /// older pair is then still this resonance's, not one before a step).
-    fn calibrate_bias(&mut self, fresh: bool, pair: Option<f64>, range_hz: (f64, f64)) {
-        if !(fresh && self.quad_due && self.cpoint_count == 4) || self.bias_hz.is_finite() {
-            return;
-        }
-        self.quad_due = false;
-        // Only from cold (later the older pair may be from before a step), at the first
-        // moves; without a calibration by then the bias is taken as none.
-        self.calibration_attempts += 1;
-        if self.calibration_attempts >= CALIBRATION_ATTEMPTS {
-            self.bias_hz = 0.0;
-        }
-        // Interpolated only: the peak between the inner two of the four frequencies (a
-        // quadratic extrapolated past its points bends where the plant does not).
-        let mut f: [f64; 4] = self.cpoints.map(|p| p.0);
-        f.sort_by(f64::total_cmp);
-        let quad = fit_quadratic(&self.cpoints, range_hz).filter(|q| (f[1]..=f[2]).contains(q));
-        if let (Some(p), Some(q)) = (pair, quad) {
-            let bias = p - q;
-            if bias.abs() <= CONSISTENT_FRACTION * self.spacing_hz {
-                self.bias_hz = bias;
-            }
-        }
-    }
-
-    /// [`Self::tone_response`] with the free ring of `mode` in the model
-    /// ([`LockIn::response_with_decay`]).
-    fn tone_response_with_decay(
-        &self,
-        mode: &ModeFit,
-        s: &TrackerSettings,
-    ) -> Option<[(f64, Complex<f64>); 2]> {
-        let mut hops = [LockInSums::default(); HOPS];
-        for (k, h) in hops.iter_mut().enumerate() {
-            *h = self.ring[(self.ring_next + k) % HOPS].lock;
-        }
-        let wn = core::f64::consts::TAU * mode.natural_hz;
-        let zeta = mode.zeta.min(0.99);
-        let z3 = Complex::from_polar(
-            (-zeta * wn * s.period_s).exp(),
-            wn * (1.0 - zeta * zeta).sqrt() * s.period_s,
-        );
-        let h = self.lock_in.response_with_decay(&hops, z3)?;
-        let delta = 0.5 * self.spacing_hz;
-        let f = [self.centre_hz - delta, self.centre_hz + delta];
-        Some([
-            (f[0], h[0] * s.weighting.correction(f[0])),
-            (f[1], h[1] * s.weighting.correction(f[1])),
-        ])
-    }
-
-    /// The plant's complex response at the two tones over the window, the input
-    /// weighting's exact deviation from the ideal divided out.
-    fn tone_response(&self, w: &HopSums, s: &TrackerSettings) -> Option<[(f64, Complex<f64>); 2]> {
-        let h = self.lock_in.response(&w.lock)?;
-        let delta = 0.5 * self.spacing_hz;
-        let f = [self.centre_hz - delta, self.centre_hz + delta];
-        Some([
-            (f[0], h[0] * s.weighting.correction(f[0])),
-            (f[1], h[1] * s.weighting.correction(f[1])),
-        ])
-    }
-
-    /// Moves the amplitude towards the target response RMS (square-root steps), only when
-    /// the response is off by more than 2× (each change disturbs the next measurement).
-    fn adjust_amplitude(&mut self, rms_in: f64, s: &TrackerSettings) -> bool {
-        if !(rms_in.is_finite() && rms_in > 0.0) {
-            return false;
-        }
-        let k = s.target_rms_m_s2 / rms_in;
-        if (0.5..=2.0).contains(&k) {
-            return false;
-        }
-        let step = k.sqrt().clamp(0.5, 4.0);
-        let next = (self.amplitude * step).clamp(s.amplitude_range.0, s.amplitude_range.1);
-        let changed = next != self.amplitude;
-        self.amplitude = next;
-        changed
-    }
-
-    /// The powers at the two tones c ∓ δ of one filtered signal, from its block λ* (eq 30)
-    /// and mean square.
-    ///
-    /// For two tones, λ* = cos cT cos δT − b sin cT sin δT exactly, b = (P₊ − P₋)/(P₊ + P₋)
-    /// the balance of the two powers; the mean square is (P₊ + P₋)/2 in amplitude² terms.
-    /// Response and drive go through the same filters, so their ratio at each tone is
-    /// |H(jω)|² of the plant from valve command to (weighted) acceleration, whatever the
-    /// loop, the notches or the filters do.
-    fn tone_powers(&self, lambda: f64, mean_square: f64, period_s: f64) -> Option<[(f64, f64); 2]> {
-        let c = self.centre_hz;
-        let delta = 0.5 * self.spacing_hz;
-        let w = core::f64::consts::TAU * period_s;
-        let (sc, cc) = (w * c).sin_cos();
-        let (sd, cd) = (w * delta).sin_cos();
-        let b = ((cc * cd - lambda) / (sc * sd)).clamp(-0.999, 0.999);
-        let lower = mean_square * (1.0 - b);
-        let upper = mean_square * (1.0 + b);
-        (lower.is_finite() && upper.is_finite() && lower > 0.0 && upper > 0.0)
-            .then_some([(c - delta, lower), (c + delta, upper)])
-    }
-
-    /// The estimate. With points at two tone positions, a least-squares quadratic in
-    /// v = (f/c)² through 1/P — exact for one mode, whose
-    /// 1/|H(jω)|² = (ω⁴ − 2ω_n²(1 − 2ζ²)ω² + ω_n⁴)/K is least at ω² = ω_n²(1 − 2ζ²) —
-    /// updates the peak's shape (smoothed over fits); the estimate is the vertex of that
-    /// shape through the newest pair ([`pair_vertex`]). Before the first fit, or when
-    /// neither lands nearby: a mean-shift step c + b δ towards the stronger tone.
-    fn next_estimate(&mut self, tones: [(f64, f64); 2], fresh: bool) -> f64 {
-        let c = self.centre_hz;
-        let (pl, pu) = (tones[0].1, tones[1].1);
-        let shift = c + 0.5 * self.spacing_hz * (pu - pl) / (pu + pl);
-        let fitted = self.update_shape(fresh);
-        let near = |f: &f64| (f - c).abs() <= 2.0 * self.spacing_hz;
-        let v_prev = (self.estimate_hz / c).powi(2);
-        let from_pair = self
-            .shape_q
-            .is_finite()
-            .then(|| pair_vertex(tones, c, self.shape_q / (v_prev * v_prev)))
-            .flatten()
-            .filter(near);
-        from_pair
-            .or(fitted.map(|fit| fit.peak_hz).filter(near))
-            .unwrap_or(shift)
-    }
-
-    /// Updates the peak's shape from the points (smoothed over fits): from a fresh window
-    /// only (a sliding one repeats most of the last), and once per tone position (the older
-    /// pair is from before the last move; while the tones stay it only grows staler, and a
-    /// resonance that stepped would skew the shape).
-    fn update_shape(&mut self, fresh: bool) -> Option<PeakFit> {
-        let fitted = (fresh && self.fit_due && self.point_count == 4)
-            .then(|| fit_peak(&self.points, self.centre_hz))
-            .flatten();
-        if let Some(fit) = fitted {
-            self.fit_due = false;
-            self.shape_q = if self.shape_q.is_finite() {
-                0.5 * (self.shape_q + fit.shape_q)
-            } else {
-                fit.shape_q
-            };
-        }
-        fitted
-    }
-
-    /// The two tones at the centre ∓ δ (δ = spacing / 2), phases 0 and π/2.
-    pub fn comb(&self, out: &mut [ExcitationComponent]) {
-        let delta = 0.5 * self.spacing_hz;
-        for (i, c) in out.iter_mut().take(2).enumerate() {
-            *c = ExcitationComponent {
-                f_hz: self.centre_hz + if i == 0 { -delta } else { delta },
-                amplitude: self.amplitude,
-                phase_rad: i as f64 * core::f64::consts::FRAC_PI_2,
-            };
-        }
-    }
-}
-
-/// Keeps the latest value at up to four distinct frequencies (two tone positions): a pair
-/// at the newest position replaces it, a new position pushes the oldest out.
-fn add_pair<T: Copy>(points: &mut [(f64, T); 4], count: &mut usize, pair: [(f64, T); 2]) {
-    let same = *count >= 2 && (points[*count - 2].0 - pair[0].0).abs() < 1e-9;
-    if same {
-        let k = *count - 2;
-        points[k..k + 2].copy_from_slice(&pair);
-    } else if *count < 4 {
-        points[*count..*count + 2].copy_from_slice(&pair);
-        *count += 2;
-    } else {
-        points.rotate_left(2);
-        points[2..].copy_from_slice(&pair);
     }
 }

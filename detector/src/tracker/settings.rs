@@ -1,0 +1,92 @@
+//! What a tracker is told: the mode to track, the settings shared by every tracker, and
+//! the thresholds of its decisions.
+
+use serde::{Deserialize, Serialize};
+
+/// One mode to track.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModeConfig {
+    /// Where to start looking, Hz.
+    pub expected_hz: f64,
+    /// The estimate stays within expected ± this, Hz.
+    pub search_hz: f64,
+    /// Tone spacing for this mode, Hz (default: `[detector] spacing_hz`); the block is
+    /// 1/spacing long.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spacing_hz: Option<f64>,
+}
+
+/// How a tracker turns a block of samples into λ*.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Estimator {
+    /// The block's minimiser of eq 27 in closed form (eq 29 = 0): what eq 32 converges to.
+    BlockLs,
+    /// The mean over the block of the LMS λ of eq 32.
+    Lms,
+}
+
+/// Settings shared by every tracker (from `[detector]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerSettings {
+    /// The input weighting (its exact gain is divided out of the tone powers).
+    pub weighting: crate::weighting::Weighting,
+    /// Sample period T, s.
+    pub period_s: f64,
+    /// Default tone spacing, Hz.
+    pub spacing_hz: f64,
+    /// Length of the first block, which only sets the amplitude, s.
+    pub priming_s: f64,
+    /// Unmeasured start of a block after the tones moved, s.
+    pub settle_s: f64,
+    /// Block estimate of λ*.
+    pub estimator: Estimator,
+    /// LMS adaptive gain μ of eq 32 (normalised by signal power when `normalised`).
+    pub mu: f64,
+    /// Power-normalised LMS step.
+    pub normalised: bool,
+    /// Band-pass quality factor.
+    pub bandpass_q: f64,
+    /// Target RMS of the tracker's band-passed response (amplitude control), m/s² (weighted).
+    pub target_rms_m_s2: f64,
+    /// Excitation amplitude bounds per tone, drive units.
+    pub amplitude_range: (f64, f64),
+    /// Hold the estimate while the reference's RMS in the band exceeds this, m/s².
+    pub reference_guard_m_s2: f64,
+}
+
+/// The cascade notches inside the detector are wide and full-depth.
+pub(super) const CASCADE_XI: f64 = 0.3;
+
+/// Hops per window: the window (one beat period of the tones) slides by 1/HOPS of itself.
+pub const HOPS: usize = 8;
+
+/// Two windows whose estimates differ by at most this fraction of the tone spacing agree
+/// (a jump of the tones needs two that agree).
+pub(super) const STEADY_FRACTION: f64 = 0.05;
+
+/// Windows (one hop apart) that must agree for the estimate to be steady once calibrated: a
+/// step or a move rings the mode, and two can agree at a turning point of the ringing.
+pub(super) const STEADY_WINDOWS: usize = 3;
+
+/// The tones move when the estimate leaves their centre by more than this fraction of the
+/// spacing (and two windows agree).
+pub(super) const MOVE_FRACTION: f64 = 0.25;
+
+/// The four-point estimate is used while it lies within this fraction of the spacing of the
+/// newest pair's.
+pub(super) const CONSISTENT_FRACTION: f64 = 0.15;
+
+/// The free ring is modelled while the two-point fit is this fraction of the spacing away
+/// from the estimate (a change under way), or after a restart.
+pub(super) const CHANGE_FRACTION: f64 = 0.1;
+
+/// The free ring is modelled for modes damped at most this much.
+pub(super) const DECAY_MAX_ZETA: f64 = 0.08;
+
+/// Passes of the fit with the mode's free ring in the model, once warm.
+pub(super) const DECAY_PASSES: usize = 2;
+
+/// Moves from cold at which the bias calibration is tried.
+pub(super) const CALIBRATION_ATTEMPTS: u8 = 2;
