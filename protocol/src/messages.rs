@@ -332,24 +332,34 @@ pub struct Event {
 impl Event {
     /// An event of `kind` naming `signal` (cut to 32 bytes).
     pub fn new(kind: u32, cycle: u64, signal: &str, value: f64, limit: f64) -> Self {
-        let mut name = [0u8; 32];
-        let n = signal.len().min(32);
-        name[..n].copy_from_slice(&signal.as_bytes()[..n]);
         Self {
             cycle,
             kind,
             value,
             limit,
-            signal: name,
+            signal: pack_name(signal),
             ..Self::default()
         }
     }
 
     /// The signal's name.
     pub fn signal(&self) -> String {
-        let end = self.signal.iter().position(|b| *b == 0).unwrap_or(32);
-        String::from_utf8_lossy(&self.signal[..end]).into_owned()
+        unpack_name(&self.signal)
     }
+}
+
+/// A name as ASCII, zero-padded (cut to 32 bytes).
+fn pack_name(name: &str) -> [u8; 32] {
+    let mut out = [0u8; 32];
+    let n = name.len().min(32);
+    out[..n].copy_from_slice(&name.as_bytes()[..n]);
+    out
+}
+
+/// The name of a zero-padded field.
+fn unpack_name(field: &[u8; 32]) -> String {
+    let end = field.iter().position(|b| *b == 0).unwrap_or(32);
+    String::from_utf8_lossy(&field[..end]).into_owned()
 }
 
 message!(Event => Events);
@@ -393,9 +403,6 @@ pub struct OperatorCommand {
 impl OperatorCommand {
     /// A trip named `signal` (cut to 32 bytes) at `value` against `limit`.
     pub fn trip(signal: &str, value: f64, limit: f64, publish_ns: u64) -> Self {
-        let mut name = [0u8; 32];
-        let n = signal.len().min(32);
-        name[..n].copy_from_slice(&signal.as_bytes()[..n]);
         Self {
             publish_ns,
             cycle: 0,
@@ -403,7 +410,7 @@ impl OperatorCommand {
             _pad: 0,
             value,
             limit,
-            signal: name,
+            signal: pack_name(signal),
         }
     }
 
@@ -419,8 +426,7 @@ impl OperatorCommand {
 
     /// The trip's name.
     pub fn signal(&self) -> String {
-        let end = self.signal.iter().position(|b| *b == 0).unwrap_or(32);
-        String::from_utf8_lossy(&self.signal[..end]).into_owned()
+        unpack_name(&self.signal)
     }
 }
 

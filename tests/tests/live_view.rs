@@ -25,13 +25,9 @@ fn wait_listening(port: u16, timeout: Duration) {
     }
 }
 
-#[test]
-fn a_foxglove_client_decodes_the_live_streams_as_they_are_recorded() {
-    client_dir(); // npm ci, before the run starts
-    let _machine = exclusive();
-    let dir = scratch("live_view");
-    // 2 kHz with yielding waits and a held drive, as the pipeline's real-time test: the
-    // node client shares the two cores. /sensor to 200 Hz: every 10th cycle.
+/// 4 s at 2 kHz with yielding waits and a held drive, as the pipeline's real-time test: the
+/// node client shares the two cores.
+fn shared_cores_config() -> RunConfig {
     let mut cfg = RunConfig {
         duration_s: 4.0,
         rate_hz: 2_000.0,
@@ -42,6 +38,16 @@ fn a_foxglove_client_decodes_the_live_streams_as_they_are_recorded() {
     cfg.pipeline.max_consecutive_misses = 1_000_000;
     cfg.pipeline.plant.wait = runtime::WaitStrategy::Yield;
     cfg.pipeline.controller.wait = runtime::WaitStrategy::Yield;
+    cfg
+}
+
+#[test]
+fn a_foxglove_client_decodes_the_live_streams_as_they_are_recorded() {
+    client_dir(); // npm ci, before the run starts
+    let _machine = exclusive();
+    let dir = scratch("live_view");
+    // /sensor to 200 Hz: every 10th cycle.
+    let mut cfg = shared_cores_config();
     cfg.monitor.foxglove_rate_hz.sensor = 200.0;
     let config = write_config(&dir, &cfg);
     let (mcap, json) = (dir.join("run.mcap"), dir.join("summary.json"));
@@ -167,17 +173,7 @@ fn the_live_view_served_on_the_host_over_zenoh_decodes_the_same() {
     client_dir();
     let _machine = exclusive();
     let dir = scratch("live_view_host");
-    let mut cfg = RunConfig {
-        duration_s: 4.0,
-        rate_hz: 2_000.0,
-        ..RunConfig::default()
-    };
-    cfg.pipeline.deadline_fraction = 1.0;
-    polite(&mut cfg);
-    cfg.pipeline.max_consecutive_misses = 1_000_000;
-    cfg.pipeline.plant.wait = runtime::WaitStrategy::Yield;
-    cfg.pipeline.controller.wait = runtime::WaitStrategy::Yield;
-    let config = write_config(&dir, &cfg);
+    let config = write_config(&dir, &shared_cores_config());
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let fox = format!("127.0.0.1:{}", free_port());
     // The host's monitor first: it waits for the target.
