@@ -5,13 +5,26 @@
 //! from measurement only (no model of the plant).
 //!
 //! In the sine-phasor convention x(t) = Im(X e^{jωt}), each tone i has the desired
-//! amplitude D_i (the reference's a e^{jφ}) and a command C_i, starting at D_i. Per tone, in
-//! blocks of a whole number of its periods (about `block_s`): the command moves from the
-//! old to the new value over one block (a linear cross-fade: no step), the loop settles for
-//! `settle_s`, and one block measures the tracking error at the tone,
-//! E_i = (2j/N) Σ (a_r − a)_k e^{−jωt_k}, so the response is Y_i = D_i − E_i (measured on
-//! the error, what a and a_r share — the input filter's slow transient — cancels instead of
-//! leaking into a short block). Then, with the loop's gain at the tone read as T_i = Y_i / C_i,
+//! amplitude D_i (the reference's a e^{jφ}) and a command C_i, starting at D_i. An update
+//! is a number of blocks, each a whole number of the tone's half periods (about
+//! `block_s`; over a half period the image at −ω demodulates to a whole cycle of 2ω and
+//! cancels): the command moves from the old to the new value over the first block (a
+//! linear cross-fade: no step), then every block measures the tracking error at the tone,
+//! e_b = (2j/N) Σ (a_r − a)_k e^{−jωt_k}.
+//!
+//! **The ring is fitted, not waited out.** A lightly damped mode near the tone rings after
+//! every change of the command (eq 35's 39 Hz mode for 1/(ζω) = 0.12 s), and a block
+//! measured inside that ring biases the correction. Once the command is constant, the error
+//! phasor of a linear loop is its steady state plus the ring's decaying exponentials; with
+//! one dominant ring the block phasors obey e_{b+1} = α + z e_b (first-order Prony, z the
+//! ring's pole over one block), fitted by least squares over the update's blocks, and the
+//! steady state is E_i = α / (1 − z). A fit that does not describe a decaying ring
+//! (|z| ≥ `max_ring_pole`, or no transient to fit) uses the last block instead. With
+//! `predict = false` the update waits `settle_s` and measures one block, as before.
+//!
+//! Then the response is Y_i = D_i − E_i (measured on the error, what a and a_r share — the
+//! input filter's slow transient — cancels instead of leaking into a short block), the
+//! loop's gain at the tone is T_i = Y_i / C_i, and
 //!
 //! C_i ← C_i + γ E_i / T_i,
 //!
@@ -25,6 +38,9 @@ use crate::error::ControllerConfigError;
 
 type C = Complex<f64>;
 
+/// Most measurement blocks per update.
+pub const MAX_BLOCKS: usize = 16;
+
 /// `[controller.apc]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -33,16 +49,21 @@ pub struct ApcConfig {
     pub enabled: bool,
     /// γ, the share of the measured error corrected per update (0 < γ ≤ 1).
     pub gain: f64,
-    /// Block length, s (rounded up to whole periods of each tone).
+    /// Block length, s (rounded up to whole half periods of each tone).
     pub block_s: f64,
     /// The command of a tone stays within this factor of its reference amplitude.
     pub max_correction: f64,
     /// Updates start this long after the reference's fade-in ends, s.
     pub start_after_s: f64,
-    /// The loop settles this long between a new command and its measurement, s (rounded up
-    /// to whole blocks; a lightly damped mode near the tone rings for a few of its 1/(ζω),
-    /// 0.12 s for eq 35's first mode).
+    /// Measured time per update after the cross-fade, s (rounded up to whole blocks, at
+    /// least 3 and at most 16 with `predict`): with `predict` every block of it is fitted;
+    /// without, the loop settles this long and one more block is measured (a lightly damped
+    /// mode near the tone rings for a few of its 1/(ζω), 0.12 s for eq 35's first mode).
     pub settle_s: f64,
+    /// Fit the ring after each new command and correct by its predicted steady state.
+    pub predict: bool,
+    /// A fitted ring pole per block at or above this magnitude is not trusted (0 < · < 1).
+    pub max_ring_pole: f64,
 }
 
 impl Default for ApcConfig {
@@ -50,10 +71,12 @@ impl Default for ApcConfig {
         Self {
             enabled: true,
             gain: 0.8,
-            block_s: 0.05,
+            block_s: 0.025,
             max_correction: 20.0,
             start_after_s: 0.0,
-            settle_s: 0.2,
+            settle_s: 0.15,
+            predict: true,
+            max_ring_pole: 0.9,
         }
     }
 }
@@ -72,6 +95,12 @@ impl ApcConfig {
         )?;
         in_range("controller.apc.start_after_s", self.start_after_s, 0.0, 1e4)?;
         in_range("controller.apc.settle_s", self.settle_s, 0.0, 1e3)?;
+        in_range(
+            "controller.apc.max_ring_pole",
+            self.max_ring_pole,
+            0.01,
+            0.999,
+        )?;
         Ok(())
     }
 }
@@ -93,11 +122,16 @@ struct ToneState {
     desired: C,
     command: C,
     previous: C,
+    /// Samples per block.
     block: u64,
-    /// Blocks per update: the ramp, the settling, the measurement.
+    /// Blocks per update: the cross-fade, then the measured ones.
     blocks: u64,
+    /// Blocks measured (and fitted with `predict`): the last `measured` of `blocks`.
+    measured: u64,
     acc: C,
+    phasors: [C; MAX_BLOCKS],
     updates: u64,
+    predicted: u64,
 }
 
 /// The running APC of one periodic reference.
@@ -118,18 +152,28 @@ impl Apc {
         let tones = tones
             .iter()
             .map(|t| {
-                let periods = (cfg.block_s * t.f_hz).ceil().max(1.0);
+                let half_periods = (cfg.block_s * 2.0 * t.f_hz).ceil().max(1.0);
+                let block_s = half_periods / (2.0 * t.f_hz);
+                let settle = (cfg.settle_s / block_s).ceil() as u64;
+                let (blocks, measured) = if cfg.predict {
+                    let m = settle.clamp(3, MAX_BLOCKS as u64);
+                    (1 + m, m)
+                } else {
+                    (settle + 2, 1)
+                };
                 let desired = C::from_polar(t.amplitude_m_s2, t.phase_rad);
-                let block_s = periods / t.f_hz;
                 ToneState {
-                    blocks: (cfg.settle_s / block_s).ceil() as u64 + 2,
                     w: core::f64::consts::TAU * t.f_hz,
                     desired,
                     command: desired,
                     previous: desired,
-                    block: ((periods / t.f_hz) / period_s).round().max(1.0) as u64,
+                    block: (block_s / period_s).round().max(1.0) as u64,
+                    blocks,
+                    measured,
                     acc: C::new(0.0, 0.0),
+                    phasors: [C::new(0.0, 0.0); MAX_BLOCKS],
                     updates: 0,
+                    predicted: 0,
                 }
             })
             .collect();
@@ -181,34 +225,22 @@ impl Apc {
         }
         let t = (k - self.start_cycle) as f64 * self.period_s;
         let n = k - self.active_cycle;
-        let (gain, max) = (self.cfg.gain, self.cfg.max_correction);
+        let cfg = self.cfg;
         for s in &mut self.tones {
             let (phase, i) = ((n / s.block) % s.blocks, n % s.block);
-            match phase {
-                p if p + 1 == s.blocks => {
-                    s.acc += C::from_polar(error_m_s2, -s.w * t);
-                    if i + 1 == s.block {
-                        let e = s.acc * C::new(0.0, 2.0 / s.block as f64);
-                        s.acc = C::new(0.0, 0.0);
-                        // The response at the tone, from the error: what else is in a and
-                        // a_r alike (the input filter's transient) cancels in a_r − a.
-                        let y = s.desired - e;
-                        let ok = y.norm() > 1e-9 * s.desired.norm() && y.re.is_finite();
-                        if ok {
-                            let next = s.command + e * s.command / y * gain;
-                            let limit = max * s.desired.norm();
-                            // The next block cross-fades from this command to the new one.
-                            s.previous = s.command;
-                            s.command = if next.norm() > limit {
-                                next * (limit / next.norm())
-                            } else {
-                                next
-                            };
-                            s.updates += 1;
-                        }
-                    }
-                }
-                _ => {}
+            let first_measured = s.blocks - s.measured;
+            if phase < first_measured {
+                continue;
+            }
+            s.acc += C::from_polar(error_m_s2, -s.w * t);
+            if i + 1 < s.block {
+                continue;
+            }
+            s.phasors[(phase - first_measured) as usize] =
+                s.acc * C::new(0.0, 2.0 / s.block as f64);
+            s.acc = C::new(0.0, 0.0);
+            if phase + 1 == s.blocks {
+                s.update(&cfg);
             }
         }
     }
@@ -218,10 +250,121 @@ impl Apc {
         self.tones.iter().map(|s| s.updates).sum()
     }
 
+    /// Updates whose error came from a fitted ring's steady state (summed over the tones).
+    pub fn predicted_updates(&self) -> u64 {
+        self.tones.iter().map(|s| s.predicted).sum()
+    }
+
     /// The command of each tone relative to its reference, C_i / D_i.
     pub fn corrections(&self) -> impl Iterator<Item = C> + '_ {
         self.tones.iter().map(|s| s.command / s.desired)
     }
+}
+
+impl ToneState {
+    /// The update at the end of the measured blocks: E from the fit (or the last block),
+    /// then C ← C + γ E C / (D − E), held within the correction limit.
+    fn update(&mut self, cfg: &ApcConfig) {
+        let e = &self.phasors[..self.measured as usize];
+        let last = e[e.len() - 1];
+        let (err, fitted) = match cfg.predict {
+            true => match steady_state(e, cfg.max_ring_pole) {
+                Some(x) => (x, true),
+                None => (last, false),
+            },
+            false => (last, false),
+        };
+        // The response at the tone, from the error: what else is in a and a_r alike (the
+        // input filter's transient) cancels in a_r − a.
+        let y = self.desired - err;
+        if !(y.norm() > 1e-9 * self.desired.norm() && y.re.is_finite() && y.im.is_finite()) {
+            return;
+        }
+        let next = self.command + err * self.command / y * cfg.gain;
+        let limit = cfg.max_correction * self.desired.norm();
+        // The next block cross-fades from this command to the new one.
+        self.previous = self.command;
+        self.command = if next.norm() > limit {
+            next * (limit / next.norm())
+        } else {
+            next
+        };
+        self.updates += 1;
+        self.predicted += u64::from(fitted);
+    }
+}
+
+/// The steady state of block phasors `e` that settle as the sum of a constant and up to two
+/// decaying rings (Prony): second order, e_{b+1} = α + a₁ e_b + a₂ e_{b−1}, steady state
+/// α / (1 − a₁ − a₂), where there are enough blocks (five) and both poles decay; else first
+/// order, e_{b+1} = α + z e_b, steady state α / (1 − z). None when no fit describes
+/// decaying rings with every pole below `max_pole` (a ring too slow to extrapolate, growth,
+/// or no transient at all).
+pub fn steady_state(e: &[C], max_pole: f64) -> Option<C> {
+    let one = C::new(1.0, 0.0);
+    let finite = |x: C| (x.re.is_finite() && x.im.is_finite()).then_some(x);
+    if let Some((alpha, a1, a2)) = ring_fit2(e) {
+        // Poles: z² − a₁ z − a₂ = 0.
+        let d = (a1 * a1 + a2 * 4.0).sqrt();
+        let (z1, z2) = ((a1 + d) * 0.5, (a1 - d) * 0.5);
+        if z1.norm() < max_pole && z2.norm() < max_pole {
+            return finite(alpha / (one - a1 - a2));
+        }
+    }
+    let (alpha, z) = ring_fit(e)?;
+    if z.norm().is_nan() || z.norm() >= max_pole {
+        return None;
+    }
+    finite(alpha / (one - z))
+}
+
+/// The least-squares (α, a₁, a₂) of e_{b+1} = α + a₁ e_b + a₂ e_{b−1} (at least five
+/// phasors); None when the normal equations are singular.
+pub fn ring_fit2(e: &[C]) -> Option<(C, C, C)> {
+    use nalgebra::{Matrix3, Vector3};
+    if e.len() < 5 {
+        return None;
+    }
+    let mut a = Matrix3::<C>::zeros();
+    let mut b = Vector3::<C>::zeros();
+    for w in e.windows(3) {
+        let phi = Vector3::new(C::new(1.0, 0.0), w[1], w[0]);
+        a += phi.conjugate() * phi.transpose();
+        b += phi.conjugate() * w[2];
+    }
+    let scale = a[(1, 1)].re.max(a[(2, 2)].re) * a[(0, 0)].re;
+    let lu = a.lu();
+    let det = lu.determinant().norm();
+    if det.is_nan() || det <= 1e-12 * scale * a[(1, 1)].re.max(f64::MIN_POSITIVE) {
+        return None;
+    }
+    let x = lu.solve(&b)?;
+    Some((x[0], x[1], x[2]))
+}
+
+/// The least-squares (α, z) of e_{b+1} = α + z e_b over consecutive pairs of `e` (at least
+/// three phasors); None when the normal equations are singular (no transient).
+pub fn ring_fit(e: &[C]) -> Option<(C, C)> {
+    if e.len() < 3 {
+        return None;
+    }
+    let m = (e.len() - 1) as f64;
+    let zero = C::new(0.0, 0.0);
+    let (mut sx, mut sy, mut sxx, mut sxy) = (zero, zero, 0.0, zero);
+    for w in e.windows(2) {
+        sx += w[0];
+        sy += w[1];
+        sxx += w[0].norm_sqr();
+        sxy += w[0].conj() * w[1];
+    }
+    // [m, Σx; Σx*, Σ|x|²] [α; z] = [Σy; Σx* y].
+    let det = m * sxx - sx.norm_sqr();
+    if det.is_nan() || det <= 1e-9 * m * sxx || !det.is_finite() {
+        return None;
+    }
+    let z = (sxy * m - sx.conj() * sy) / det;
+    let alpha = (sy - sx * z) / m;
+    Some((alpha, z))
 }
 
 #[cfg(test)]
@@ -297,5 +440,90 @@ mod tests {
         );
         let corr = apc.corrections().next().unwrap();
         assert!((corr.norm() - 2.0).abs() < 0.01, "{corr}");
+    }
+
+    #[test]
+    fn the_steady_state_under_one_or_two_decaying_rings_is_exact() {
+        let x = C::new(0.7, -1.3);
+        let (r1, z1) = (C::new(2.0, 1.0), C::from_polar(0.8, -0.17));
+        let (r2, z2) = (C::new(-0.5, 0.9), C::from_polar(0.55, 0.4));
+        let two: Vec<C> = (0..6)
+            .map(|b| x + r1 * z1.powi(b) + r2 * z2.powi(b))
+            .collect();
+        let got = steady_state(&two, 0.9).unwrap();
+        assert!((got - x).norm() < 1e-9, "{got}");
+        // Three blocks: first order only, exact for one ring.
+        let one: Vec<C> = (0..3).map(|b| x + r1 * z1.powi(b)).collect();
+        let got = steady_state(&one, 0.9).unwrap();
+        assert!((got - x).norm() < 1e-9, "{got}");
+        // A ring that grows, or one too slow to extrapolate, is not trusted.
+        let grow: Vec<C> = (0..6).map(|b| x + r1 * (z1 * 1.3).powi(b)).collect();
+        assert_eq!(steady_state(&grow, 0.9), None);
+        // No transient at all: nothing to fit.
+        assert_eq!(steady_state(&[x; 6], 0.9), None);
+    }
+
+    /// A mode 1 Hz below the tone (39 Hz, ζ = 0.035, 1/(ζω) = 0.12 s: eq 35's first mode),
+    /// as a digital resonator of unit DC gain, y_k = 2r cos θ y_{k−1} − r² y_{k−2} + b₀ u_k,
+    /// whose response at the tone is the closed form
+    /// G = b₀ / (1 − 2r cos θ e^{−jωT} + r² e^{−2jωT}). Returns the largest error over the
+    /// second after `after_updates_s` of updates and the final correction against 1/G.
+    fn beside_a_mode(cfg: &ApcConfig, after_updates_s: f64) -> (f64, f64) {
+        let t = 1.0 / 2000.0;
+        let (f_mode, zeta) = (39.0, 0.035);
+        let wn = std::f64::consts::TAU * f_mode;
+        let r = (-zeta * wn * t).exp();
+        let th = wn * (1.0 - zeta * zeta).sqrt() * t;
+        let b0 = 1.0 - 2.0 * r * th.cos() + r * r;
+        let w = std::f64::consts::TAU * 40.0;
+        let zi = C::from_polar(1.0, -w * t);
+        let g = b0 / (1.0 - 2.0 * r * th.cos() * zi + r * r * zi * zi);
+        let tone = Tone {
+            f_hz: 40.0,
+            amplitude_m_s2: 3.0,
+            phase_rad: 0.0,
+        };
+        let mut apc = Apc::new(cfg, &[tone], 0.0, 0.0, t);
+        let (mut y1, mut y2) = (0.0, 0.0);
+        let mut worst: f64 = 0.0;
+        let end = after_updates_s + 1.0;
+        for k in 0..(end / t) as u64 {
+            let u = apc.command(k, 1.0);
+            let y = 2.0 * r * th.cos() * y1 - r * r * y2 + b0 * u;
+            (y2, y1) = (y1, y);
+            let tk = k as f64 * t;
+            let e = 3.0 * (w * tk).sin() - y;
+            apc.observe(k, e);
+            if tk >= after_updates_s {
+                worst = worst.max(e.abs());
+            }
+        }
+        let corr = apc.corrections().next().unwrap();
+        (worst, (corr - g.inv()).norm() / g.inv().norm())
+    }
+
+    #[test]
+    fn the_ring_of_a_mode_beside_the_tone_is_fitted_not_waited_out() {
+        let fitted = ApcConfig::default();
+        let waited = ApcConfig {
+            predict: false,
+            settle_s: 0.2,
+            block_s: 0.05,
+            ..fitted
+        };
+        let (fit_1s, fit_corr) = beside_a_mode(&fitted, 1.0);
+        let (wait_1s, _) = beside_a_mode(&waited, 1.0);
+        let (_, wait_corr) = beside_a_mode(&waited, 4.0);
+        eprintln!(
+            "1 s of updates beside a 39 Hz mode: max error {fit_1s:.4} (fitted) vs {wait_1s:.4} m/s2 (waited)"
+        );
+        // The paper's 0.1 m/s² on a 3 m/s² tone where |G| = 11.3 and ∠G = −119° at 40 Hz.
+        assert!(fit_1s < 0.1, "{fit_1s}");
+        assert!(fit_1s < 0.5 * wait_1s, "{fit_1s} vs {wait_1s}");
+        // Both end at the closed form's 1/G.
+        assert!(
+            fit_corr < 1e-3 && wait_corr < 1e-2,
+            "{fit_corr} {wait_corr}"
+        );
     }
 }

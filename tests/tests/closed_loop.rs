@@ -142,9 +142,9 @@ fn preset(name: &str) -> RunConfig {
     }
 }
 
-/// Max |a_r − a| from 2 s after the sine reaches full amplitude (2.5 s), in `sim` (APC
-/// needs about that long on eq 35: its 39 Hz mode rings for a few 0.12 s after every new
-/// command; the issue asks 1 s).
+/// Max |a_r − a| from 1 s after the sine reaches full amplitude (2.5 s), in `sim`: APC's
+/// updates in that second fit the ring of eq 35's 39 Hz mode (0.12 s) after every new
+/// command instead of waiting it out (2 s were needed when it waited).
 fn max_error(name: &str, f_hz: f64, notches: bool, apc: bool) -> f64 {
     let sine = ReferenceKind::Sine {
         amplitude_m_s2: 3.0,
@@ -160,7 +160,7 @@ fn max_error(name: &str, f_hz: f64, notches: bool, apc: bool) -> f64 {
     };
     cfg.safety = base.safety;
     cfg.controller.apc.enabled = apc;
-    cfg.report_after_s = 4.5;
+    cfg.report_after_s = 3.5;
     let mut sim = Simulation::new(&cfg).unwrap();
     sim.run(cfg.cycles(), |_| {});
     assert_eq!(sim.guard().tripped(), None, "{name} {f_hz} Hz");
