@@ -130,8 +130,11 @@ struct ToneState {
     measured: u64,
     acc: C,
     phasors: [C; MAX_BLOCKS],
+    /// The first measured block of this update after the last missing cycle.
+    clean_from: u64,
     updates: u64,
     predicted: u64,
+    skipped: u64,
 }
 
 /// The running APC of one periodic reference.
@@ -141,6 +144,8 @@ pub struct Apc {
     period_s: f64,
     start_cycle: u64,
     active_cycle: u64,
+    /// The last cycle observed.
+    last_cycle: Option<u64>,
     tones: Vec<ToneState>,
 }
 
@@ -172,8 +177,10 @@ impl Apc {
                     measured,
                     acc: C::new(0.0, 0.0),
                     phasors: [C::new(0.0, 0.0); MAX_BLOCKS],
+                    clean_from: 0,
                     updates: 0,
                     predicted: 0,
+                    skipped: 0,
                 }
             })
             .collect();
@@ -182,6 +189,7 @@ impl Apc {
             period_s,
             start_cycle,
             active_cycle,
+            last_cycle: None,
             tones,
         }
     }
@@ -217,17 +225,34 @@ impl Apc {
         Some(((n / s.block) % s.blocks, n % s.block))
     }
 
-    /// The tracking error a_r − a of cycle `k`, m/s²: accumulates and updates.
+    /// The tracking error a_r − a of cycle `k`, m/s²: accumulates and updates. A cycle
+    /// that is skipped (a late controller jumps to the newest sample; the plant held the
+    /// drive meanwhile) or not finite spoils the block it falls in and every block before
+    /// it: the fit uses the blocks after it, in which the disturbance is one more decaying
+    /// ring, and the update is skipped when fewer than three are left.
     #[inline]
     pub fn observe(&mut self, k: u64, error_m_s2: f64) {
-        if k < self.active_cycle || !error_m_s2.is_finite() {
+        let gap = self.last_cycle.is_some_and(|l| k != l + 1);
+        self.last_cycle = Some(k);
+        if k < self.active_cycle {
             return;
         }
         let t = (k - self.start_cycle) as f64 * self.period_s;
         let n = k - self.active_cycle;
+        if gap || !error_m_s2.is_finite() {
+            self.disturbed(k);
+            if !error_m_s2.is_finite() {
+                return;
+            }
+        }
         let cfg = self.cfg;
         for s in &mut self.tones {
             let (phase, i) = ((n / s.block) % s.blocks, n % s.block);
+            if phase > 0 {
+                // The cross-fade is over: a later block 0 whose update never came (its
+                // last cycle skipped) holds the command instead of fading from the old one.
+                s.previous = s.command;
+            }
             let first_measured = s.blocks - s.measured;
             if phase < first_measured {
                 continue;
@@ -245,6 +270,21 @@ impl Apc {
         }
     }
 
+    /// Cycle `k`'s response was disturbed by something outside the loop's model (a drive
+    /// the plant held because it came late, a skipped cycle): the blocks of the current
+    /// update up to and including `k`'s are not fitted.
+    pub fn disturbed(&mut self, k: u64) {
+        if k < self.active_cycle {
+            return;
+        }
+        let n = k - self.active_cycle;
+        for s in &mut self.tones {
+            let phase = (n / s.block) % s.blocks;
+            s.clean_from = (phase + 1).saturating_sub(s.blocks - s.measured);
+            s.acc = C::new(0.0, 0.0);
+        }
+    }
+
     /// Updates made so far (summed over the tones).
     pub fn updates(&self) -> u64 {
         self.tones.iter().map(|s| s.updates).sum()
@@ -253,6 +293,12 @@ impl Apc {
     /// Updates whose error came from a fitted ring's steady state (summed over the tones).
     pub fn predicted_updates(&self) -> u64 {
         self.tones.iter().map(|s| s.predicted).sum()
+    }
+
+    /// Updates skipped because missing cycles left fewer than five clean blocks (summed
+    /// over the tones).
+    pub fn skipped_updates(&self) -> u64 {
+        self.tones.iter().map(|s| s.skipped).sum()
     }
 
     /// The command of each tone relative to its reference, C_i / D_i.
@@ -265,14 +311,29 @@ impl ToneState {
     /// The update at the end of the measured blocks: E from the fit (or the last block),
     /// then C ← C + γ E C / (D − E), held within the correction limit.
     fn update(&mut self, cfg: &ApcConfig) {
-        let e = &self.phasors[..self.measured as usize];
+        let clean = core::mem::take(&mut self.clean_from) as usize;
+        let e = &self.phasors[clean..self.measured as usize];
+        // As many clean blocks as a second-order fit needs, or all of them when fewer are
+        // measured: a first-order fit of two rings is biased.
+        if e.len() < 5.min(self.measured as usize) {
+            self.skipped += 1;
+            return;
+        }
         let last = e[e.len() - 1];
-        let (err, fitted) = match cfg.predict {
+        let (err, fitted, gain) = match cfg.predict {
             true => match steady_state(e, cfg.max_ring_pole) {
-                Some(x) => (x, true),
-                None => (last, false),
+                Some(x) => (x, true, cfg.gain),
+                None => {
+                    // No trusted ring: the blocks have settled (within a quarter of the
+                    // last one), or they hold something the fit cannot explain (noise
+                    // from a late loop, another tone's leak), then the last block is
+                    // biased by it and only half the usual share is corrected.
+                    let spread = e.iter().map(|x| (x - last).norm()).fold(0.0, f64::max);
+                    let settled = spread <= 0.25 * last.norm();
+                    (last, false, if settled { cfg.gain } else { 0.5 * cfg.gain })
+                }
             },
-            false => (last, false),
+            false => (last, false, cfg.gain),
         };
         // The response at the tone, from the error: what else is in a and a_r alike (the
         // input filter's transient) cancels in a_r − a.
@@ -280,7 +341,7 @@ impl ToneState {
         if !(y.norm() > 1e-9 * self.desired.norm() && y.re.is_finite() && y.im.is_finite()) {
             return;
         }
-        let next = self.command + err * self.command / y * cfg.gain;
+        let next = self.command + err * self.command / y * gain;
         let limit = cfg.max_correction * self.desired.norm();
         // The next block cross-fades from this command to the new one.
         self.previous = self.command;
@@ -469,6 +530,17 @@ mod tests {
     /// G = b₀ / (1 − 2r cos θ e^{−jωT} + r² e^{−2jωT}). Returns the largest error over the
     /// second after `after_updates_s` of updates and the final correction against 1/G.
     fn beside_a_mode(cfg: &ApcConfig, after_updates_s: f64) -> (f64, f64) {
+        beside_a_mode_skipping(cfg, after_updates_s, |_| false).0
+    }
+
+    /// As `beside_a_mode`, but the controller skips the cycles `skip` names: the plant
+    /// holds the last drive, and APC sees neither the command nor the error of those
+    /// cycles. Also returns the updates skipped and the largest step of the command.
+    fn beside_a_mode_skipping(
+        cfg: &ApcConfig,
+        after_updates_s: f64,
+        mut skip: impl FnMut(u64) -> bool,
+    ) -> ((f64, f64), u64, f64) {
         let t = 1.0 / 2000.0;
         let (f_mode, zeta) = (39.0, 0.035);
         let wn = std::f64::consts::TAU * f_mode;
@@ -477,29 +549,36 @@ mod tests {
         let b0 = 1.0 - 2.0 * r * th.cos() + r * r;
         let w = std::f64::consts::TAU * 40.0;
         let zi = C::from_polar(1.0, -w * t);
-        let g = b0 / (1.0 - 2.0 * r * th.cos() * zi + r * r * zi * zi);
+        // The error at k sees the response to the drives before k: one cycle of delay.
+        let g = b0 * zi / (1.0 - 2.0 * r * th.cos() * zi + r * r * zi * zi);
         let tone = Tone {
             f_hz: 40.0,
             amplitude_m_s2: 3.0,
             phase_rad: 0.0,
         };
         let mut apc = Apc::new(cfg, &[tone], 0.0, 0.0, t);
-        let (mut y1, mut y2) = (0.0, 0.0);
-        let mut worst: f64 = 0.0;
+        let (mut y1, mut y2, mut u) = (0.0, 0.0, 0.0);
+        let (mut worst, mut step): (f64, f64) = (0.0, 0.0);
         let end = after_updates_s + 1.0;
         for k in 0..(end / t) as u64 {
-            let u = apc.command(k, 1.0);
-            let y = 2.0 * r * th.cos() * y1 - r * r * y2 + b0 * u;
-            (y2, y1) = (y1, y);
             let tk = k as f64 * t;
-            let e = 3.0 * (w * tk).sin() - y;
-            apc.observe(k, e);
+            // The error seen at k is that of the response to the drives before k.
+            let e = 3.0 * (w * tk).sin() - y1;
+            if !skip(k) {
+                let next = apc.command(k, 1.0);
+                step = step.max((next - u).abs());
+                u = next;
+                apc.observe(k, e);
+            }
             if tk >= after_updates_s {
                 worst = worst.max(e.abs());
             }
+            let y = 2.0 * r * th.cos() * y1 - r * r * y2 + b0 * u;
+            (y2, y1) = (y1, y);
         }
         let corr = apc.corrections().next().unwrap();
-        (worst, (corr - g.inv()).norm() / g.inv().norm())
+        let rel = (corr - g.inv()).norm() / g.inv().norm();
+        ((worst, rel), apc.skipped_updates(), step)
     }
 
     #[test]
@@ -525,5 +604,42 @@ mod tests {
             fit_corr < 1e-3 && wait_corr < 1e-2,
             "{fit_corr} {wait_corr}"
         );
+    }
+
+    #[test]
+    fn skipped_cycles_skip_the_update_they_fall_in_and_never_step_the_command() {
+        // 0.2 % of cycles start a run of 0–6 more skipped cycles (a late controller; the plant holds
+        // the drive), as `tests/late_controller.rs` does to the whole process set.
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut left = 0u64;
+        let skip = move |_k: u64| {
+            if left > 0 {
+                left -= 1;
+                return true;
+            }
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            if x.is_multiple_of(500) {
+                left = x % 7;
+                return true;
+            }
+            false
+        };
+        let cfg = ApcConfig::default();
+        let ((worst, rel), skipped, step) = beside_a_mode_skipping(&cfg, 3.0, skip);
+        eprintln!(
+            "skipping: max error {worst:.4} m/s2 after 3 s, correction off 1/G by {rel:.2e}, {skipped} updates skipped, largest command step {step:.3}"
+        );
+        assert!(skipped > 0);
+        // The held drives ring the mode (a held 40 Hz drive is a step of up to ωT·|C|):
+        // the error left is theirs, not a wrong correction's.
+        assert!(rel < 0.01, "{rel}");
+        // A 40 Hz command of amplitude |C| ≤ 3 (the reference, before APC has corrected it
+        // to 3/|G|) moves at most ωT·|C| per cycle; across a skip of up to 7 cycles, 8
+        // times that: the command follows its sine through a skip and never jumps.
+        let wt = std::f64::consts::TAU * 40.0 / 2000.0;
+        assert!(step < 8.0 * wt * 3.0 * 1.05, "{step}");
+        assert!(worst < 0.1, "{worst}");
     }
 }

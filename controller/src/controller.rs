@@ -268,6 +268,14 @@ impl Controller {
         self.excitation.propose(plan);
     }
 
+    /// The plant held late drives up to cycle `cycle`'s sample (a run of deadline misses):
+    /// APC leaves the disturbed blocks out of its fit.
+    pub fn drives_held(&mut self, cycle: u64) {
+        if let Some((apc, _)) = &mut self.apc {
+            apc.disturbed(cycle);
+        }
+    }
+
     /// Whether the safe stop is latched.
     pub fn safe_stop(&self) -> bool {
         self.safe_stop

@@ -69,8 +69,23 @@ pub struct ControllerReport {
     pub tracking_error_rms_m_s2: f64,
     /// The controller ended in its safe state.
     pub safe_stop: bool,
+    /// Amplitude-phase control: corrections made, how many from a fitted ring's steady
+    /// state, and how many skipped for a disturbed measurement (summed over the tones).
+    #[serde(default)]
+    pub apc: ApcReport,
     /// Real-time setup.
     pub rt: RtReport,
+}
+
+/// What amplitude-phase control did (all zero when the reference is not periodic).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ApcReport {
+    /// Corrections of the command.
+    pub updates: u64,
+    /// Of those, from the fitted ring's predicted steady state.
+    pub predicted: u64,
+    /// Updates skipped: missing cycles left too few clean blocks.
+    pub skipped: u64,
 }
 
 /// Why the controller refused the notch sets it refused (the last good set stayed).

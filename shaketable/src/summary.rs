@@ -73,6 +73,9 @@ pub struct PipelineSummary {
     pub notch_sets_published: u64,
     /// Sensor samples the controller skipped to catch up (real-time).
     pub sensors_skipped: u64,
+    /// Amplitude-phase control: corrections made, predicted from the fitted ring, skipped.
+    #[serde(default)]
+    pub apc: runtime::report::ApcReport,
     /// Cycles missing from the detector's input (tap sequence gaps).
     pub detector_gaps: u64,
     /// Hash over the drives the plant applied (differs from `drive_digest` on misses).

@@ -11,7 +11,7 @@ use protocol::{DetectorStatus, Drive, ExcitationCommand, NotchCommand, Sensor, f
 use runtime::clock::monotonic_ns;
 use runtime::ports::{Bus, In, Out, PortError};
 use runtime::process::{Flow, Process, RunContext};
-use runtime::report::{ControllerReport, NotchRejections};
+use runtime::report::{ApcReport, ControllerReport, NotchRejections};
 use runtime::rt::RtReport;
 use runtime::stats::{DriveDigest, ErrorStats};
 use runtime::wait::{Waited, Waiter};
@@ -27,6 +27,9 @@ pub struct ControllerProcess {
     /// The detector's progress (lockstep only).
     status: Option<In<DetectorStatus>>,
     detector_next_cycle: u64,
+    /// The plant's deadline-miss count in the last sample, and how many samples in a row
+    /// it has risen.
+    plant_misses: (u64, u64),
     /// A sensor sample younger than this (half a period) is the newest there is, ns.
     fresh_ns: u64,
     report_from: u64,
@@ -59,6 +62,7 @@ impl Process for ControllerProcess {
                 None => None,
             },
             detector_next_cycle: 0,
+            plant_misses: (0, 0),
             fresh_ns: (0.5e9 / rate_hz) as u64,
             report_from: (run.common.report_after_s * rate_hz).round() as u64,
             digest: DriveDigest::default(),
@@ -112,6 +116,7 @@ impl Process for ControllerProcess {
             }
             self.apply_detector_output(k)?;
         }
+        self.note_plant_misses(k, s.deadline_misses);
         let fb = Feedback {
             displacement_m: s.displacement_m,
             acceleration_m_s2: s.acceleration_m_s2,
@@ -157,6 +162,14 @@ impl Process for ControllerProcess {
             tracking_error_max_m_s2: self.errors.max_abs(),
             tracking_error_rms_m_s2: self.errors.rms(),
             safe_stop: self.ctl.safe_stop(),
+            apc: self
+                .ctl
+                .apc()
+                .map_or_else(ApcReport::default, |a| ApcReport {
+                    updates: a.updates(),
+                    predicted: a.predicted_updates(),
+                    skipped: a.skipped_updates(),
+                }),
             rt,
             ..self.report
         };
@@ -173,6 +186,19 @@ impl Process for ControllerProcess {
 }
 
 impl ControllerProcess {
+    /// A run of `MISS_RUN` or more plant deadline misses (drives held for that many cycles)
+    /// is a disturbance APC must not fit; a lone miss holds one drive for one cycle and
+    /// is not.
+    fn note_plant_misses(&mut self, k: u64, misses: u64) {
+        const MISS_RUN: u64 = 3;
+        let (last, run) = self.plant_misses;
+        let run = if misses > last { run + 1 } else { 0 };
+        self.plant_misses = (misses, run);
+        if run >= MISS_RUN {
+            self.ctl.drives_held(k);
+        }
+    }
+
     /// Proposes every plan and set that arrived, in order (each applies at its own cycle).
     fn apply_detector_output(&mut self, k: u64) -> Result<(), PortError> {
         while let Some(c) = self.excitation.next()? {

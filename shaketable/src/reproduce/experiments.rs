@@ -75,11 +75,11 @@ fn sine(f_hz: f64) -> ReferenceKind {
 }
 
 /// A sine test of the paper (3 m/s²): identify 2 s, sine faded in over 0.5 s, errors from
-/// 2 s after full amplitude.
+/// 1 s after full amplitude.
 fn sine_test(name: &str, f_hz: f64, notches: bool, apc: bool) -> RunConfig {
     let mut c = after_identification(name, sine(f_hz), 2.0, 6.0, notches);
     c.controller.apc.enabled = apc;
-    c.report_after_s = 4.5;
+    c.report_after_s = 3.5;
     c
 }
 

@@ -357,7 +357,7 @@ fn sine_rows(outcomes: &[Outcome]) -> Vec<Row> {
             row(
                 "fig10_notches_apc_max",
                 "Fig. 10",
-                "40 Hz 3 m/s² sine on eq 35, max tracking error from 2 s after full amplitude, m/s²: no notch → notches → notches + APC",
+                "40 Hz 3 m/s² sine on eq 35, max tracking error from 1 s after full amplitude, m/s²: no notch → notches → notches + APC",
                 "1.8 → < 0.1",
                 format!("{tb} → {tn} → {ta}"),
             )
@@ -387,7 +387,7 @@ fn sine_rows(outcomes: &[Outcome]) -> Vec<Row> {
             row(
                 &format!("fig14_{}_max", preset.replace('-', "_")),
                 "Fig. 14",
-                &format!("3 Hz 3 m/s² sine on `{preset}`, max tracking error from 2 s after full amplitude, m/s²: no notch, no APC → notches + APC"),
+                &format!("3 Hz 3 m/s² sine on `{preset}`, max tracking error from 1 s after full amplitude, m/s²: no notch, no APC → notches + APC"),
                 "1.5 → 0.3",
                 format!("{tb} → {tw}"),
             )
