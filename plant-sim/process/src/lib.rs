@@ -184,7 +184,10 @@ impl Process for PlantProcess {
             cycle: self.report.cycles,
             publish_ns: monotonic_ns(),
             flags: flags::STOP,
-            deadline_misses: self.report.deadline_misses,
+            deadline_misses: match self.replay {
+                Some(_) => self.report.deadline_misses,
+                None => self.guard.policy().misses(),
+            },
             applied_drive: self.report.last_applied_drive,
             // Whether the last cycle's drive came: its miss is then classified like any other.
             drive_receive_ns: self

@@ -187,7 +187,10 @@ impl Collected {
                 self.response_psd
                     .get_or_insert_with(|| Welch::new(segment))
                     .push(s.acceleration_m_s2);
-                self.misses.push(s.cycle, [s.deadline_misses as f64]);
+                // The stop message of recordings made before session 10 carries a count of 0.
+                if s.flags & protocol::flags::STOP == 0 || s.deadline_misses > 0 {
+                    self.misses.push(s.cycle, [s.deadline_misses as f64]);
+                }
             }
             Message::Drive(d) => {
                 self.count("drive");
