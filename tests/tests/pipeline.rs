@@ -57,6 +57,12 @@ fn lockstep_100k_cycles_equal_the_reference_simulation_bit_for_bit() {
             s.tracking_error_max_m_s2.to_bits(),
             sim.tracking_error_max_m_s2.to_bits()
         );
+        // APC corrected the 40 Hz sine from fitted rings; lockstep skips no cycle.
+        let apc = s.pipeline.as_ref().expect("a process-set summary").apc;
+        assert!(
+            apc.updates > 0 && apc.predicted > 0 && apc.skipped == 0,
+            "{apc:?}"
+        );
         digests.push(s.drive_digest);
     }
     assert!(
