@@ -4,6 +4,7 @@
 //! |---|---|
 //! | [`reference`] | reference accelerations (sine, sweep, multi-sine, El Centro, file) |
 //! | [`apc`] | amplitude-phase control of periodic references |
+//! | [`prony`] | the steady state under decaying rings, for APC |
 //! | [`input_filter`] | eq 1 |
 //! | [`tvc`] | eqs 2–3, velocity blend |
 //! | [`biquad`], [`notch_cascade`] | eqs 21–22, Fig. 6 |
@@ -23,6 +24,7 @@ pub mod history;
 pub mod injection;
 pub mod input_filter;
 pub mod notch_cascade;
+pub mod prony;
 pub mod reference;
 pub mod tvc;
 
