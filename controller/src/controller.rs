@@ -12,7 +12,7 @@ use crate::excitation::ExcitationSynth;
 use crate::input_filter::{InputFilter, InputFilterConfig, Reference3};
 use crate::notch_cascade::{NotchCascade, Rejection};
 use crate::reference::{Reference, ReferenceKind};
-use crate::tvc::{TvcConfig, VelocityBlend, tvc_output};
+use crate::tvc::{DisplacementBlend, TvcConfig, VelocityBlend, tvc_output};
 
 pub use crate::error::ControllerConfigError;
 
@@ -104,6 +104,12 @@ impl ControllerConfig {
             1e4,
         )?;
         check(
+            "controller.tvc.displacement_crossover_hz",
+            g.displacement_crossover_hz,
+            0.0,
+            1e4,
+        )?;
+        check(
             "controller.notch_min_pole_decay_per_s",
             self.notch_min_pole_decay_per_s,
             0.0,
@@ -186,6 +192,7 @@ pub struct Controller {
     /// APC of a periodic reference, and the input filter its command goes through.
     apc: Option<(Apc, InputFilter)>,
     velocity: VelocityBlend,
+    displacement: DisplacementBlend,
     notches: NotchCascade,
     excitation: ExcitationSynth,
     safe_stop: bool,
@@ -230,6 +237,7 @@ impl Controller {
             apc,
             input_filter: InputFilter::new(&cfg.input_filter, period_s),
             velocity: VelocityBlend::new(cfg.tvc.velocity_crossover_hz, period_s),
+            displacement: DisplacementBlend::new(cfg.tvc.displacement_crossover_hz, period_s),
             notches: NotchCascade::new(1.0 - (-cfg.notch_min_pole_decay_per_s * period_s).exp())
                 .with_band_hz(cfg.notch_band_hz[0], cfg.notch_band_hz[1], period_s)
                 .with_delay_smoothing(NOTCH_DELAY_TAU_S, period_s),
@@ -311,9 +319,10 @@ impl Controller {
                 ..ControlOutput::default()
             };
         }
-        let v = self
-            .velocity
+        let d = self
+            .displacement
             .update(fb.displacement_m, fb.acceleration_m_s2);
+        let v = self.velocity.update(d, fb.acceleration_m_s2);
         let advance_s = if self.cfg.compensate_notch_delay {
             self.notches.dc_delay_samples() * self.period_s
         } else {
@@ -326,7 +335,7 @@ impl Controller {
             &self.cfg.tvc,
             &command,
             advance_s,
-            fb.displacement_m,
+            d,
             v,
             fb.acceleration_m_s2,
         );

@@ -54,6 +54,7 @@ fn config(kdf: f64) -> RunConfig {
         kvf: 0.0,
         kaf: 0.0,
         velocity_crossover_hz: 5.0,
+        displacement_crossover_hz: 0.0,
     };
     cfg
 }

@@ -62,14 +62,21 @@ fn iterations_reduce_the_el_centro_error_and_lockstep_equals_sim() {
             );
         }
         assert!(last.rms_error_in_band_m_s2 < 0.1 * first.rms_error_in_band_m_s2);
-        // The goals (rms ≤ 1.5 % of the desired rms, max ≤ 5 % of its peak): broadband on
-        // eq 35; on `hydraulic` in the record's band (broadband its floor — the motion the
-        // feedback makes of the displacement sensor's noise — is already 2.3 %).
-        let e = if preset == "paper-eq35" {
-            (last.rms_error_m_s2, last.max_error_m_s2)
-        } else {
-            (last.rms_error_in_band_m_s2, last.max_error_in_band_m_s2)
-        };
+        // The goals (rms ≤ 1.5 % of the desired rms, max ≤ 5 % of its peak), broadband on
+        // both presets, and in the record's band too.
+        let e = (last.rms_error_m_s2, last.max_error_m_s2);
+        assert!(
+            pct(last.rms_error_in_band_m_s2, r.reference_rms_m_s2) <= 1.5
+                && pct(last.max_error_in_band_m_s2, r.reference_peak_m_s2) <= 5.0
+        );
+        // The floor is the accelerometer's own noise (0.005 m/s² rms, 0.9 % of the record's
+        // rms), not motion: `hydraulic`'s displacement blend keeps the LVDT's noise out of
+        // the feedback (with the LVDT alone the floor was 2.3 %).
+        assert!(
+            pct(r.floor.rms_error_m_s2, r.reference_rms_m_s2) < 1.0,
+            "{preset}: floor {:.2} %",
+            pct(r.floor.rms_error_m_s2, r.reference_rms_m_s2)
+        );
         assert!(
             pct(e.0, r.reference_rms_m_s2) <= 1.5 && pct(e.1, r.reference_peak_m_s2) <= 5.0,
             "{preset}: {:.2} % rms, {:.2} % max",

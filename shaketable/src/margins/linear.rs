@@ -3,10 +3,11 @@
 //! [`plant_sim::Plant::sampled_response`]), the velocity blend, the TVC feedback (eq 3), the
 //! notch cascade (eq 21). Broken at the valve, the loop gain is
 //!
-//! L(z) = N(z) · [K_df D(z) + K_vf V̂(z) + K_af A(z)],
+//! L(z) = N(z) · [K_df D̂(z) + K_vf V̂(z) + K_af A(z)],
 //!
-//! with D, A the sampled displacement and acceleration per unit drive and
-//! V̂ = [(1 − α)(1 − z⁻¹)/T · D + α T A] / (1 − α z⁻¹) the blend. The closed-loop
+//! with D, A the sampled displacement and acceleration per unit drive, D̂ the displacement
+//! blend's response to them ([`displacement_blend`]; D itself without the blend) and
+//! V̂ = [(1 − α)(1 − z⁻¹)/T · D̂ + α T A] / (1 − α z⁻¹) the velocity blend. The closed-loop
 //! acceleration per reference acceleration is T_a = A N G_ff / (1 + L), with the
 //! feedforward of eq 2 on (d_r, v_r, a_r) = (a_r/s², a_r/s, a_r), advanced by the cascade's
 //! delay as the controller does.
@@ -26,6 +27,8 @@ pub struct LinearLoop {
     tvc: controller::tvc::TvcConfig,
     period_s: f64,
     alpha: f64,
+    /// The displacement blend's (l₁, l₂), if on.
+    blend: Option<(f64, f64)>,
     sections: Vec<BiquadCoeffs>,
     advance_s: f64,
 }
@@ -53,6 +56,11 @@ impl LinearLoop {
             tvc: cfg.controller.tvc,
             period_s,
             alpha: tau / (tau + period_s),
+            blend: controller::tvc::DisplacementBlend::new(
+                cfg.controller.tvc.displacement_crossover_hz,
+                period_s,
+            )
+            .gains(),
             sections: sections.to_vec(),
             advance_s,
         })
@@ -93,6 +101,10 @@ impl LinearLoop {
         let (d, a) = self.plant_response(z);
         let zi = z.inv();
         let t = self.period_s;
+        let d = match self.blend {
+            Some(gains) => displacement_blend(gains, t, zi, d, a),
+            None => d,
+        };
         let v = ((1.0 - self.alpha) * (1.0 - zi) / t * d + self.alpha * t * a)
             / (1.0 - self.alpha * zi);
         self.tvc.kdf * d + self.tvc.kvf * v + self.tvc.kaf * a
@@ -159,6 +171,24 @@ pub struct Margins {
     pub phase_margin_deg: Option<f64>,
     /// Where, Hz.
     pub gain_crossover_hz: Option<f64>,
+}
+
+/// The response d̂ of [`controller::tvc::DisplacementBlend`] with gains (l₁, l₂) to the
+/// displacement `d` and acceleration `a` at z⁻¹ = `zi`. Its two equations, with
+/// c_d = T²(z⁻¹/3 + 1/6) a, c_v = T(1 + z⁻¹)/2 a and the prediction
+/// d⁻ = z⁻¹ d̂ + T z⁻¹ v̂ + c_d:
+/// d̂ = (1 − l₁) d⁻ + l₁ d, v̂ = z⁻¹ v̂ + c_v + l₂/T (d − d⁻), solved by Cramer's rule.
+pub fn displacement_blend((l1, l2): (f64, f64), t: f64, zi: C, d: C, a: C) -> C {
+    let c_d = t * t * (zi / 3.0 + 1.0 / 6.0) * a;
+    let c_v = t * 0.5 * (1.0 + zi) * a;
+    // [m11 m12; m21 m22] [d̂; v̂] = [r1; r2]
+    let m11 = 1.0 - (1.0 - l1) * zi;
+    let m12 = -(1.0 - l1) * t * zi;
+    let r1 = (1.0 - l1) * c_d + l1 * d;
+    let m21 = l2 / t * zi;
+    let m22 = 1.0 - zi + l2 * zi;
+    let r2 = c_v + l2 / t * (d - c_d);
+    (r1 * m22 - m12 * r2) / (m11 * m22 - m12 * m21)
 }
 
 /// The margins of `l` sampled at `f_hz` (interpolated linearly in log f between samples).
@@ -275,5 +305,54 @@ mod tests {
         let t: Vec<C> = f.iter().map(|f| 1.0 / C::new(1.0, f / 25.0)).collect();
         let bw = bandwidth_hz(&f, &t, 1.0).unwrap();
         assert!((bw - 25.0).abs() < 0.05, "{bw}");
+    }
+
+    /// The z-domain blend against the continuous complementary pair it approximates, and
+    /// against the time-domain filter driven by a sine (measured by correlation).
+    #[test]
+    fn displacement_blend_response_matches_the_continuous_filter_and_the_time_domain() {
+        let t = 1e-4;
+        let blend = controller::tvc::DisplacementBlend::new(3.0, t);
+        let gains = blend.gains().unwrap();
+        let w = core::f64::consts::TAU * 3.0;
+        let zeta = controller::tvc::DISPLACEMENT_BLEND_ZETA;
+        for f in [0.3, 3.0, 30.0, 84.0] {
+            let s = C::new(0.0, core::f64::consts::TAU * f);
+            let zi = (-s * t).exp();
+            let den = s * s + 2.0 * zeta * w * s + w * w;
+            let low = (2.0 * zeta * w * s + w * w) / den;
+            let from_d = displacement_blend(gains, t, zi, C::new(1.0, 0.0), C::new(0.0, 0.0));
+            // Matched poles, not matched zeros: within 2 % of the continuous low-pass.
+            assert!(
+                (from_d - low).norm() < 3e-2 * low.norm(),
+                "{f}: {from_d} {low}"
+            );
+            let from_a = displacement_blend(gains, t, zi, C::new(0.0, 0.0), C::new(1.0, 0.0));
+            assert!((from_a - 1.0 / den).norm() < 1e-2 / den.norm(), "{f}");
+            // A consistent pair (a = s² d) gives d back, to (ωT)²/12 (a linear between
+            // samples).
+            let both = displacement_blend(gains, t, zi, C::new(1.0, 0.0), s * s);
+            let bound = 1e-9 + 1.05 * (s.im * t).powi(2) / 12.0;
+            assert!((both - 1.0).norm() < bound, "{f}: {both}");
+            // The time-domain filter fed d = cos ωt, a = 0, correlated over whole periods.
+            let mut b = blend.clone();
+            // 10 periods after 1 s (the start-up transient decays with 1/(ζω) = 75 ms).
+            let periods = (10.0 / f / t).round() as usize;
+            let start = (1.0 / f / t * (f).ceil()).round() as usize;
+            let n = start + periods;
+            let mut acc = C::new(0.0, 0.0);
+            for k in 0..n {
+                let ph = s.im * k as f64 * t;
+                let y = b.update(ph.cos(), 0.0);
+                if k >= start {
+                    acc += y * C::from_polar(2.0, -ph);
+                }
+            }
+            let measured = acc / (n - start) as f64;
+            assert!(
+                (measured - from_d).norm() < 1e-3,
+                "{f}: {measured} vs {from_d}"
+            );
+        }
     }
 }
