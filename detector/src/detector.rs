@@ -230,12 +230,19 @@ pub struct Detector {
     blocks: u64,
     published_hz: [f64; MAX_NOTCHES],
     last_publish_cycle: Option<u64>,
+    /// Between hops, a tracker on a drift line is checked for publication this often.
+    drift_check_cycles: u64,
+    /// Cycles until the next such check.
+    drift_check_left: u64,
     sequence: u64,
     excite_until_cycle: u64,
     /// `[[detector.faults]]` as (cycle, kind), in time order.
     faults: Vec<(u64, crate::faults::SetFaultKind)>,
     next_fault: usize,
 }
+
+/// Interval at which a drifting estimate is checked for publication between hops, s.
+const DRIFT_CHECK_S: f64 = 0.005;
 
 impl Detector {
     /// A detector at `rate_hz`.
@@ -269,6 +276,8 @@ impl Detector {
             blocks: 0,
             published_hz: [f64::NAN; MAX_NOTCHES],
             last_publish_cycle: None,
+            drift_check_cycles: ((DRIFT_CHECK_S * rate_hz).round() as u64).max(1),
+            drift_check_left: 1,
             sequence: 0,
             excite_until_cycle: if cfg.excite_until_s > 0.0 {
                 (cfg.excite_until_s * rate_hz).round() as u64
@@ -408,6 +417,13 @@ impl Detector {
             });
         }
         if ended == 0 {
+            // A tracker on a drift line moves its estimate between hops: its notch follows
+            // at the publication interval.
+            // (A countdown: a modulo per cycle costs more than the check.)
+            self.drift_check_left -= 1;
+            if self.drift_check_left == 0 {
+                out.notch_set = self.publish_drift(cycle);
+            }
             return out;
         }
         let mut moved = false;
@@ -423,6 +439,14 @@ impl Detector {
         if moved && cycle + 1 < self.excite_until_cycle {
             out.plan = Some(self.plan(cycle + 1));
         }
+        out.notch_set = self.publish(cycle);
+        out
+    }
+
+    /// Publishes a notch set effective at `cycle + 1` if an estimate moved by more than
+    /// `publish_threshold_hz`, warm-up is over and the last set is `min_publish_interval_s`
+    /// old.
+    fn publish(&mut self, cycle: u64) -> Option<NotchSet> {
         let interval_ok = self.last_publish_cycle.is_none_or(|last| {
             (cycle - last) as f64 * self.settings.period_s >= self.cfg.min_publish_interval_s
         });
@@ -438,8 +462,20 @@ impl Detector {
                 *p = t.estimate_hz();
             }
             self.last_publish_cycle = Some(cycle);
-            out.notch_set = Some(self.notch_set(cycle + 1));
+            return Some(self.notch_set(cycle + 1));
         }
-        out
+        None
+    }
+
+    /// Between hops: every [`DRIFT_CHECK_S`], a set if a tracker on a drift line moved.
+    #[cold]
+    #[inline(never)]
+    fn publish_drift(&mut self, cycle: u64) -> Option<NotchSet> {
+        self.drift_check_left = self.drift_check_cycles;
+        if self.trackers.iter().any(Tracker::extrapolating) {
+            self.publish(cycle)
+        } else {
+            None
+        }
     }
 }

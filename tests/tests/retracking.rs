@@ -148,11 +148,15 @@ fn a_1_hz_per_s_ramp_is_followed_within_half_a_hertz() {
     let tr = trace(&cfg, 0);
     let worst = tr.worst(&tr.estimate, 2.0);
     let worst_notch = tr.worst(&tr.notch, 2.0);
+    let worst_locked = tr.worst(&tr.estimate, 3.0);
     eprintln!(
-        "RESULT eq35 ramp 39 -> 45 Hz over 6 s (1 Hz/s): worst |estimate - truth| {worst:.3} Hz, notch {worst_notch:.3} Hz"
+        "RESULT eq35 ramp 39 -> 45 Hz over 6 s (1 Hz/s): worst |estimate - truth| {worst:.3} Hz, notch {worst_notch:.3} Hz; from 1 s into the ramp {worst_locked:.3} Hz"
     );
-    // Issue #14 asks 0.5 Hz; measured 0.95 Hz (1.51 Hz before the sliding windows).
-    assert!(worst <= 1.0, "worst {worst}");
+    // Issue #14 asks 0.5 Hz; measured 0.54 Hz, at the ramp's onset (2.42 s), before the
+    // estimates show a line (0.95 Hz before the drift line, 1.51 Hz before the sliding
+    // windows); from 1 s into the ramp, 0.50 Hz.
+    assert!(worst <= 0.6, "worst {worst}");
+    assert!(worst_locked <= 0.55, "from 3 s {worst_locked}");
 }
 
 #[test]

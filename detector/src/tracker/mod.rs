@@ -23,6 +23,7 @@ use nalgebra::Complex;
 
 mod measure;
 mod settings;
+pub mod trend;
 
 use measure::{HopSums, add_pair};
 use settings::*;
@@ -84,6 +85,11 @@ pub struct Tracker {
     /// The two-point mode fit's bias against the four-point quadratic, Hz (NaN: none yet).
     bias_hz: f64,
     calibration_attempts: u8,
+    /// Samples since the start (the trend's clock).
+    clock: u64,
+    period_s: f64,
+    /// The line through the accepted estimates of a resonance that ramps.
+    trend: trend::Trend,
 }
 
 impl Tracker {
@@ -148,12 +154,31 @@ impl Tracker {
             quad_due: false,
             bias_hz: f64::NAN,
             calibration_attempts: 0,
+            clock: 0,
+            period_s: s.period_s,
+            trend: trend::Trend::default(),
         }
     }
 
-    /// The current estimate, Hz.
+    /// The current estimate, Hz: where the resonance drifts on a line
+    /// ([`trend::Trend`]), the line read now plus the estimates' lag, within the search band.
     pub fn estimate_hz(&self) -> f64 {
-        self.estimate_hz
+        match self.trend.at(self.now_s()) {
+            Some(f) => f.clamp(
+                self.mode.expected_hz - self.mode.search_hz,
+                self.mode.expected_hz + self.mode.search_hz,
+            ),
+            None => self.estimate_hz,
+        }
+    }
+
+    /// True while the estimate follows a drift line (it moves between hops).
+    pub fn extrapolating(&self) -> bool {
+        self.trend.line().is_some()
+    }
+
+    fn now_s(&self) -> f64 {
+        self.clock as f64 * self.period_s
     }
 
     /// Centre of the two tones, Hz.
@@ -251,6 +276,7 @@ impl Tracker {
             self.lms.step(x);
         }
         self.n += 1;
+        self.clock += 1;
         if self.settling {
             self.block.restart(x);
             self.drive_block.restart(u);
@@ -425,8 +451,23 @@ impl Tracker {
         // The tones move on two windows that agree (a move restarts the windows anyway).
         let prev = self.recent_hz[STEADY_WINDOWS - 2];
         let steady = (estimate - prev).abs() <= STEADY_FRACTION * self.spacing_hz;
-        if !self.hold {
-            self.estimate_hz = estimate;
+        // A drift on a line: the accepted estimates of the last second (not the held ones).
+        let now = self.now_s();
+        // Where a line is dropped (a step), the estimate goes on from where the line had it.
+        if let Some(f) = self.trend.at(now) {
+            self.estimate_hz = f.clamp(lo, hi);
+        }
+        if calibrated {
+            if !self.hold {
+                self.trend.push(now, estimate);
+            }
+            self.trend
+                .refit(now, TREND_RESIDUAL_FRACTION * self.spacing_hz);
+        } else {
+            self.trend.forget();
+        }
+        if !self.hold || self.extrapolating() {
+            self.estimate_hz = self.trend.at(now).unwrap_or(estimate).clamp(lo, hi);
         }
         let offset = self.estimate_hz - self.centre_hz;
         let moved = if calibrated {

@@ -82,6 +82,10 @@ pub(super) const CONSISTENT_FRACTION: f64 = 0.15;
 /// from the estimate (a change under way), or after a restart.
 pub(super) const CHANGE_FRACTION: f64 = 0.1;
 
+/// A drift line is kept only while every accepted estimate is within this fraction of the
+/// spacing of it ([`super::trend::Trend`]): a step is not a line.
+pub(super) const TREND_RESIDUAL_FRACTION: f64 = 0.1;
+
 /// The free ring is modelled for modes damped at most this much.
 pub(super) const DECAY_MAX_ZETA: f64 = 0.08;
 

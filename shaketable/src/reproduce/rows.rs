@@ -467,7 +467,7 @@ fn moving_rows(outcomes: &[Outcome]) -> Vec<Row> {
                 "\"the resonance frequency is time-varying\"; no drift is shown",
                 format!("{worst:.2} Hz"),
             )
-            .why("each estimate is one beat period (0.25 s) old and the tones follow in moves; the truth is the plant model's peak under its schedule")
+            .why("each window estimate is one beat period (0.25 s) old and the tones follow in moves; a drift line through the accepted estimates carries the estimate through the holds and ahead by their lag; the truth is the plant model's peak under its schedule")
             .from(o, worst),
         );
     }
