@@ -163,13 +163,18 @@ impl Tracker {
     /// The current estimate, Hz: where the resonance drifts on a line
     /// ([`trend::Trend`]), the line read now plus the estimates' lag, within the search band.
     pub fn estimate_hz(&self) -> f64 {
-        match self.trend.at(self.now_s()) {
-            Some(f) => f.clamp(
-                self.mode.expected_hz - self.mode.search_hz,
-                self.mode.expected_hz + self.mode.search_hz,
-            ),
-            None => self.estimate_hz,
-        }
+        let (lo, hi) = self.band_hz();
+        self.trend
+            .at(self.now_s())
+            .map_or(self.estimate_hz, |f| f.clamp(lo, hi))
+    }
+
+    /// The search band, expected ± search, Hz.
+    fn band_hz(&self) -> (f64, f64) {
+        (
+            self.mode.expected_hz - self.mode.search_hz,
+            self.mode.expected_hz + self.mode.search_hz,
+        )
     }
 
     /// True while the estimate follows a drift line (it moves between hops).
@@ -378,8 +383,7 @@ impl Tracker {
                 let ratio = |i: usize| y[i].1 / u[i].1 * s.weighting.power_correction(y[i].0);
                 [(y[0].0, ratio(0)), (y[1].0, ratio(1))]
             });
-        let lo = self.mode.expected_hz - self.mode.search_hz;
-        let hi = self.mode.expected_hz + self.mode.search_hz;
+        let (lo, hi) = self.band_hz();
         let near =
             |f: &f64| (lo..=hi).contains(f) && (f - self.centre_hz).abs() <= 3.0 * self.spacing_hz;
         let mut response = self.tone_response(&w, s);

@@ -49,6 +49,13 @@ pub struct Line {
     pub confirmed_s: f64,
 }
 
+impl Line {
+    /// How far the estimate `(t_s, hz)` lies off the line, Hz.
+    fn off(&self, (t_s, hz): (f64, f64)) -> f64 {
+        (hz - self.hz - self.slope_hz_s * (t_s - self.t_s)).abs()
+    }
+}
+
 /// The accepted estimates and the line through them, if they lie on one.
 #[derive(Debug, Clone)]
 pub struct Trend {
@@ -79,6 +86,7 @@ impl Trend {
     /// if every residual is within `tolerance_hz` and it drifts at least
     /// [`TREND_MIN_SLOPE_HZ_S`], else drops it. With too few points to say (a hold after a
     /// move of the tones leaves a gap) the line stands as it was.
+    ///
     /// A line that no longer fits stands too unless its newest [`TREND_BREAK_POINTS`] points
     /// are all off it by more than `tolerance_hz`: one outlier (a window still in the
     /// transient of a move) does not break it, a step does.
@@ -96,7 +104,7 @@ impl Trend {
         if let (Some(l), Some(p)) = (&mut self.line, self.points.last())
             && self.count > 0
             && p.0 > l.confirmed_s
-            && (p.1 - l.hz - l.slope_hz_s * (p.0 - l.t_s)).abs() <= tolerance_hz
+            && l.off(*p) <= tolerance_hz
         {
             l.confirmed_s = p.0;
         }
@@ -110,7 +118,7 @@ impl Trend {
         self.count >= TREND_BREAK_POINTS
             && self.points[TREND_LEN - TREND_BREAK_POINTS..]
                 .iter()
-                .all(|p| (p.1 - l.hz - l.slope_hz_s * (p.0 - l.t_s)).abs() > tolerance_hz)
+                .all(|p| l.off(*p) > tolerance_hz)
     }
 
     /// Drops the line (the estimates are not yet trusted).
