@@ -50,6 +50,11 @@ fn eq35_estimates_settle_within_half_a_hertz_in_one_second() {
         "settled within 0.5 Hz only from {t} s; end {:?}",
         h.last()
     );
+    // The first mode has no neighbour close enough to bias the two-point fit: its estimate
+    // ends within 0.06 Hz (38.895 Hz; 38.84 Hz when a cold calibration's own error of
+    // +0.066 Hz was taken for a bias).
+    let end = &h.last().unwrap().1;
+    assert!((end[0] - truth[0]).abs() <= 0.06, "final {end:?}");
 }
 
 #[test]
@@ -229,7 +234,8 @@ fn drifting_resonance_39_to_45_hz_is_tracked_within_1_hz() {
     // The window slides every 31 ms, but each move of the tones holds the estimate for a
     // settle and a window (0.4 s), so the worst error depends on where the ramp starts: the
     // issue's case (ramp from 2 s) must hold 1 Hz, and 13 start phases 1.1 Hz (measured:
-    // 0.54 Hz, up to 0.57 Hz; 0.82 / 1.006 Hz with the blocks of before).
+    // 0.30 Hz, up to 0.39 Hz; 0.42 / 0.52 Hz before the drift line's onset was freed of
+    // the first mode's false bias, 0.82 / 1.006 Hz with the blocks of before).
     let issue_case = drift_worst_error_hz(2.0);
     let phases: Vec<f64> = (0..13)
         .map(|k| drift_worst_error_hz(1.8 + 0.1 * k as f64))

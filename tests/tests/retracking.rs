@@ -91,8 +91,8 @@ fn step_is_retracked(label: &str, cfg: &RunConfig, at_s: f64) -> Trace {
         tr.truth.last().unwrap(),
         tr.estimate.last().unwrap()
     );
-    // Measured 0.22 / 0.22 s down, 0.25 / 0.43 s up on eq 35 (1.75 s before the sliding
-    // lock-in); 0.01 / 0.06 s for the stiffness step in `hydraulic`'s loop.
+    // Measured 0.22 / 0.22 s down and up on eq 35 (1.75 s before the sliding lock-in);
+    // 0.13 / 0.16 s for the stiffness step in `hydraulic`'s loop.
     assert!(e <= 0.4 && n <= 0.5, "{label}: estimate {e} s, notch {n} s");
     tr
 }
@@ -152,11 +152,12 @@ fn a_1_hz_per_s_ramp_is_followed_within_half_a_hertz() {
     eprintln!(
         "RESULT eq35 ramp 39 -> 45 Hz over 6 s (1 Hz/s): worst |estimate - truth| {worst:.3} Hz, notch {worst_notch:.3} Hz; from 1 s into the ramp {worst_locked:.3} Hz"
     );
-    // Issue #14 asks 0.5 Hz; measured 0.54 Hz, at the ramp's onset (2.42 s), before the
-    // estimates show a line (0.95 Hz before the drift line, 1.51 Hz before the sliding
-    // windows); from 1 s into the ramp, 0.50 Hz.
-    assert!(worst <= 0.6, "worst {worst}");
-    assert!(worst_locked <= 0.55, "from 3 s {worst_locked}");
+    // Issue #14 asks 0.5 Hz; measured 0.48 Hz, at the ramp's onset (2.42 s), before the
+    // estimates show a line (0.54 Hz while a cold calibration's error of +0.066 Hz was
+    // taken for a bias of the first mode, 0.95 Hz before the drift line, 1.51 Hz before
+    // the sliding windows); from 1 s into the ramp, 0.45 Hz.
+    assert!(worst <= 0.5, "worst {worst}");
+    assert!(worst_locked <= 0.5, "from 3 s {worst_locked}");
 }
 
 #[test]

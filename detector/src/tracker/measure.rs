@@ -74,7 +74,12 @@ impl Tracker {
         if let (Some(p), Some(q)) = (pair, quad) {
             let bias = p - q;
             if bias.abs() <= CONSISTENT_FRACTION * self.spacing_hz {
-                self.bias_hz = bias;
+                // Smaller than the calibration's own error is none.
+                self.bias_hz = if bias.abs() <= BIAS_DEADBAND_FRACTION * self.spacing_hz {
+                    0.0
+                } else {
+                    bias
+                };
             }
         }
     }

@@ -78,6 +78,12 @@ pub(super) const MOVE_FRACTION: f64 = 0.25;
 /// newest pair's.
 pub(super) const CONSISTENT_FRACTION: f64 = 0.15;
 
+/// A calibrated bias within this fraction of the spacing is taken as none: it is within the
+/// calibration's own error from cold (eq 35's first mode, alone enough to have no bias,
+/// calibrated at +0.066 Hz, which left its estimate 0.09 Hz low; the second mode's bias,
+/// which the calibration is for, is 0.3 Hz).
+pub(super) const BIAS_DEADBAND_FRACTION: f64 = 0.025;
+
 /// The free ring is modelled while the two-point fit is this fraction of the spacing away
 /// from the estimate (a change under way), or after a restart.
 pub(super) const CHANGE_FRACTION: f64 = 0.1;
