@@ -44,6 +44,9 @@ pub struct DetectorConfig {
     pub settle_s: f64,
     /// How λ* of a block is obtained.
     pub estimator: crate::tracker::Estimator,
+    /// What leads the estimates from cold: `powers` (eq 30's, the default) or `lock-in`
+    /// (the two-point mode fit, for a plant whose resonances have no close neighbour).
+    pub cold_start: crate::tracker::ColdStart,
     /// LMS adaptive gain μ (eq 32).
     pub mu: f64,
     /// Normalise the LMS step by the signal power.
@@ -91,6 +94,7 @@ impl Default for DetectorConfig {
             priming_s: 0.1,
             settle_s: 0.15,
             estimator: crate::tracker::Estimator::BlockLs,
+            cold_start: crate::tracker::ColdStart::Powers,
             mu: 5e-3,
             normalised: true,
             bandpass_q: 8.0,
@@ -256,6 +260,7 @@ impl Detector {
             priming_s: cfg.priming_s,
             settle_s: cfg.settle_s,
             estimator: cfg.estimator,
+            cold_start: cfg.cold_start,
             mu: cfg.mu,
             normalised: cfg.normalised,
             bandpass_q: cfg.bandpass_q,

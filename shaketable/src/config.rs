@@ -103,6 +103,10 @@ impl RunConfig {
         }];
         c.detector.initial_amplitude = 5e-4;
         c.detector.settle_s = 0.15;
+        // One broad mode, no close neighbour: the lock-in's fit leads from cold (within
+        // 0.5 Hz from 0.60 s, against 0.90 s with eq 30's powers; 0.75 s against 1.05 s in
+        // `hydraulic`'s loop).
+        c.detector.cold_start = detector::tracker::ColdStart::LockIn;
         c.detector.input_weighting = detector::detector::InputWeighting::Velocity;
         c.safety = plant_sim::SafetyConfig::hydraulic();
         c

@@ -60,10 +60,10 @@ fn eq35_estimates_settle_within_half_a_hertz_in_one_second() {
 #[test]
 fn hydraulic_estimate_settles_within_half_a_hertz() {
     // The hydraulic model's one resonance (the 84.1 Hz velocity-response peak), started at
-    // 80 Hz. Measured: within 0.5 Hz from 0.90 s with the gentle loop (the issue asked
-    // 1 s; 0.75 s before the sliding lock-in), from 1.05 s inside the bandwidth tuning's
-    // loop, which the notch must first make stable.
-    for (preset, bound_s) in [("hydraulic-gentle", 1.0), ("hydraulic", 1.5)] {
+    // 80 Hz. Measured: within 0.5 Hz from 0.60 s with the gentle loop, from 0.75 s inside
+    // the bandwidth tuning's loop, which the notch must first make stable (issue #14's
+    // bound; 0.90 / 1.05 s while eq 30's powers led from cold, `detector.cold_start`).
+    for (preset, bound_s) in [("hydraulic-gentle", 0.75), ("hydraulic", 0.75)] {
         let (h, truth) = estimate_history(preset, 4.0);
         assert_eq!(truth.len(), 1, "{truth:?}");
         let t = settled_within(&h, &truth, 0.5).expect("never settled");
@@ -72,7 +72,7 @@ fn hydraulic_estimate_settles_within_half_a_hertz() {
             h.last().unwrap().1
         );
         assert!(
-            t <= bound_s,
+            t <= bound_s + 1e-9,
             "{preset}: settled only from {t} s; end {:?}",
             h.last()
         );

@@ -27,7 +27,7 @@ pub mod trend;
 
 use measure::{HopSums, add_pair};
 use settings::*;
-pub use settings::{Estimator, HOPS, ModeConfig, TrackerSettings};
+pub use settings::{ColdStart, Estimator, HOPS, ModeConfig, TrackerSettings};
 
 /// A tracker's state.
 #[derive(Debug, Clone)]
@@ -427,6 +427,11 @@ impl Tracker {
             }
             // Before the first calibration, and where the lock-in fails: eq 30's powers,
             // from fresh windows only.
+            // From cold, where the lock-in leads: the powers' shape stays current.
+            (Some(p), Some(t)) if fresh && s.cold_start == ColdStart::LockIn => {
+                self.next_estimate(t, fresh);
+                p
+            }
             (_, Some(t)) if fresh => self.next_estimate(t, fresh),
             (Some(p), _) => p,
             _ => return false,

@@ -27,6 +27,23 @@ pub enum Estimator {
     Lms,
 }
 
+/// What leads a tracker's estimate from cold, before the two-point mode fit's bias is
+/// calibrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ColdStart {
+    /// Eq 30's powers at the tones (|H|²) and the peak's shape through them: unbiased by a
+    /// close anti-resonance (eq 35's 60 Hz zero moves the two-point fit of its 66.31 Hz
+    /// peak by +0.3 to +0.7 Hz), but slow on a broad mode in a loop (`hydraulic`: 85.17 Hz
+    /// from the second position against the peak's 84.10).
+    #[default]
+    Powers,
+    /// The two-point mode fit through the complex response (exact for one mode alone):
+    /// for a plant whose resonance has no close neighbour (`hydraulic`: 83.80 Hz from the
+    /// second position, within 0.5 Hz 0.30 s sooner).
+    LockIn,
+}
+
 /// Settings shared by every tracker (from `[detector]`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackerSettings {
@@ -42,6 +59,8 @@ pub struct TrackerSettings {
     pub settle_s: f64,
     /// Block estimate of λ*.
     pub estimator: Estimator,
+    /// What leads the estimate from cold.
+    pub cold_start: ColdStart,
     /// LMS adaptive gain μ of eq 32 (normalised by signal power when `normalised`).
     pub mu: f64,
     /// Power-normalised LMS step.
