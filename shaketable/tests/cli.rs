@@ -26,6 +26,12 @@ fn unknown_keys_and_bad_values_are_rejected_by_name() {
     assert!(check("[pipeline]\ndeadline_fraction = 2.0\n").contains("pipeline.deadline_fraction"));
     assert!(check("[pipeline.controller]\nwait = \"sleep\"\n").contains("wait"));
     assert!(check("[pipeline.plant]\ncpuu = 1\n").contains("cpuu"));
+    assert!(check("[detector]\ncold_start = \"fft\"\n").contains("cold_start"));
+    let lock_in = shaketable::config::RunConfig::parse("[detector]\ncold_start = \"lock-in\"\n");
+    assert_eq!(
+        lock_in.unwrap().detector.cold_start,
+        detector::tracker::ColdStart::LockIn
+    );
 }
 
 #[test]

@@ -425,13 +425,14 @@ impl Tracker {
                 self.update_shape(fresh);
                 p - self.bias_hz
             }
-            // Before the first calibration, and where the lock-in fails: eq 30's powers,
-            // from fresh windows only.
-            // From cold, where the lock-in leads: the powers' shape stays current.
+            // From cold, where the lock-in leads (`cold_start`): the powers' shape stays
+            // current for the fallback.
             (Some(p), Some(t)) if fresh && s.cold_start == ColdStart::LockIn => {
                 self.next_estimate(t, fresh);
                 p
             }
+            // Before the first calibration, and where the lock-in fails: eq 30's powers,
+            // from fresh windows only.
             (_, Some(t)) if fresh => self.next_estimate(t, fresh),
             (Some(p), _) => p,
             _ => return false,
