@@ -427,8 +427,8 @@ impl Tracker {
             }
             // From cold, where the lock-in leads (`cold_start`): the powers' shape stays
             // current for the fallback.
-            (Some(p), Some(t)) if fresh && s.cold_start == ColdStart::LockIn => {
-                self.next_estimate(t, fresh);
+            (Some(p), Some(_)) if fresh && s.cold_start == ColdStart::LockIn => {
+                self.update_shape(fresh);
                 p
             }
             // Before the first calibration, and where the lock-in fails: eq 30's powers,
