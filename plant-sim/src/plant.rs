@@ -148,7 +148,7 @@ impl Plant {
             (Model::Hydraulic { model, .. }, DriftParam::SpecimenMass) => {
                 Some(model.params().specimen_mass_kg)
             }
-            (Model::Tf { model, .. }, DriftParam::PoleFrequency) => model.pole_frequency(index),
+            (Model::Tf { model, .. }, p) => model.factor(p.factor()?, index),
             _ => None,
         })?;
         let mut plant = Self {
@@ -415,8 +415,10 @@ impl Plant {
                 (Model::Hydraulic { model, .. }, DriftParam::SpecimenMass) => {
                     model.set_specimen_mass(v)
                 }
-                (Model::Tf { model, x, .. }, DriftParam::PoleFrequency) => {
-                    model.set_pole_frequency(seg.index, v, x, self.held_drive);
+                (Model::Tf { model, x, .. }, p) => {
+                    if let Some(which) = p.factor() {
+                        model.set_factor(which, seg.index, v, x, self.held_drive);
+                    }
                 }
                 _ => {}
             }

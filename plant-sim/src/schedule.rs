@@ -17,6 +17,32 @@ pub enum DriftParam {
     /// Natural frequency of pole factor `index`, Hz (factored transfer-function models).
     #[serde(rename = "pole_f_hz")]
     PoleFrequency,
+    /// Damping ratio of pole factor `index` (factored transfer-function models).
+    #[serde(rename = "pole_zeta")]
+    PoleDamping,
+    /// Natural frequency of zero factor `index`, Hz (factored transfer-function models).
+    #[serde(rename = "zero_f_hz")]
+    ZeroFrequency,
+    /// Damping ratio of zero factor `index` (factored transfer-function models). A zero at
+    /// a pole's frequency and damping hides the mode; raising its damping makes the mode
+    /// appear (its residue grows: a specimen that starts to rock), lowering it back fades
+    /// the mode out.
+    #[serde(rename = "zero_zeta")]
+    ZeroDamping,
+}
+
+impl DriftParam {
+    /// The factor parameter a transfer-function model moves, if this is one.
+    pub fn factor(self) -> Option<crate::tf::Factor> {
+        use crate::tf::Factor;
+        match self {
+            Self::PoleFrequency => Some(Factor::PoleFrequency),
+            Self::PoleDamping => Some(Factor::PoleDamping),
+            Self::ZeroFrequency => Some(Factor::ZeroFrequency),
+            Self::ZeroDamping => Some(Factor::ZeroDamping),
+            Self::SpecimenStiffness | Self::SpecimenMass => None,
+        }
+    }
 }
 
 /// One event: from `at_s`, move `param` linearly to `to` over `ramp_s` (0: a step).
@@ -25,7 +51,7 @@ pub enum DriftParam {
 pub struct DriftEvent {
     /// The parameter.
     pub param: DriftParam,
-    /// Pole factor index for `pole_f_hz`.
+    /// Factor index for `pole_f_hz`, `pole_zeta`, `zero_f_hz` and `zero_zeta`.
     #[serde(default)]
     pub index: usize,
     /// Start time, s from cycle 0.
@@ -75,7 +101,11 @@ pub(crate) fn resolve(
         check_range(&f("at_s"), e.at_s, 0.0, 1e7)?;
         check_range(&f("ramp_s"), e.ramp_s, 0.0, 1e7)?;
         match e.param {
-            DriftParam::PoleFrequency => check_range(&f("to"), e.to, 1e-3, 1e5)?,
+            DriftParam::PoleFrequency | DriftParam::ZeroFrequency => {
+                check_range(&f("to"), e.to, 1e-3, 1e5)?
+            }
+            DriftParam::PoleDamping => check_range(&f("to"), e.to, 1e-4, 10.0)?,
+            DriftParam::ZeroDamping => check_range(&f("to"), e.to, 0.0, 10.0)?,
             _ => check_range(&f("to"), e.to, 1e-9, 1e12)?,
         };
         if initial(e.param, e.index).is_none() {

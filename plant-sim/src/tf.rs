@@ -43,6 +43,19 @@ pub struct Mode {
     pub zeta: f64,
 }
 
+/// One parameter of a second-order factor of a factored model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Factor {
+    /// A pole factor's natural frequency, Hz.
+    PoleFrequency,
+    /// A pole factor's damping ratio.
+    PoleDamping,
+    /// A zero factor's natural frequency, Hz.
+    ZeroFrequency,
+    /// A zero factor's damping ratio.
+    ZeroDamping,
+}
+
 /// A transfer function from the config: either `num`/`den` (descending powers of s, as
 /// MATLAB's `tf`) or `poles`/`zeros` as second-order factors with a DC gain.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -362,15 +375,42 @@ impl TfModel {
         x: &mut TfState,
         held: f64,
     ) -> bool {
+        self.set_factor(Factor::PoleFrequency, index, f_hz, x, held)
+    }
+
+    /// Sets one parameter of a second-order factor (factored models only), keeping the
+    /// output and its first n − 1 derivatives continuous under the `held` drive. Returns
+    /// false (and changes nothing) if not applicable: no such factor, a value out of its
+    /// range (a frequency must be positive, a pole's damping too, a zero's not negative).
+    pub fn set_factor(
+        &mut self,
+        which: Factor,
+        index: usize,
+        value: f64,
+        x: &mut TfState,
+        held: f64,
+    ) -> bool {
         let Some(mut f) = self.factored.take() else {
             return false;
         };
-        if index >= f.poles.len() || !(f_hz.is_finite() && f_hz > 0.0) {
+        let (list, frequency) = match which {
+            Factor::PoleFrequency => (&mut f.poles, true),
+            Factor::PoleDamping => (&mut f.poles, false),
+            Factor::ZeroFrequency => (&mut f.zeros, true),
+            Factor::ZeroDamping => (&mut f.zeros, false),
+        };
+        let pole = matches!(which, Factor::PoleFrequency | Factor::PoleDamping);
+        let valid = value.is_finite() && (value > 0.0 || (!frequency && !pole && value == 0.0));
+        let Some(m) = list.get_mut(index).filter(|_| valid) else {
             self.factored = Some(f);
             return false;
+        };
+        if frequency {
+            m.f_hz = value;
+        } else {
+            m.zeta = value;
         }
         let (o_old, m_old) = self.derivative_map();
-        f.poles[index].f_hz = f_hz;
         let mut num = product(&f.zeros);
         let den = product(&f.poles);
         if let Some(g) = f.dc_gain {
@@ -390,7 +430,18 @@ impl TfModel {
 
     /// Current frequency of pole factor `index`, if the model is factored.
     pub fn pole_frequency(&self, index: usize) -> Option<f64> {
-        self.factored.as_ref()?.poles.get(index).map(|m| m.f_hz)
+        self.factor(Factor::PoleFrequency, index)
+    }
+
+    /// Current value of one parameter of a second-order factor, if the model is factored.
+    pub fn factor(&self, which: Factor, index: usize) -> Option<f64> {
+        let f = self.factored.as_ref()?;
+        match which {
+            Factor::PoleFrequency => f.poles.get(index).map(|m| m.f_hz),
+            Factor::PoleDamping => f.poles.get(index).map(|m| m.zeta),
+            Factor::ZeroFrequency => f.zeros.get(index).map(|m| m.f_hz),
+            Factor::ZeroDamping => f.zeros.get(index).map(|m| m.zeta),
+        }
     }
 
     /// One loop period with `drive` held: x ← Φ x + Γ u.
@@ -480,7 +531,7 @@ fn factored_resonances(f: &TfConfig) -> Resonances {
     for m in f
         .poles
         .iter()
-        .filter(|m| m.zeta < crate::truth::RESONANCE_MAX_ZETA)
+        .filter(|m| m.zeta < crate::truth::RESONANCE_MAX_ZETA && !hidden(m, &f.zeros))
     {
         r.push(Resonance {
             f_hz: m.f_hz,
@@ -488,4 +539,18 @@ fn factored_resonances(f: &TfConfig) -> Resonances {
         });
     }
     r
+}
+
+/// Most a zero factor at a pole's frequency may be damped, against the pole, for the pole
+/// to count as hidden: the mode then rises at most this ratio (6 dB) above the response
+/// around it (|N/D| at ω_n is ζ_z/ζ_p).
+pub const HIDDEN_ZETA_RATIO: f64 = 2.0;
+
+/// A pole factor that a zero factor at its frequency (within 1 %) all but cancels: a mode
+/// not (yet) in the response, as one that appears when a specimen starts to rock (its zero
+/// damping grows, and with it the mode's residue).
+fn hidden(pole: &Mode, zeros: &[Mode]) -> bool {
+    zeros.iter().any(|z| {
+        (z.f_hz - pole.f_hz).abs() <= 0.01 * pole.f_hz && z.zeta <= HIDDEN_ZETA_RATIO * pole.zeta
+    })
 }

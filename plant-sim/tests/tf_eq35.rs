@@ -203,7 +203,7 @@ fn pole_drift_moves_the_truth_without_a_jump_in_the_table() {
         param = "pole_f_hz"
         index = 1
         at_s = 2.7583
-        to = 60.0
+        to = 61.0
         "#,
     )
     .unwrap();
@@ -225,7 +225,7 @@ fn pole_drift_moves_the_truth_without_a_jump_in_the_table() {
         (truth[0][0] - 42.0).abs() < 0.01,
         "mid-ramp truth {truth:?}"
     );
-    assert_eq!(truth[1], vec![45.0, 60.0]);
+    assert_eq!(truth[1], vec![45.0, 61.0]);
     // 2000 re-discretisations and one 5 Hz step of a mode: the largest kink stays that of
     // the steady plant (a jump at a re-discretisation would show as a spike).
     assert!(
@@ -256,4 +256,65 @@ fn plant_config_rejects_unknown_keys_and_names_the_field() {
         ConfigError::Invalid { field, .. } => assert_eq!(field, "plant.tf"),
         e => panic!("{e}"),
     }
+}
+
+/// Eq 35 with a third pole pair at 50 Hz (ζ 0.03) and a zero pair at the same frequency,
+/// whose damping the schedule raises from the pole's (the mode hidden) to 0.5 and back.
+const APPEARING: &str = r#"
+    model = "tf"
+    [tf]
+    dc_gain = 1.0
+    poles = [{ f_hz = 39.0, zeta = 0.035 }, { f_hz = 50.0, zeta = 0.03 }, { f_hz = 65.0, zeta = 0.05 }]
+    zeros = [{ f_hz = 50.0, zeta = 0.03 }, { f_hz = 60.0, zeta = 0.01 }]
+    [[schedule]]
+    param = "zero_zeta"
+    index = 0
+    at_s = 0.5
+    to = 0.5
+    ramp_s = 0.2
+    [[schedule]]
+    param = "zero_zeta"
+    index = 0
+    at_s = 1.5
+    to = 0.03
+    "#;
+
+#[test]
+fn a_zero_whose_damping_grows_makes_a_hidden_mode_appear_and_fade() {
+    let cfg: PlantConfig = toml::from_str(APPEARING).unwrap();
+    let truths =
+        |p: &Plant| -> Vec<f64> { p.resonances().as_slice().iter().map(|r| r.f_hz).collect() };
+    let mut plant = Plant::new(&cfg, 10_000.0).unwrap();
+    // The model's eq 35 (with its drive gain) is checked against eq 35 above.
+    let eq35_plant = Plant::new(&PlantConfig::default(), 10_000.0).unwrap();
+    let eq35 = |f: f64| eq35_plant.motion_response(f, 0);
+    assert_eq!(truths(&plant), vec![39.0, 65.0], "hidden at the start");
+    // Hidden, the plant is eq 35: the factor cancels at every frequency.
+    for f in [20.0, 45.0, 50.0, 55.0, 80.0] {
+        let g = plant.motion_response(f, 0);
+        assert!(
+            (g - eq35(f)).norm() <= 1e-9 * eq35(f).norm(),
+            "{f} Hz: {g} vs {}",
+            eq35(f)
+        );
+    }
+    let mut at = Vec::new();
+    for k in 0..20_000 {
+        plant.step(0.0);
+        if k == 9_999 || k == 19_999 {
+            at.push((truths(&plant), plant.motion_response(50.0, 0)));
+        }
+    }
+    // Appeared: |G| at 50 Hz rises by ζ_z/ζ_p = 0.5/0.03 over eq 35's (closed form of the
+    // factor (s² + 2ζ_z ω s + ω²)/(s² + 2ζ_p ω s + ω²) at s = jω).
+    assert_eq!(at[0].0, vec![39.0, 50.0, 65.0]);
+    let rise = at[0].1.norm() / eq35(50.0).norm();
+    assert!((rise - 0.5 / 0.03).abs() < 1e-6 * rise, "rise {rise}");
+    // Faded: hidden again, eq 35 again.
+    assert_eq!(at[1].0, vec![39.0, 65.0]);
+    assert!((at[1].1 - eq35(50.0)).norm() <= 1e-9 * eq35(50.0).norm());
+    let mut bad = cfg.clone();
+    bad.schedule[0].to = -0.1;
+    let e = Plant::new(&bad, 10_000.0).unwrap_err().to_string();
+    assert!(e.contains("plant.schedule[0].to"), "{e}");
 }
