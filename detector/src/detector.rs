@@ -9,199 +9,13 @@
 //! they biased the eq 35 estimate at 45 Hz by −0.45 Hz; notched out, by −0.08 Hz.
 
 use protocol::{ExcitationPlan, MAX_NOTCHES, NotchSet};
-use serde::{Deserialize, Serialize};
 
-use crate::design::{NotchDesign, notch_eq34};
+pub use crate::config::{DetectorConfig, DetectorConfigError};
+use crate::design::notch_eq34;
 use crate::fir_lms::hz_to_lambda;
-use crate::tracker::{ModeConfig, Tracker, TrackerSettings};
+use crate::scout::Scout;
+use crate::tracker::{Tracker, TrackerSettings};
 pub use crate::weighting::{InputWeighting, Weighting};
-
-/// A configuration the detector cannot run with; names the field.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field}: {reason}")]
-pub struct DetectorConfigError {
-    /// Dotted path of the field.
-    pub field: String,
-    /// What is wrong.
-    pub reason: String,
-}
-
-/// `[detector]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DetectorConfig {
-    /// The modes to track (1 to 4).
-    pub modes: Vec<ModeConfig>,
-    /// The motion whose response peaks are tracked.
-    pub input_weighting: InputWeighting,
-    /// Notch width and depth.
-    pub notch: NotchDesign,
-    /// Comb spacing, Hz; also sets the averaging block, 1/spacing.
-    pub spacing_hz: f64,
-    /// Length of the first block, which only sets the excitation amplitude, s.
-    pub priming_s: f64,
-    /// Start of each block left out while the response settles after the tones move, s.
-    pub settle_s: f64,
-    /// How λ* of a block is obtained.
-    pub estimator: crate::tracker::Estimator,
-    /// What leads the estimates from cold: `powers` (eq 30's, the default) or `lock-in`
-    /// (the two-point mode fit, for a plant whose resonances have no close neighbour).
-    pub cold_start: crate::tracker::ColdStart,
-    /// LMS adaptive gain μ (eq 32).
-    pub mu: f64,
-    /// Normalise the LMS step by the signal power.
-    pub normalised: bool,
-    /// Band-pass quality factor of each tracker.
-    pub bandpass_q: f64,
-    /// Target RMS of each tracker's band-passed response, m/s².
-    pub target_rms_m_s2: f64,
-    /// Starting excitation amplitude per component, drive units.
-    pub initial_amplitude: f64,
-    /// Largest excitation amplitude per component, drive units.
-    pub max_amplitude: f64,
-    /// Hold a tracker's estimate while the reference's RMS in its band exceeds this, m/s².
-    pub reference_guard_m_s2: f64,
-    /// Publish a set only if an estimate moved more than this since the last one, Hz.
-    pub publish_threshold_hz: f64,
-    /// At most one set per this interval, s.
-    pub min_publish_interval_s: f64,
-    /// Blocks before the first set is published (the first estimate needs one block).
-    pub warmup_blocks: u64,
-    /// Stop exciting after this time, s (0: excite for the whole run).
-    pub excite_until_s: f64,
-    /// Corrupted sets to publish (testing the controller's set validation).
-    pub faults: Vec<crate::faults::SetFault>,
-}
-
-impl Default for DetectorConfig {
-    fn default() -> Self {
-        Self {
-            modes: vec![
-                ModeConfig {
-                    expected_hz: 40.0,
-                    search_hz: 10.0,
-                    spacing_hz: Some(4.0),
-                },
-                ModeConfig {
-                    expected_hz: 65.0,
-                    search_hz: 10.0,
-                    spacing_hz: Some(4.0),
-                },
-            ],
-            input_weighting: InputWeighting::Displacement,
-            notch: NotchDesign::default(),
-            spacing_hz: 2.0,
-            priming_s: 0.1,
-            settle_s: 0.15,
-            estimator: crate::tracker::Estimator::BlockLs,
-            cold_start: crate::tracker::ColdStart::Powers,
-            mu: 5e-3,
-            normalised: true,
-            bandpass_q: 8.0,
-            target_rms_m_s2: 0.03,
-            initial_amplitude: 1e-6,
-            max_amplitude: 2e-2,
-            reference_guard_m_s2: 0.05,
-            publish_threshold_hz: 0.05,
-            min_publish_interval_s: 0.05,
-            warmup_blocks: 1,
-            excite_until_s: 0.0,
-            faults: Vec::new(),
-        }
-    }
-}
-
-impl From<protocol::field::OutOfRange> for DetectorConfigError {
-    fn from(e: protocol::field::OutOfRange) -> Self {
-        Self {
-            reason: format!("{} must be {}", e.value, e.allowed),
-            field: e.field,
-        }
-    }
-}
-
-use protocol::field::in_range as check;
-
-impl DetectorConfig {
-    /// Checks every field against the loop rate.
-    pub fn validate(&self, rate_hz: f64) -> Result<(), DetectorConfigError> {
-        if self.modes.is_empty() || self.modes.len() > MAX_NOTCHES {
-            return Err(DetectorConfigError {
-                field: "detector.modes".into(),
-                reason: format!(
-                    "1 to {MAX_NOTCHES} modes required, got {}",
-                    self.modes.len()
-                ),
-            });
-        }
-        let nyquist = 0.5 * rate_hz;
-        for (i, m) in self.modes.iter().enumerate() {
-            check(
-                &format!("detector.modes[{i}].expected_hz"),
-                m.expected_hz,
-                0.5,
-                0.4 * nyquist,
-            )?;
-            check(
-                &format!("detector.modes[{i}].search_hz"),
-                m.search_hz,
-                0.0,
-                m.expected_hz - 0.25,
-            )?;
-            if let Some(sp) = m.spacing_hz {
-                check(&format!("detector.modes[{i}].spacing_hz"), sp, 0.05, 50.0)?;
-            }
-        }
-        check("detector.spacing_hz", self.spacing_hz, 0.05, 50.0)?;
-        check("detector.mu", self.mu, 0.0, 0.5)?;
-        check("detector.priming_s", self.priming_s, 1.0 / rate_hz, 100.0)?;
-        check("detector.settle_s", self.settle_s, 0.0, 100.0)?;
-        check("detector.bandpass_q", self.bandpass_q, 0.3, 100.0)?;
-        check("detector.target_rms_m_s2", self.target_rms_m_s2, 0.0, 100.0)?;
-        check(
-            "detector.initial_amplitude",
-            self.initial_amplitude,
-            0.0,
-            1.0,
-        )?;
-        check(
-            "detector.max_amplitude",
-            self.max_amplitude,
-            self.initial_amplitude,
-            1.0,
-        )?;
-        check(
-            "detector.reference_guard_m_s2",
-            self.reference_guard_m_s2,
-            0.0,
-            1e6,
-        )?;
-        check(
-            "detector.publish_threshold_hz",
-            self.publish_threshold_hz,
-            0.0,
-            1e3,
-        )?;
-        check(
-            "detector.min_publish_interval_s",
-            self.min_publish_interval_s,
-            0.0,
-            1e3,
-        )?;
-        check("detector.excite_until_s", self.excite_until_s, 0.0, 1e7)?;
-        for (i, f) in self.faults.iter().enumerate() {
-            check(&format!("detector.faults[{i}].at_s"), f.at_s, 0.0, 1e7)?;
-        }
-        check("detector.notch.xi", self.notch.xi, 1e-4, 10.0)?;
-        check(
-            "detector.notch.notch_depth",
-            self.notch.notch_depth,
-            0.0,
-            1.0 - 1e-9,
-        )?;
-        Ok(())
-    }
-}
 
 /// What the detector reads each cycle.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -229,6 +43,13 @@ pub struct Detector {
     cfg: DetectorConfig,
     settings: TrackerSettings,
     trackers: Vec<Tracker>,
+    /// The notch section (and tone slot) of each tracker: a section keeps its tracker for
+    /// the tracker's life, so a release or a new mode does not move another's notch.
+    slots: Vec<usize>,
+    /// The scouts of `[[detector.search]]`.
+    scouts: Vec<Scout>,
+    /// A tracker came or went since the last set.
+    slots_changed: bool,
     weight_signal: Weighting,
     weight_reference: Weighting,
     blocks: u64,
@@ -273,7 +94,17 @@ impl Detector {
             .iter()
             .map(|m| Tracker::new(*m, &settings, cfg.initial_amplitude))
             .collect();
+        let scouts = cfg
+            .search
+            .iter()
+            .enumerate()
+            .flat_map(|(i, b)| (0..b.scouts()).map(move |k| (i, b, k)))
+            .map(|(i, b, k)| Scout::new(b, i, k, &settings, cfg.initial_amplitude))
+            .collect();
         let mut d = Self {
+            slots: (0..cfg.modes.len()).collect(),
+            scouts,
+            slots_changed: false,
             weight_signal: Weighting::new(cfg.input_weighting, period_s),
             weight_reference: Weighting::new(cfg.input_weighting, period_s),
             settings,
@@ -301,18 +132,35 @@ impl Detector {
             next_fault: 0,
             cfg: cfg.clone(),
         };
+        d.rest_scouts();
         d.update_cascade();
         Ok(d)
     }
 
-    /// The estimates, Hz, one per mode.
+    /// The estimates, Hz, one per tracker (configured modes first, in order).
     pub fn estimates_hz(&self) -> impl Iterator<Item = f64> + '_ {
         self.trackers.iter().map(Tracker::estimate_hz)
     }
 
-    /// The trackers (amplitudes, held blocks).
+    /// The trackers (amplitudes, held blocks): the configured modes first, in order, then
+    /// those the scouts gave.
     pub fn trackers(&self) -> &[Tracker] {
         &self.trackers
+    }
+
+    /// Each tracker with its notch section (its index in the set and in the status).
+    pub fn slotted(&self) -> impl Iterator<Item = (usize, &Tracker)> + '_ {
+        self.slots.iter().copied().zip(&self.trackers)
+    }
+
+    /// Sections a set spans: one past the highest in use.
+    pub fn section_count(&self) -> usize {
+        self.slots.iter().max().map_or(0, |s| s + 1)
+    }
+
+    /// The scouts of `[[detector.search]]`.
+    pub fn scouts(&self) -> &[Scout] {
+        &self.scouts
     }
 
     /// Cycles of the shortest averaging block among the trackers.
@@ -329,6 +177,9 @@ impl Detector {
         self.plan(0)
     }
 
+    /// Tracker in section s plays components 2s and 2s + 1; scout k, 2·[`MAX_NOTCHES`] + 2k
+    /// and the next (a resting one at amplitude 0). A slot keeps its component's running
+    /// phase across plans, so the tones of the others do not jump when one comes or goes.
     fn plan(&self, effective_cycle: u64) -> ExcitationPlan {
         let mut plan = ExcitationPlan {
             effective_cycle,
@@ -337,43 +188,75 @@ impl Detector {
         if effective_cycle >= self.excite_until_cycle {
             return plan;
         }
-        for (i, t) in self.trackers.iter().enumerate() {
-            t.comb(&mut plan.components[2 * i..2 * i + 2]);
+        for (slot, t) in self.slotted() {
+            t.comb(&mut plan.components[2 * slot..2 * slot + 2]);
         }
-        plan.count = (2 * self.trackers.len()) as u32;
+        plan.count = (2 * self.section_count()) as u32;
+        for (k, sc) in self.scouts.iter().enumerate() {
+            let at = 2 * (MAX_NOTCHES + k);
+            let tones = &mut plan.components[at..at + 2];
+            sc.tracker.comb(tones);
+            if sc.resting {
+                tones.iter_mut().for_each(|c| c.amplitude = 0.0);
+            }
+            plan.count = (at + 2) as u32;
+        }
         plan
     }
 
-    /// Gives every tracker notches at the tone centres of all the others.
+    /// Gives every tracker and waking scout notches at the tone centres of the nearest
+    /// [`MAX_NOTCHES`] others.
     fn update_cascade(&mut self) {
         let period = self.settings.period_s;
-        let n = self.trackers.len();
-        let mut centres = [0.0; MAX_NOTCHES];
-        for (c, t) in centres.iter_mut().zip(&self.trackers) {
-            *c = t.centre_hz();
+        let mut centres = [f64::NAN; 2 * MAX_NOTCHES + crate::scout::MAX_SCOUTS];
+        let mut n = 0;
+        let awake = self
+            .scouts
+            .iter()
+            .filter(|s| !s.resting)
+            .map(|s| &s.tracker);
+        for t in self.trackers.iter().chain(awake) {
+            centres[n] = t.centre_hz();
+            n += 1;
         }
-        for i in 0..n {
-            let mut others = [0.0; MAX_NOTCHES - 1];
-            let rest = centres[..i].iter().chain(&centres[i + 1..n]);
-            for (o, c) in others.iter_mut().zip(rest) {
-                *o = *c;
+        let centres = &centres[..n];
+        let awake = self.scouts.iter_mut().filter(|s| !s.resting);
+        for (i, t) in self
+            .trackers
+            .iter_mut()
+            .chain(awake.map(|s| &mut s.tracker))
+            .enumerate()
+        {
+            let own = centres[i];
+            let mut others = [0.0; 2 * MAX_NOTCHES + crate::scout::MAX_SCOUTS];
+            let mut m = 0;
+            for (j, c) in centres.iter().enumerate() {
+                if j != i {
+                    others[m] = *c;
+                    m += 1;
+                }
             }
-            self.trackers[i].set_cascade(&others[..n.saturating_sub(1)], period);
+            let others = &mut others[..m];
+            others.sort_by(|a, b| (a - own).abs().total_cmp(&(b - own).abs()));
+            let nearest = &mut others[..m.min(MAX_NOTCHES)];
+            nearest.sort_by(f64::total_cmp);
+            t.set_cascade(nearest, period);
         }
     }
 
-    /// The notch set for the current estimates, effective at `cycle`.
+    /// The notch set for the current estimates, effective at `cycle`: a section with no
+    /// tracker is a pass-through.
     pub fn notch_set(&self, effective_cycle: u64) -> NotchSet {
         let mut set = NotchSet {
             effective_cycle,
             sequence: self.sequence,
-            count: self.trackers.len() as u32,
+            count: self.section_count() as u32,
             ..NotchSet::default()
         };
-        for (i, t) in self.trackers.iter().enumerate() {
+        for (slot, t) in self.slotted() {
             let lambda = hz_to_lambda(t.estimate_hz(), self.settings.period_s);
-            set.sections[i] = notch_eq34(lambda, self.cfg.notch.xi, self.cfg.notch.notch_depth);
-            set.centre_hz[i] = t.estimate_hz();
+            set.sections[slot] = notch_eq34(lambda, self.cfg.notch.xi, self.cfg.notch.notch_depth);
+            set.centre_hz[slot] = t.estimate_hz();
         }
         set
     }
@@ -414,6 +297,12 @@ impl Detector {
                 ended |= 1 << i;
             }
         }
+        let mut scouted = 0u32;
+        for (k, sc) in self.scouts.iter_mut().enumerate() {
+            if !sc.resting && sc.tracker.step(signal, reference, input.drive) {
+                scouted |= 1 << k;
+            }
+        }
         let mut out = DetectorOutput::default();
         if cycle + 1 == self.excite_until_cycle {
             out.plan = Some(ExcitationPlan {
@@ -421,7 +310,7 @@ impl Detector {
                 ..ExcitationPlan::default()
             });
         }
-        if ended == 0 {
+        if ended == 0 && scouted == 0 {
             // A tracker on a drift line moves its estimate between hops: its notch follows
             // at the publication interval.
             // (A countdown: a modulo per cycle costs more than the check.)
@@ -440,6 +329,12 @@ impl Detector {
         if ended & 1 != 0 {
             self.blocks += 1;
         }
+        if scouted != 0 {
+            moved |= self.scout(scouted);
+        }
+        if ended != 0 {
+            moved |= self.release_faded();
+        }
         self.update_cascade();
         if moved && cycle + 1 < self.excite_until_cycle {
             out.plan = Some(self.plan(cycle + 1));
@@ -448,23 +343,111 @@ impl Detector {
         out
     }
 
+    /// The scouts whose hop ended (bit k: scout k): their fits judged, a mode they confirm
+    /// handed a tracker (while the cascade has a free section). Returns true if the plan
+    /// changed.
+    #[cold]
+    #[inline(never)]
+    fn scout(&mut self, ended: u32) -> bool {
+        let mut replan = false;
+        let mut estimates = [f64::NAN; MAX_NOTCHES];
+        for (e, t) in estimates.iter_mut().zip(&self.trackers) {
+            *e = t.estimate_hz();
+        }
+        let n = self.trackers.len();
+        for (k, sc) in self.scouts.iter_mut().enumerate() {
+            if ended & (1 << k) == 0 {
+                continue;
+            }
+            let hop = sc.tracker.scan_hop(&self.settings);
+            replan |= hop.replan;
+            let band = &self.cfg.search[sc.band];
+            let Some(peak) = sc.judge(hop.response, band, &estimates[..n]) else {
+                continue;
+            };
+            let Some(slot) = (0..MAX_NOTCHES).find(|s| !self.slots.contains(s)) else {
+                continue;
+            };
+            let found = sc.hand_over(band, peak, &self.settings, self.cfg.initial_amplitude);
+            self.trackers.push(found);
+            self.slots.push(slot);
+            self.slots_changed = true;
+            replan = true;
+            break;
+        }
+        replan | self.rest_scouts()
+    }
+
+    /// Releases the trackers the scouts gave whose mode has faded: none seen for
+    /// [`RELEASE_WINDOWS`] fresh windows in a row. Returns true if one went.
+    fn release_faded(&mut self) -> bool {
+        let configured = self.cfg.modes.len();
+        let mut released = false;
+        let mut i = configured;
+        while i < self.trackers.len() {
+            if self.trackers[i].faint_windows() >= RELEASE_WINDOWS {
+                let slot = self.slots.remove(i);
+                self.trackers.remove(i);
+                self.published_hz[slot] = f64::NAN;
+                self.slots_changed = true;
+                released = true;
+            } else {
+                i += 1;
+            }
+        }
+        released && {
+            self.rest_scouts();
+            true
+        }
+    }
+
+    /// Puts the scouts near a tracked estimate to rest and wakes the others. Returns true
+    /// if any changed.
+    fn rest_scouts(&mut self) -> bool {
+        let mut estimates = [f64::NAN; MAX_NOTCHES];
+        for (e, t) in estimates.iter_mut().zip(&self.trackers) {
+            *e = t.estimate_hz();
+        }
+        let n = self.trackers.len();
+        let mut changed = false;
+        for sc in self.scouts.iter_mut() {
+            let spacing = self.cfg.search[sc.band].spacing_hz;
+            if sc.rest_if_near(&estimates[..n], spacing) {
+                changed = true;
+                if !sc.resting {
+                    let band = &self.cfg.search[sc.band];
+                    *sc = Scout::new(
+                        band,
+                        sc.band,
+                        sc.position,
+                        &self.settings,
+                        self.cfg.initial_amplitude,
+                    );
+                }
+            }
+        }
+        changed
+    }
+
     /// Publishes a notch set effective at `cycle + 1` if an estimate moved by more than
-    /// `publish_threshold_hz`, warm-up is over and the last set is `min_publish_interval_s`
-    /// old.
+    /// `publish_threshold_hz` (or a tracker came or went), warm-up is over and the last set
+    /// is `min_publish_interval_s` old.
     fn publish(&mut self, cycle: u64) -> Option<NotchSet> {
         let interval_ok = self.last_publish_cycle.is_none_or(|last| {
             (cycle - last) as f64 * self.settings.period_s >= self.cfg.min_publish_interval_s
         });
-        let changed = self.trackers.iter().zip(&self.published_hz).any(|(t, p)| {
-            let moved = (t.estimate_hz() - p).abs();
-            moved.is_nan() || moved > self.cfg.publish_threshold_hz
-        });
+        let changed = self.slots_changed
+            || self.slotted().any(|(slot, t)| {
+                let moved = (t.estimate_hz() - self.published_hz[slot]).abs();
+                moved.is_nan() || moved > self.cfg.publish_threshold_hz
+            });
         if self.blocks >= self.cfg.warmup_blocks && interval_ok && changed {
             self.sequence += 1;
+            self.slots_changed = false;
             // The windows keep sliding under a new set: the tones enter after the notches,
             // and the ratio of response to drive at them is the plant's whatever the loop.
-            for (p, t) in self.published_hz.iter_mut().zip(&self.trackers) {
-                *p = t.estimate_hz();
+            for (slot, t) in self.slots.iter().zip(&self.trackers) {
+                self.published_hz[*slot] = t.estimate_hz();
             }
             self.last_publish_cycle = Some(cycle);
             return Some(self.notch_set(cycle + 1));
@@ -484,3 +467,6 @@ impl Detector {
         }
     }
 }
+
+/// Fresh windows in a row without its mode after which a tracker a scout gave is released.
+pub const RELEASE_WINDOWS: u32 = 4;

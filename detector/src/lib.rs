@@ -5,6 +5,7 @@
 //! Plain structs, configuration apart from state, no I/O and no allocation per cycle.
 
 pub mod anf;
+pub mod config;
 /// The notch design of eqs 22 and 33–34 (from the shared DSP crate).
 pub use dsp::design;
 pub mod detector;
@@ -12,6 +13,7 @@ pub mod faults;
 pub mod fir_lms;
 pub mod lock_in;
 pub mod peak_fit;
+pub mod scout;
 pub mod tracker;
 pub mod weighting;
 

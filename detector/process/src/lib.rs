@@ -158,12 +158,16 @@ impl DetectorProcess {
             flags,
             ..DetectorStatus::default()
         };
-        for (i, t) in self.det.trackers().iter().take(MAX_NOTCHES).enumerate() {
-            s.estimate_hz[i] = t.estimate_hz();
-            s.centre_hz[i] = t.centre_hz();
-            s.amplitude[i] = t.amplitude();
-            s.count = i as u32 + 1;
+        // By notch section: a section with no tracker (one released) reads NaN.
+        let count = self.det.section_count().min(MAX_NOTCHES);
+        s.estimate_hz[..count].fill(f64::NAN);
+        s.centre_hz[..count].fill(f64::NAN);
+        for (slot, t) in self.det.slotted().filter(|(slot, _)| *slot < count) {
+            s.estimate_hz[slot] = t.estimate_hz();
+            s.centre_hz[slot] = t.centre_hz();
+            s.amplitude[slot] = t.amplitude();
         }
+        s.count = count as u32;
         self.status.send(s)
     }
 }

@@ -1,0 +1,181 @@
+//! Issue #14: a resonance that is not in `[[detector.modes]]` appears inside a configured
+//! search band (`[[detector.search]]`) during a run, is found by the scouts, given a tracker
+//! and a notch; when it fades, the tracker is released and its section passes through.
+//!
+//! The plant is eq 35 with a third pole pair at 50 Hz (ζ 0.03) hidden by a zero pair at the
+//! same frequency and damping. At 3 s the zero's damping rises to 0.15 in 0.1 s: the mode
+//! appears, its peak 14 dB (ζ_z/ζ_p = 5) above the response around it. At 7 s it falls back
+//! in 0.5 s: the mode fades.
+//!
+//! `cargo test --release -p shaketable-tests --test new_mode -- --nocapture 2>&1 | grep RESULT`
+
+use detector::scout::SearchBand;
+use plant_sim::schedule::{DriftEvent, DriftParam};
+use plant_sim::tf::{Mode, TfConfig};
+use shaketable::config::RunConfig;
+use shaketable::sim::Simulation;
+use shaketable_tests::identification;
+
+const APPEAR_S: f64 = 3.0;
+const FADE_S: f64 = 7.0;
+const BAND: (f64, f64) = (44.0, 58.0);
+
+fn appearing_mode(duration_s: f64, search: bool) -> RunConfig {
+    let mut cfg = identification("paper-eq35", duration_s);
+    let m = |f_hz: f64, zeta: f64| Mode { f_hz, zeta };
+    cfg.plant.model = plant_sim::ModelKind::Tf;
+    cfg.plant.tf = TfConfig {
+        num: vec![],
+        den: vec![],
+        dc_gain: Some(1.0),
+        poles: vec![m(39.0, 0.035), m(50.0, 0.03), m(65.0, 0.05)],
+        zeros: vec![m(50.0, 0.03), m(60.0, 0.01)],
+    };
+    let zeta = |at_s: f64, to: f64, ramp_s: f64| DriftEvent {
+        param: DriftParam::ZeroDamping,
+        index: 0,
+        at_s,
+        to,
+        ramp_s,
+    };
+    cfg.plant.schedule = vec![zeta(APPEAR_S, 0.15, 0.1), zeta(FADE_S, 0.03, 0.5)];
+    if search {
+        cfg.detector.search = vec![SearchBand {
+            lo_hz: BAND.0,
+            hi_hz: BAND.1,
+            spacing_hz: 4.0,
+        }];
+    }
+    cfg
+}
+
+/// Every 10 ms: (t s, the new mode's estimate if tracked, the applied notch in the band,
+/// the truth's peak in the band).
+struct Trace {
+    t: Vec<f64>,
+    estimate: Vec<Option<f64>>,
+    notch: Vec<Option<f64>>,
+    truth: Vec<Option<f64>>,
+}
+
+fn in_band(f: &f64) -> bool {
+    (BAND.0..=BAND.1).contains(f)
+}
+
+fn trace(cfg: &RunConfig) -> Trace {
+    let mut sim = Simulation::new(cfg).unwrap();
+    let step = (0.01 * cfg.rate_hz) as u64;
+    let mut tr = Trace {
+        t: vec![],
+        estimate: vec![],
+        notch: vec![],
+        truth: vec![],
+    };
+    for i in 1..=(cfg.cycles() / step) {
+        sim.run(step, |_| {});
+        tr.t.push(i as f64 * 0.01);
+        tr.estimate
+            .push(sim.detector().estimates_hz().skip(2).find(in_band));
+        let a = sim.controller().notches().active();
+        tr.notch.push(
+            (0..a.count as usize)
+                .filter(|&k| protocol_is_notch(&a.sections[k]))
+                .map(|k| a.centre_hz[k])
+                .find(in_band),
+        );
+        let peaks = sim.plant().resonance_peaks_hz(cfg.truth_derivative());
+        tr.truth.push(peaks.into_iter().find(in_band));
+    }
+    tr
+}
+
+fn protocol_is_notch(c: &protocol::BiquadCoeffs) -> bool {
+    controller::notch_cascade::notch_centre_cos(c).is_some()
+}
+
+impl Trace {
+    fn first(&self, from_s: f64, ok: impl Fn(usize) -> bool) -> Option<f64> {
+        (0..self.t.len())
+            .find(|&i| self.t[i] >= from_s && ok(i))
+            .map(|i| self.t[i])
+    }
+}
+
+#[test]
+fn a_mode_that_appears_in_the_search_band_is_found_notched_and_released_when_it_fades() {
+    let tr = trace(&appearing_mode(10.0, true));
+    // Nothing is found while the mode is hidden.
+    let early = (0..tr.t.len()).find(|&i| tr.t[i] < APPEAR_S && tr.estimate[i].is_some());
+    assert_eq!(
+        early.map(|i| tr.t[i]),
+        None,
+        "a tracker before the mode appeared"
+    );
+    let found = tr
+        .first(APPEAR_S, |i| tr.estimate[i].is_some())
+        .expect("the mode is never found");
+    let notched = tr
+        .first(APPEAR_S, |i| tr.notch[i].is_some())
+        .expect("the mode is never notched");
+    let within = |tol: f64| {
+        tr.first(APPEAR_S, |i| {
+            (i..tr.t.len()).take_while(|&j| tr.t[j] < FADE_S).all(|j| {
+                match (tr.notch[j], tr.truth[j]) {
+                    (Some(n), Some(t)) => (n - t).abs() <= tol,
+                    _ => false,
+                }
+            })
+        })
+    };
+    let (within_2, within_1) = (within(2.0), within(1.0));
+    let at = |t_s: f64| tr.t.iter().position(|t| *t >= t_s).unwrap();
+    let before_fade = at(FADE_S) - 1;
+    let released = tr
+        .first(FADE_S, |i| {
+            tr.estimate[i].is_none() && tr.notch[i].is_none()
+        })
+        .expect("the tracker is never released");
+    eprintln!(
+        "RESULT new mode at 50 Hz (peak {:.2} Hz) appearing at {APPEAR_S} s: found {:.2} s after, \
+         notched {:.2} s after at {:.2} Hz; notch within 2 Hz from {:.2} s after, within 1 Hz \
+         from {:.2} s after; {:.2} Hz before the fade; released {:.2} s after the fade began",
+        tr.truth[before_fade].unwrap(),
+        found - APPEAR_S,
+        notched - APPEAR_S,
+        tr.notch[at(notched)].unwrap(),
+        within_2.map_or(f64::INFINITY, |t| t - APPEAR_S),
+        within_1.map_or(f64::INFINITY, |t| t - APPEAR_S),
+        tr.notch[before_fade].unwrap(),
+        released - FADE_S,
+    );
+    // Issue #14's goal: found within 1 s, notched. Measured: 0.5 s and 0.5 s, first at
+    // 51.3 Hz (the mode still rising), within 1 Hz 1.35 s after.
+    assert!(found - APPEAR_S <= 1.0 && notched - APPEAR_S <= 1.0);
+    assert!(
+        within_2.is_some_and(|t| t - APPEAR_S <= 1.0),
+        "{within_2:?}"
+    );
+    assert!(
+        within_1.is_some_and(|t| t - APPEAR_S <= 2.0),
+        "{within_1:?}"
+    );
+    // Released within ~2 s of the fade (4 fresh windows without the mode after it has
+    // gone); measured 2.0 s.
+    assert!(released - FADE_S <= 2.5, "released {released}");
+    // And the section stays a pass-through: no tracker comes back.
+    assert!(tr.estimate[at(released)..].iter().all(Option::is_none));
+}
+
+#[test]
+fn without_a_search_band_the_mode_is_not_tracked_and_no_tones_are_added() {
+    let cfg = appearing_mode(5.0, false);
+    let tr = trace(&cfg);
+    assert!(tr.estimate.iter().all(Option::is_none));
+    assert!(tr.notch.iter().all(Option::is_none));
+    let sim = Simulation::new(&cfg).unwrap();
+    assert_eq!(
+        sim.detector().initial_plan().count,
+        4,
+        "two trackers, two tones each"
+    );
+}
