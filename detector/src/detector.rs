@@ -14,7 +14,7 @@ pub use crate::config::{DetectorConfig, DetectorConfigError};
 use crate::design::notch_eq34;
 use crate::fir_lms::hz_to_lambda;
 use crate::scout::Scout;
-use crate::tracker::{Tracker, TrackerSettings};
+use crate::tracker::{CASCADE_XI, SCOUT_TONE_XI, Tracker, TrackerSettings};
 pub use crate::weighting::{InputWeighting, Weighting};
 
 /// What the detector reads each cycle.
@@ -204,22 +204,33 @@ impl Detector {
         plan
     }
 
-    /// Gives every tracker and waking scout notches at the tone centres of the nearest
-    /// [`MAX_NOTCHES`] others.
+    /// Gives every tracker wide notches at the tone centres of the nearest
+    /// [`MAX_NOTCHES`] − 1 other trackers and narrow ones at every waking scout's two tones;
+    /// every waking scout, wide notches at the centres of the nearest [`MAX_NOTCHES`] others.
     fn update_cascade(&mut self) {
         let period = self.settings.period_s;
-        let mut centres = [f64::NAN; 2 * MAX_NOTCHES + crate::scout::MAX_SCOUTS];
+        const ALL: usize = MAX_NOTCHES + crate::scout::MAX_SCOUTS;
+        let mut centres = [f64::NAN; ALL];
+        let mut scout_tones = [(0.0, SCOUT_TONE_XI); 2 * crate::scout::MAX_SCOUTS];
         let mut n = 0;
-        let awake = self
-            .scouts
-            .iter()
-            .filter(|s| !s.resting)
-            .map(|s| &s.tracker);
-        for t in self.trackers.iter().chain(awake) {
+        let mut m = 0;
+        for t in &self.trackers {
             centres[n] = t.centre_hz();
             n += 1;
         }
+        let trackers = n;
+        for sc in self.scouts.iter().filter(|s| !s.resting) {
+            centres[n] = sc.tracker.centre_hz();
+            n += 1;
+            let mut comb = [protocol::ExcitationComponent::default(); 2];
+            sc.tracker.comb(&mut comb);
+            for c in comb {
+                scout_tones[m].0 = c.f_hz;
+                m += 1;
+            }
+        }
         let centres = &centres[..n];
+        let scout_tones = &scout_tones[..m];
         let awake = self.scouts.iter_mut().filter(|s| !s.resting);
         for (i, t) in self
             .trackers
@@ -228,19 +239,38 @@ impl Detector {
             .enumerate()
         {
             let own = centres[i];
-            let mut others = [0.0; 2 * MAX_NOTCHES + crate::scout::MAX_SCOUTS];
-            let mut m = 0;
-            for (j, c) in centres.iter().enumerate() {
+            // A tracker: the other trackers only (the scouts' tones come after); a scout:
+            // everyone else.
+            let pool = if i < trackers {
+                &centres[..trackers]
+            } else {
+                centres
+            };
+            let mut others = [0.0; ALL];
+            let mut k = 0;
+            for (j, c) in pool.iter().enumerate() {
                 if j != i {
-                    others[m] = *c;
-                    m += 1;
+                    others[k] = *c;
+                    k += 1;
                 }
             }
-            let others = &mut others[..m];
+            let others = &mut others[..k];
             others.sort_by(|a, b| (a - own).abs().total_cmp(&(b - own).abs()));
-            let nearest = &mut others[..m.min(MAX_NOTCHES)];
+            let nearest = &mut others[..k.min(MAX_NOTCHES)];
             nearest.sort_by(f64::total_cmp);
-            t.set_cascade(nearest, period);
+            let mut notches = [(0.0, CASCADE_XI); crate::tracker::MAX_PRE];
+            let mut q = 0;
+            for c in nearest.iter() {
+                notches[q].0 = *c;
+                q += 1;
+            }
+            if i < trackers {
+                for tone in scout_tones {
+                    notches[q] = *tone;
+                    q += 1;
+                }
+            }
+            t.set_cascade(&notches[..q], period);
         }
     }
 
@@ -333,7 +363,7 @@ impl Detector {
             moved |= self.scout(scouted);
         }
         if ended != 0 {
-            moved |= self.release_faded();
+            moved |= self.release_faded() | self.rest_scouts();
         }
         self.update_cascade();
         if moved && cycle + 1 < self.excite_until_cycle {
@@ -355,11 +385,15 @@ impl Detector {
             *e = t.estimate_hz();
         }
         let n = self.trackers.len();
+        let scouting = TrackerSettings {
+            target_rms_m_s2: crate::scout::TARGET_FRACTION * self.settings.target_rms_m_s2,
+            ..self.settings
+        };
         for (k, sc) in self.scouts.iter_mut().enumerate() {
             if ended & (1 << k) == 0 {
                 continue;
             }
-            let hop = sc.tracker.scan_hop(&self.settings);
+            let hop = sc.tracker.scan_hop(&scouting);
             replan |= hop.replan;
             let band = &self.cfg.search[sc.band];
             let Some(peak) = sc.judge(hop.response, band, &estimates[..n]) else {
@@ -401,7 +435,8 @@ impl Detector {
         }
     }
 
-    /// Puts the scouts near a tracked estimate to rest and wakes the others. Returns true
+    /// Puts the scouts near a tracked estimate to rest (all of them while a tracker is
+    /// cold) and wakes the others. Returns true
     /// if any changed.
     fn rest_scouts(&mut self) -> bool {
         let mut estimates = [f64::NAN; MAX_NOTCHES];
@@ -409,10 +444,14 @@ impl Detector {
             *e = t.estimate_hz();
         }
         let n = self.trackers.len();
+        // The scouts start once every tracker is calibrated: a scout's tones beside a
+        // tracker's cold calibration skewed it (eq 35's first mode calibrated at +0.35 Hz
+        // with the scouts of a 44–58 Hz band beside it, and sat 0.38 Hz low).
+        let cold = self.trackers.iter().any(|t| !t.calibrated());
         let mut changed = false;
         for sc in self.scouts.iter_mut() {
             let spacing = self.cfg.search[sc.band].spacing_hz;
-            if sc.rest_if_near(&estimates[..n], spacing) {
+            if sc.rest_if_near(&estimates[..n], spacing, cold) {
                 changed = true;
                 if !sc.resting {
                     let band = &self.cfg.search[sc.band];

@@ -69,6 +69,11 @@ impl SearchBand {
 /// Most scouts over all bands (each costs what a tracker costs, per sample).
 pub const MAX_SCOUTS: usize = 4;
 
+/// A scout's tones aim at this fraction of a tracker's target response
+/// (`detector.target_rms_m_s2`): a mode appearing under a scout's tone rings up, and the
+/// ring leaks into the trackers beside it.
+pub const TARGET_FRACTION: f64 = 0.25;
+
 /// A fit damped at most this much is a mode worth a notch (Q ≥ 5).
 pub const FOUND_MAX_ZETA: f64 = 0.1;
 
@@ -144,13 +149,14 @@ impl Scout {
         .scout()
     }
 
-    /// Rests while a tracked estimate is near; waking, it starts from cold. Returns true
-    /// if the state changed.
-    pub fn rest_if_near(&mut self, estimates_hz: &[f64], spacing_hz: f64) -> bool {
+    /// Rests while a tracked estimate is near, or while `hold`; waking, it starts from
+    /// cold. Returns true if the state changed.
+    pub fn rest_if_near(&mut self, estimates_hz: &[f64], spacing_hz: f64, hold: bool) -> bool {
         let c = self.tracker.centre_hz();
-        let near = estimates_hz
-            .iter()
-            .any(|f| (f - c).abs() < REST_SPACINGS * spacing_hz);
+        let near = hold
+            || estimates_hz
+                .iter()
+                .any(|f| (f - c).abs() < REST_SPACINGS * spacing_hz);
         if near == self.resting {
             return false;
         }

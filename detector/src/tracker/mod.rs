@@ -14,7 +14,7 @@
 //! tones, the band-pass and the cascade must settle first).
 
 use dsp::biquad::Df1State;
-use protocol::{BiquadCoeffs, MAX_NOTCHES};
+use protocol::BiquadCoeffs;
 
 use crate::design::{bandpass, notch_eq34};
 use crate::fir_lms::{BlockLambda, FirLms, hz_to_lambda, lambda_of_sums};
@@ -29,7 +29,9 @@ pub mod trend;
 use measure::{HopSums, add_pair};
 pub use scan::ScanHop;
 use settings::*;
-pub use settings::{ColdStart, Estimator, HOPS, ModeConfig, TrackerSettings};
+pub use settings::{
+    CASCADE_XI, ColdStart, Estimator, HOPS, MAX_PRE, ModeConfig, SCOUT_TONE_XI, TrackerSettings,
+};
 
 /// A tracker's state.
 #[derive(Debug, Clone)]
@@ -46,10 +48,11 @@ pub struct Tracker {
     bp_in: [Df1State; 2],
     bp_ref: [Df1State; 2],
     bp_drive: [Df1State; 2],
-    pre: [(BiquadCoeffs, Df1State); MAX_NOTCHES],
-    pre_drive: [Df1State; MAX_NOTCHES],
+    pre: [(BiquadCoeffs, Df1State); MAX_PRE],
+    pre_drive: [Df1State; MAX_PRE],
     drive_block: BlockLambda,
-    pre_centres: [f64; MAX_NOTCHES],
+    /// The cascade's notches as (centre Hz, ξ).
+    pre_centres: [(f64, f64); MAX_PRE],
     pre_count: usize,
     /// The hop being measured.
     hop: HopSums,
@@ -127,10 +130,10 @@ impl Tracker {
             bp_in: [Df1State::default(); 2],
             bp_ref: [Df1State::default(); 2],
             bp_drive: [Df1State::default(); 2],
-            pre: [(BiquadCoeffs::IDENTITY, Df1State::default()); MAX_NOTCHES],
-            pre_drive: [Df1State::default(); MAX_NOTCHES],
+            pre: [(BiquadCoeffs::IDENTITY, Df1State::default()); MAX_PRE],
+            pre_drive: [Df1State::default(); MAX_PRE],
             drive_block: BlockLambda::default(),
-            pre_centres: [f64::NAN; MAX_NOTCHES],
+            pre_centres: [(f64::NAN, f64::NAN); MAX_PRE],
             pre_count: 0,
             hop: HopSums::default(),
             lock_in: LockIn::new(
@@ -217,21 +220,22 @@ impl Tracker {
         self.settle_len + self.hop_len * HOPS as u64
     }
 
-    /// Sets the cascade: notches at the tone centres of the other trackers. A change makes
-    /// the next window settle first (measured: without, eq 35 from cold takes 1.05 s, not
-    /// 0.55 s).
-    pub fn set_cascade(&mut self, centres_hz: &[f64], period_s: f64) {
-        self.pre_count = centres_hz.len().min(MAX_NOTCHES);
+    /// Sets the cascade: full-depth notches as (centre Hz, ξ), at most [`MAX_PRE`]: wide
+    /// ones ([`CASCADE_XI`]) at the tone centres of the other trackers, narrow ones
+    /// ([`SCOUT_TONE_XI`]) at a scout's tones. A change makes the next window settle first
+    /// (measured: without, eq 35 from cold takes 1.05 s, not 0.55 s).
+    pub fn set_cascade(&mut self, notches: &[(f64, f64)], period_s: f64) {
+        self.pre_count = notches.len().min(MAX_PRE);
         let mut changed = false;
         for ((centre, pre), f) in self
             .pre_centres
             .iter_mut()
             .zip(self.pre.iter_mut())
-            .zip(centres_hz)
+            .zip(notches)
         {
             if *centre != *f {
                 *centre = *f;
-                pre.0 = notch_eq34(hz_to_lambda(*f, period_s), CASCADE_XI, 0.0);
+                pre.0 = notch_eq34(hz_to_lambda(f.0, period_s), f.1, 0.0);
                 changed = true;
             }
         }

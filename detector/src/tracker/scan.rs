@@ -76,6 +76,11 @@ impl Tracker {
         self.start_settling();
     }
 
+    /// True once the two-point fit's bias is calibrated (from cold, at the first moves).
+    pub fn calibrated(&self) -> bool {
+        self.bias_hz.is_finite()
+    }
+
     /// Fresh windows in a row whose two-point fit shows no mode near the estimate: none
     /// fits, or it is damped more than [`FADED_ZETA`], or it peaks more than a spacing away.
     pub fn faint_windows(&self) -> u32 {

@@ -75,8 +75,18 @@ pub struct TrackerSettings {
     pub reference_guard_m_s2: f64,
 }
 
-/// The cascade notches inside the detector are wide and full-depth.
-pub(super) const CASCADE_XI: f64 = 0.3;
+/// The cascade notches inside the detector at other trackers' tone centres are wide and
+/// full-depth.
+pub const CASCADE_XI: f64 = 0.3;
+
+/// A tracker's notches at a scout's two tones are narrow (ξ 0.02: 1.8 Hz wide at 45 Hz):
+/// a scout's tones stay put, and a tracker's own tones a few hertz away pass (−0.2 dB
+/// 3.7 Hz away). Through the wide notch at the scout's centre alone, eq 35's first estimate
+/// sat 0.25–0.5 Hz off with the scouts of a 44–58 Hz band beside it.
+pub const SCOUT_TONE_XI: f64 = 0.02;
+
+/// Most notches in a tracker's cascade: the other trackers', and two per scout.
+pub const MAX_PRE: usize = protocol::MAX_NOTCHES + 2 * crate::scout::MAX_SCOUTS;
 
 /// Hops per window: the window (one beat period of the tones) slides by 1/HOPS of itself.
 pub const HOPS: usize = 8;
