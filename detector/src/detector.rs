@@ -50,6 +50,10 @@ pub struct Detector {
     scouts: Vec<Scout>,
     /// A tracker came or went since the last set.
     slots_changed: bool,
+    /// λ of each section whose tracker was released (NaN: none): the section stays a notch
+    /// at that λ of depth 1, a pass-through whose state goes on from the notch's, so that
+    /// it leaves the drive without a step ([`Self::notch_set`]).
+    released_lambda: [f64; MAX_NOTCHES],
     weight_signal: Weighting,
     weight_reference: Weighting,
     blocks: u64,
@@ -105,6 +109,7 @@ impl Detector {
             slots: (0..cfg.modes.len()).collect(),
             scouts,
             slots_changed: false,
+            released_lambda: [f64::NAN; MAX_NOTCHES],
             weight_signal: Weighting::new(cfg.input_weighting, period_s),
             weight_reference: Weighting::new(cfg.input_weighting, period_s),
             settings,
@@ -153,9 +158,15 @@ impl Detector {
         self.slots.iter().copied().zip(&self.trackers)
     }
 
-    /// Sections a set spans: one past the highest in use.
+    /// Sections a set spans: one past the highest in use or released.
     pub fn section_count(&self) -> usize {
-        self.slots.iter().max().map_or(0, |s| s + 1)
+        let released = (0..MAX_NOTCHES).filter(|s| self.released_lambda[*s].is_finite());
+        self.slots
+            .iter()
+            .copied()
+            .chain(released)
+            .max()
+            .map_or(0, |s| s + 1)
     }
 
     /// The scouts of `[[detector.search]]`.
@@ -276,6 +287,13 @@ impl Detector {
 
     /// The notch set for the current estimates, effective at `cycle`: a section with no
     /// tracker is a pass-through.
+    ///
+    /// A released tracker's section becomes the same notch at depth 1 (eq 34 with a = 1 is
+    /// H = 1 exactly: α₂ = 1, α₁ = β₁, α₀ = β₀), not the identity section: the output then
+    /// changes by (ξ r Δa / D)(x₀ − x₂) at the switch (a of its depth, r = sin ω_c T), and
+    /// the notch's state decays into the pass-through at the notch's own rate, where the
+    /// identity section would step the drive by the whole component the notch removed
+    /// (`cargo test --release -p shaketable-tests --test new_mode switch`).
     pub fn notch_set(&self, effective_cycle: u64) -> NotchSet {
         let mut set = NotchSet {
             effective_cycle,
@@ -283,6 +301,11 @@ impl Detector {
             count: self.section_count() as u32,
             ..NotchSet::default()
         };
+        for (slot, lambda) in self.released_lambda.iter().enumerate() {
+            if lambda.is_finite() {
+                set.sections[slot] = notch_eq34(*lambda, self.cfg.notch.xi, 1.0);
+            }
+        }
         for (slot, t) in self.slotted() {
             let lambda = hz_to_lambda(t.estimate_hz(), self.settings.period_s);
             set.sections[slot] = notch_eq34(lambda, self.cfg.notch.xi, self.cfg.notch.notch_depth);
@@ -405,6 +428,7 @@ impl Detector {
             let found = sc.hand_over(band, peak, &self.settings, self.cfg.initial_amplitude);
             self.trackers.push(found);
             self.slots.push(slot);
+            self.released_lambda[slot] = f64::NAN;
             self.slots_changed = true;
             replan = true;
             break;
@@ -421,8 +445,9 @@ impl Detector {
         while i < self.trackers.len() {
             if self.trackers[i].faint_windows() >= RELEASE_WINDOWS {
                 let slot = self.slots.remove(i);
-                self.trackers.remove(i);
+                let t = self.trackers.remove(i);
                 self.published_hz[slot] = f64::NAN;
+                self.released_lambda[slot] = hz_to_lambda(t.estimate_hz(), self.settings.period_s);
                 self.slots_changed = true;
                 released = true;
             } else {

@@ -56,6 +56,8 @@ struct Trace {
     estimate: Vec<Option<f64>>,
     notch: Vec<Option<f64>>,
     truth: Vec<Option<f64>>,
+    /// The set in use at the end.
+    last: protocol::NotchSet,
 }
 
 fn in_band(f: &f64) -> bool {
@@ -70,6 +72,7 @@ fn trace(cfg: &RunConfig) -> Trace {
         estimate: vec![],
         notch: vec![],
         truth: vec![],
+        last: protocol::NotchSet::default(),
     };
     for i in 1..=(cfg.cycles() / step) {
         sim.run(step, |_| {});
@@ -86,6 +89,7 @@ fn trace(cfg: &RunConfig) -> Trace {
         let peaks = sim.plant().resonance_peaks_hz(cfg.truth_derivative());
         tr.truth.push(peaks.into_iter().find(in_band));
     }
+    tr.last = *sim.controller().notches().active();
     tr
 }
 
@@ -163,8 +167,12 @@ fn a_mode_that_appears_in_the_search_band_is_found_notched_and_released_when_it_
     // Released within ~2 s of the fade (4 fresh windows without the mode after it has
     // gone); measured 2.05 s.
     assert!(released - FADE_S <= 2.5, "released {released}");
-    // And the section stays a pass-through: no tracker comes back.
+    // And the section stays a pass-through: no tracker comes back. It is the released
+    // notch at depth 1, not the identity section (a_section_switches_in_and_out_of_use_*).
     assert!(tr.estimate[at(released)..].iter().all(Option::is_none));
+    assert_eq!(tr.last.count, 3);
+    assert!(!protocol_is_notch(&tr.last.sections[2]));
+    assert_ne!(tr.last.sections[2], protocol::BiquadCoeffs::IDENTITY);
 }
 
 #[test]
@@ -232,4 +240,81 @@ fn what_the_scouts_cost_the_configured_trackers_and_what_the_appearing_mode_cost
     // before).
     let with = rows[1].0;
     assert!(with[0] <= 0.2 && with[1] <= 0.35, "{with:?}");
+}
+
+/// The largest second difference of the cascade's output within 3 cycles of `switch_at`
+/// and elsewhere from 0.5 s on, for sets [39, 66] Hz, then from `switch_in` a notch at
+/// 49.7 Hz in section 2, then from `switch_at` section 2 as `out`. The input is what a
+/// drive holds: a 3 Hz sine and components at 39 and 49.7 Hz.
+fn switch_steps(out: protocol::BiquadCoeffs) -> (f64, f64, f64) {
+    use controller::notch_cascade::NotchCascade;
+    use detector::design::notch_eq34;
+    use detector::fir_lms::hz_to_lambda;
+    let (rate_hz, period_s) = (10_000.0, 1e-4);
+    let notch = |f: f64| notch_eq34(hz_to_lambda(f, period_s), 0.08, 0.02);
+    let set = |cycle: u64, third: Option<protocol::BiquadCoeffs>| {
+        let mut s = protocol::NotchSet {
+            effective_cycle: cycle,
+            count: 2 + u32::from(third.is_some()),
+            ..protocol::NotchSet::default()
+        };
+        s.sections[0] = notch(39.0);
+        s.sections[1] = notch(66.0);
+        if let Some(c) = third {
+            s.sections[2] = c;
+        }
+        s
+    };
+    let (switch_in, switch_out) = (10_000u64, 20_000u64);
+    let mut cascade = NotchCascade::new(1e-4);
+    cascade.propose(&set(0, None)).unwrap();
+    let mut y = Vec::new();
+    for k in 0..30_000u64 {
+        if k == switch_in - 1 {
+            cascade.propose(&set(switch_in, Some(notch(49.7)))).unwrap();
+        }
+        if k == switch_out - 1 {
+            cascade.propose(&set(switch_out, Some(out))).unwrap();
+        }
+        cascade.begin_cycle(k);
+        let t = k as f64 / rate_hz;
+        let w = |f: f64| std::f64::consts::TAU * f * t;
+        let x = 0.1 * w(3.0).sin() + 0.01 * (w(39.0) + 0.3).sin() + 0.01 * (w(49.7) + 1.1).sin();
+        y.push(cascade.process(x));
+    }
+    let d2 = |k: usize| (y[k] - 2.0 * y[k - 1] + y[k - 2]).abs();
+    let near = |k: usize, at: u64| (at as usize..at as usize + 3).contains(&k);
+    let (mut at_in, mut at_out, mut elsewhere) = (0.0f64, 0.0f64, 0.0f64);
+    for k in 5_000..y.len() {
+        if near(k, switch_in) {
+            at_in = at_in.max(d2(k));
+        } else if near(k, switch_out) {
+            at_out = at_out.max(d2(k));
+        } else {
+            elsewhere = elsewhere.max(d2(k));
+        }
+    }
+    (at_in, at_out, elsewhere)
+}
+
+#[test]
+fn a_section_switches_in_and_out_of_use_without_a_step() {
+    // In: pass-through (the identity section, whose state follows the input) → notch. Out,
+    // as the detector releases a tracker: the same notch at depth 1 (H = 1 exactly); and,
+    // for comparison, the identity section.
+    let depth_1 =
+        detector::design::notch_eq34(detector::fir_lms::hz_to_lambda(49.7, 1e-4), 0.08, 1.0);
+    let (at_in, at_out, elsewhere) = switch_steps(depth_1);
+    let (_, at_identity, _) = switch_steps(protocol::BiquadCoeffs::IDENTITY);
+    eprintln!(
+        "RESULT section switching, largest second difference against elsewhere ({elsewhere:.3e}): \
+         in {:.2}x, out to depth 1 {:.2}x, out to the identity section {:.2}x",
+        at_in / elsewhere,
+        at_out / elsewhere,
+        at_identity / elsewhere
+    );
+    assert!(at_in <= 2.0 * elsewhere && at_out <= 2.0 * elsewhere);
+    // The identity section steps the output by the component the notch removed: the test
+    // can tell a step.
+    assert!(at_identity > 5.0 * elsewhere, "{at_identity:e}");
 }
