@@ -7,6 +7,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use dsp::biquad::Df1State;
 use shaketable_detector::design::bandpass;
+use shaketable_detector::scout::SearchBand;
 use shaketable_detector::tracker::ModeConfig;
 use shaketable_detector::{Detector, DetectorConfig, DetectorInput};
 
@@ -21,7 +22,16 @@ fn benches(c: &mut Criterion) {
             black_box(st.process(black_box(&coeffs), f64::from(j) * 1e-3))
         })
     });
-    for n in [1usize, 2, 4] {
+    let input = |k: u64| {
+        let t = k as f64 * 1e-4;
+        DetectorInput {
+            acceleration_m_s2: (251.0 * t).sin() + 0.3 * (400.0 * t).sin(),
+            reference_m_s2: 0.0,
+            drive: 1e-3 * (251.0 * t).cos(),
+        }
+    };
+    // n trackers, and with `scouts`, a search band 80–96 Hz of two scouts beside them.
+    for (n, scouts) in [(1usize, false), (2, false), (4, false), (2, true)] {
         let cfg = DetectorConfig {
             modes: (0..n)
                 .map(|i| ModeConfig {
@@ -30,20 +40,39 @@ fn benches(c: &mut Criterion) {
                     spacing_hz: None,
                 })
                 .collect(),
+            search: if scouts {
+                vec![SearchBand {
+                    lo_hz: 80.0,
+                    hi_hz: 96.0,
+                    spacing_hz: 4.0,
+                }]
+            } else {
+                Vec::new()
+            },
             ..DetectorConfig::default()
         };
         let mut det = Detector::new(&cfg, 10_000.0).unwrap();
         let mut k = 0u64;
-        c.bench_function(&format!("detector/step_{n}_trackers"), |b| {
+        if scouts {
+            // The scouts wake once the trackers are calibrated.
+            while det.scouts().iter().any(|s| s.resting) && k < 600_000 {
+                k += 1;
+                det.step(k, &input(k));
+            }
+            assert!(
+                det.scouts().iter().all(|s| !s.resting),
+                "the scouts never woke"
+            );
+        }
+        let name = if scouts {
+            format!("detector/step_{n}_trackers_2_scouts")
+        } else {
+            format!("detector/step_{n}_trackers")
+        };
+        c.bench_function(&name, |b| {
             b.iter(|| {
                 k += 1;
-                let t = k as f64 * 1e-4;
-                let input = DetectorInput {
-                    acceleration_m_s2: (251.0 * t).sin() + 0.3 * (400.0 * t).sin(),
-                    reference_m_s2: 0.0,
-                    drive: 1e-3 * (251.0 * t).cos(),
-                };
-                black_box(det.step(k, black_box(&input)))
+                black_box(det.step(k, black_box(&input(k))))
             })
         });
     }

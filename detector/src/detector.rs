@@ -472,7 +472,12 @@ impl Detector {
         // The scouts start once every tracker is calibrated: a scout's tones beside a
         // tracker's cold calibration skewed it (eq 35's first mode calibrated at +0.35 Hz
         // with the scouts of a 44–58 Hz band beside it, and sat 0.38 Hz low).
-        let cold = self.trackers.iter().any(|t| !t.calibrated());
+        // (At most for SCOUT_WAIT_S: a tracker that never moves its tones never calibrates.)
+        let cold = self.trackers.iter().any(|t| !t.calibrated())
+            && self
+                .trackers
+                .first()
+                .is_some_and(|t| t.elapsed_s() < crate::scout::SCOUT_WAIT_S);
         let mut changed = false;
         for sc in self.scouts.iter_mut() {
             let spacing = self.cfg.search[sc.band].spacing_hz;

@@ -74,6 +74,9 @@ pub const MAX_SCOUTS: usize = 4;
 /// ring leaks into the trackers beside it.
 pub const TARGET_FRACTION: f64 = 0.25;
 
+/// The scouts wait for the trackers' calibration at most this long from the start, s.
+pub const SCOUT_WAIT_S: f64 = 3.0;
+
 /// A fit damped at most this much is a mode worth a notch (Q ≥ 5).
 pub const FOUND_MAX_ZETA: f64 = 0.1;
 

@@ -76,6 +76,11 @@ impl Tracker {
         self.start_settling();
     }
 
+    /// Time since the tracker started, s.
+    pub fn elapsed_s(&self) -> f64 {
+        self.now_s()
+    }
+
     /// True once the two-point fit's bias is calibrated (from cold, at the first moves).
     pub fn calibrated(&self) -> bool {
         self.bias_hz.is_finite()
