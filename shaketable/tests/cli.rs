@@ -32,6 +32,22 @@ fn unknown_keys_and_bad_values_are_rejected_by_name() {
         lock_in.unwrap().detector.cold_start,
         detector::tracker::ColdStart::LockIn
     );
+    // `[[detector.search]]`: its fields, by index.
+    let band = |body: &str| format!("[[detector.search]]\n{body}\n");
+    assert!(check(&band("lo_hz = 44.0\nhi_hz = 45.0")).contains("detector.search[0].hi_hz"));
+    assert!(check(&band("lo_hz = 44.0\nhi_hz = 58.0\nspacing = 4.0")).contains("spacing"));
+    assert!(check(&band("lo_hz = 0.1\nhi_hz = 58.0")).contains("detector.search[0].lo_hz"));
+    let wide = band("lo_hz = 20.0\nhi_hz = 200.0");
+    assert!(check(&wide).contains("scouts"), "{}", check(&wide));
+    let ok = shaketable::config::RunConfig::parse(&band("lo_hz = 44.0\nhi_hz = 58.0")).unwrap();
+    assert_eq!(ok.detector.search[0].spacing_hz, 4.0);
+    // The schedule's factor parameters.
+    let zeta = "[plant]\nmodel = \"paper-eq35\"\n[[plant.schedule]]\nparam = \"zero_zeta\"\nat_s = 1.0\nto = -1.0\n";
+    assert!(
+        check(zeta).contains("plant.schedule[0].to"),
+        "{}",
+        check(zeta)
+    );
 }
 
 #[test]
