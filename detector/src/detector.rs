@@ -13,7 +13,7 @@ use protocol::{ExcitationPlan, MAX_NOTCHES, NotchSet};
 pub use crate::config::{DetectorConfig, DetectorConfigError};
 use crate::design::notch_eq34;
 use crate::fir_lms::hz_to_lambda;
-use crate::scout::Scout;
+use crate::scout::{Judgement, Scout};
 use crate::tracker::{CASCADE_XI, SCOUT_TONE_XI, Tracker, TrackerSettings};
 pub use crate::weighting::{InputWeighting, Weighting};
 
@@ -43,12 +43,14 @@ pub struct Detector {
     cfg: DetectorConfig,
     settings: TrackerSettings,
     trackers: Vec<Tracker>,
-    /// The notch section (and tone slot) of each tracker: a section keeps its tracker for
-    /// the tracker's life, so a release or a new mode does not move another's notch.
+    /// The notch section (and tone slot) of each tracker.
     slots: Vec<usize>,
     /// The scouts of `[[detector.search]]`.
     scouts: Vec<Scout>,
-    /// A tracker came or went since the last set.
+    /// The notch section of the mode each scout holds: a section keeps its mode while it
+    /// is held, so a mode coming or going does not move another's notch.
+    scout_slots: Vec<Option<usize>>,
+    /// A mode came or went since the last set.
     slots_changed: bool,
     /// λ of each section whose tracker was released (NaN: none): the section stays a notch
     /// at that λ of depth 1, a pass-through whose state goes on from the notch's, so that
@@ -98,7 +100,7 @@ impl Detector {
             .iter()
             .map(|m| Tracker::new(*m, &settings, cfg.initial_amplitude))
             .collect();
-        let scouts = cfg
+        let scouts: Vec<Scout> = cfg
             .search
             .iter()
             .enumerate()
@@ -107,6 +109,7 @@ impl Detector {
             .collect();
         let mut d = Self {
             slots: (0..cfg.modes.len()).collect(),
+            scout_slots: vec![None; scouts.len()],
             scouts,
             slots_changed: false,
             released_lambda: [f64::NAN; MAX_NOTCHES],
@@ -158,15 +161,33 @@ impl Detector {
         self.slots.iter().copied().zip(&self.trackers)
     }
 
+    /// Each mode a scout holds (found in a search band), with its notch section: (section,
+    /// Hz).
+    pub fn found(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.scout_slots
+            .iter()
+            .zip(&self.scouts)
+            .filter_map(|(slot, sc)| Some(((*slot)?, sc.held_hz()?)))
+    }
+
     /// Sections a set spans: one past the highest in use or released.
     pub fn section_count(&self) -> usize {
         let released = (0..MAX_NOTCHES).filter(|s| self.released_lambda[*s].is_finite());
+        let found = self.scout_slots.iter().flatten().copied();
         self.slots
             .iter()
             .copied()
+            .chain(found)
             .chain(released)
             .max()
             .map_or(0, |s| s + 1)
+    }
+
+    /// Every notch section in use with its centre: (section, Hz).
+    fn sections_hz(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.slotted()
+            .map(|(slot, t)| (slot, t.estimate_hz()))
+            .chain(self.found())
     }
 
     /// The scouts of `[[detector.search]]`.
@@ -306,10 +327,10 @@ impl Detector {
                 set.sections[slot] = notch_eq34(*lambda, self.cfg.notch.xi, 1.0);
             }
         }
-        for (slot, t) in self.slotted() {
-            let lambda = hz_to_lambda(t.estimate_hz(), self.settings.period_s);
+        for (slot, f_hz) in self.sections_hz() {
+            let lambda = hz_to_lambda(f_hz, self.settings.period_s);
             set.sections[slot] = notch_eq34(lambda, self.cfg.notch.xi, self.cfg.notch.notch_depth);
-            set.centre_hz[slot] = t.estimate_hz();
+            set.centre_hz[slot] = f_hz;
         }
         set
     }
@@ -386,7 +407,7 @@ impl Detector {
             moved |= self.scout(scouted);
         }
         if ended != 0 {
-            moved |= self.release_faded() | self.rest_scouts();
+            moved |= self.rest_scouts();
         }
         self.update_cascade();
         if moved && cycle + 1 < self.excite_until_cycle {
@@ -396,68 +417,55 @@ impl Detector {
         out
     }
 
-    /// The scouts whose hop ended (bit k: scout k): their fits judged, a mode they confirm
-    /// handed a tracker (while the cascade has a free section). Returns true if the plan
-    /// changed.
+    /// The scouts whose hop ended (bit k: scout k): their windows judged; a mode one finds
+    /// gets a free notch section, one that fades frees its section. Returns true if the
+    /// plan changed.
     #[cold]
     #[inline(never)]
     fn scout(&mut self, ended: u32) -> bool {
         let mut replan = false;
-        let mut estimates = [f64::NAN; MAX_NOTCHES];
-        for (e, t) in estimates.iter_mut().zip(&self.trackers) {
-            *e = t.estimate_hz();
-        }
-        let n = self.trackers.len();
         let scouting = TrackerSettings {
             target_rms_m_s2: crate::scout::TARGET_FRACTION * self.settings.target_rms_m_s2,
             ..self.settings
         };
-        for (k, sc) in self.scouts.iter_mut().enumerate() {
+        for k in 0..self.scouts.len() {
             if ended & (1 << k) == 0 {
                 continue;
             }
-            let hop = sc.tracker.scan_hop(&scouting);
+            let hop = self.scouts[k].tracker.scan_hop(&scouting);
             replan |= hop.replan;
-            let band = &self.cfg.search[sc.band];
-            let Some(peak) = sc.judge(hop.response, band, &estimates[..n]) else {
-                continue;
-            };
-            let Some(slot) = (0..MAX_NOTCHES).find(|s| !self.slots.contains(s)) else {
-                continue;
-            };
-            let found = sc.hand_over(band, peak, &self.settings, self.cfg.initial_amplitude);
-            self.trackers.push(found);
-            self.slots.push(slot);
-            self.released_lambda[slot] = f64::NAN;
-            self.slots_changed = true;
-            replan = true;
-            break;
-        }
-        replan | self.rest_scouts()
-    }
-
-    /// Releases the trackers the scouts gave whose mode has faded: none seen for
-    /// [`RELEASE_WINDOWS`] fresh windows in a row. Returns true if one went.
-    fn release_faded(&mut self) -> bool {
-        let configured = self.cfg.modes.len();
-        let mut released = false;
-        let mut i = configured;
-        while i < self.trackers.len() {
-            if self.trackers[i].faint_windows() >= RELEASE_WINDOWS {
-                let slot = self.slots.remove(i);
-                let t = self.trackers.remove(i);
-                self.published_hz[slot] = f64::NAN;
-                self.released_lambda[slot] = hz_to_lambda(t.estimate_hz(), self.settings.period_s);
-                self.slots_changed = true;
-                released = true;
-            } else {
-                i += 1;
+            // Every other mode tracked or held.
+            let mut others = [f64::NAN; MAX_NOTCHES];
+            let mut n = 0;
+            for (slot, f) in self.sections_hz() {
+                if self.scout_slots[k] != Some(slot) && n < MAX_NOTCHES {
+                    others[n] = f;
+                    n += 1;
+                }
+            }
+            let free = (0..MAX_NOTCHES)
+                .find(|s| !self.slots.contains(s) && !self.scout_slots.contains(&Some(*s)));
+            let band = &self.cfg.search[self.scouts[k].band];
+            match self.scouts[k].judge(hop.response, band, &others[..n], free.is_some()) {
+                Judgement::Found(_) => {
+                    // (judge holds only with a free section)
+                    let Some(slot) = free else { continue };
+                    self.scout_slots[k] = Some(slot);
+                    self.released_lambda[slot] = f64::NAN;
+                    self.slots_changed = true;
+                }
+                Judgement::Lost => {
+                    if let Some(slot) = self.scout_slots[k].take() {
+                        let last = self.published_hz[slot];
+                        self.released_lambda[slot] = hz_to_lambda(last, self.settings.period_s);
+                        self.published_hz[slot] = f64::NAN;
+                        self.slots_changed = true;
+                    }
+                }
+                Judgement::Nothing | Judgement::Holding(_) => {}
             }
         }
-        released && {
-            self.rest_scouts();
-            true
-        }
+        replan | self.rest_scouts()
     }
 
     /// Puts the scouts near a tracked estimate to rest (all of them while a tracker is
@@ -499,15 +507,15 @@ impl Detector {
     }
 
     /// Publishes a notch set effective at `cycle + 1` if an estimate moved by more than
-    /// `publish_threshold_hz` (or a tracker came or went), warm-up is over and the last set
+    /// `publish_threshold_hz` (or a mode came or went), warm-up is over and the last set
     /// is `min_publish_interval_s` old.
     fn publish(&mut self, cycle: u64) -> Option<NotchSet> {
         let interval_ok = self.last_publish_cycle.is_none_or(|last| {
             (cycle - last) as f64 * self.settings.period_s >= self.cfg.min_publish_interval_s
         });
         let changed = self.slots_changed
-            || self.slotted().any(|(slot, t)| {
-                let moved = (t.estimate_hz() - self.published_hz[slot]).abs();
+            || self.sections_hz().any(|(slot, f)| {
+                let moved = (f - self.published_hz[slot]).abs();
                 moved.is_nan() || moved > self.cfg.publish_threshold_hz
             });
         if self.blocks >= self.cfg.warmup_blocks && interval_ok && changed {
@@ -515,9 +523,11 @@ impl Detector {
             self.slots_changed = false;
             // The windows keep sliding under a new set: the tones enter after the notches,
             // and the ratio of response to drive at them is the plant's whatever the loop.
-            for (slot, t) in self.slots.iter().zip(&self.trackers) {
-                self.published_hz[*slot] = t.estimate_hz();
+            let mut published = self.published_hz;
+            for (slot, f) in self.sections_hz() {
+                published[slot] = f;
             }
+            self.published_hz = published;
             self.last_publish_cycle = Some(cycle);
             return Some(self.notch_set(cycle + 1));
         }
@@ -536,6 +546,3 @@ impl Detector {
         }
     }
 }
-
-/// Fresh windows in a row without its mode after which a tracker a scout gave is released.
-pub const RELEASE_WINDOWS: u32 = 4;

@@ -1,21 +1,29 @@
 //! Scouts: a resonance that is not in `[[detector.modes]]` but appears inside a configured
-//! search band (a specimen that starts to rock, a connection that loosens) is found and
-//! given a tracker and a notch.
+//! search band (a specimen that starts to rock, a connection that loosens) is found, held
+//! and notched, and released when it fades.
 //!
 //! A band is covered by scouts side by side, each a [`Tracker`] whose two tones stay put
 //! (`spacing_hz` apart, the band split evenly between them). A scout learns the plant's
-//! complex response at its tones (a slow average, [`BASELINE_S`]); a mode that appears adds
-//! its own term r/(s² + 2ζω s + ω²) to it, so every hop the scout fits one mode
-//! ([`fit_mode`], exact for one mode alone) through the change since, not through the
-//! response: what was there before (a neighbour's flank, an anti-resonance, which a
+//! complex response H₀ at its tones (a slow average, [`BASELINE_S`]); a mode that appears
+//! multiplies the response by a pole–zero pair whose excess over 1 is one mode term, so
+//! every hop the scout fits one mode ([`fit_mode`], exact for one mode alone, anywhere)
+//! through the relative change H/H₀ − 1, not through the response: what was there before (a neighbour's flank, an anti-resonance, which a
 //! two-point fit can take for a mode: eq 35 at 52.5/56.5 Hz reads a "mode" at 48.2 Hz,
 //! ζ 0.009) is taken out. A change of at least [`MIN_CHANGE`] of the response, fitting a
 //! lightly damped mode (ζ ≤ [`FOUND_MAX_ZETA`]) peaking inside the band, near the scout's
 //! tones and away from every tracked estimate, in [`CONFIRM_WINDOWS`] windows in a row that
-//! agree, is a new mode. The scout's tracker is
-//! then handed to it (its measurements go on, now moving its tones), and the scout starts
-//! afresh. A scout near a tracked estimate rests (no tones) so that it and the tracker do
-//! not measure each other's tones.
+//! agree, is a new mode. The scout then holds it: the learned response freezes, the fit
+//! through the change goes on every hop (the tones do not move, so nothing restarts), and
+//! the detector gives the mode a notch section. When no window shows the mode for
+//! [`RELEASE_HOPS`] hops, it has faded: the scout lets it go and learns again.
+//!
+//! The first design handed the scout's tracker to the mode, to track it from cold like a
+//! configured one; on eq 35 with a 50 Hz mode appearing, the tracker's fits through the
+//! whole response (the 39 Hz flank, the 60 Hz anti-resonance) walked it 4 Hz off the mode,
+//! and a second scout then found the mode again. The change the scout sees is the mode's.
+//!
+//! A scout near a configured tracker's estimate rests (no tones), and all rest until the
+//! trackers are calibrated (at most [`SCOUT_WAIT_S`]).
 //!
 //! [`fit_mode`]: crate::lock_in::fit_mode
 
@@ -55,15 +63,6 @@ impl SearchBand {
         let width = (self.hi_hz - self.lo_hz) / self.scouts() as f64;
         self.lo_hz + (k as f64 + 0.5) * width
     }
-
-    /// The band as the tracker a found mode gets sees it: the estimate stays inside.
-    pub fn as_mode(&self) -> ModeConfig {
-        ModeConfig {
-            expected_hz: 0.5 * (self.lo_hz + self.hi_hz),
-            search_hz: 0.5 * (self.hi_hz - self.lo_hz),
-            spacing_hz: Some(self.spacing_hz),
-        }
-    }
 }
 
 /// Most scouts over all bands (each costs what a tracker costs, per sample).
@@ -79,6 +78,9 @@ pub const SCOUT_WAIT_S: f64 = 3.0;
 
 /// A fit damped at most this much is a mode worth a notch (Q ≥ 5).
 pub const FOUND_MAX_ZETA: f64 = 0.1;
+
+/// Hops without the held mode after which it has faded (4 windows at 4 Hz spacing: 1 s).
+pub const RELEASE_HOPS: u32 = 4 * crate::tracker::HOPS as u32;
 
 /// Windows in a row (one hop apart) that must show the same new mode.
 pub const CONFIRM_WINDOWS: usize = 3;
@@ -114,6 +116,10 @@ pub struct Scout {
     recent_hz: [f64; CONFIRM_WINDOWS],
     /// The learned response at the two tones (None: not yet).
     baseline: Option<[Complex<f64>; 2]>,
+    /// The mode held, Hz (NaN: none).
+    held_hz: f64,
+    /// Hops in a row without the held mode.
+    missing: u32,
     /// The average's gain per hop.
     baseline_gain: f64,
 }
@@ -134,6 +140,8 @@ impl Scout {
             resting: false,
             recent_hz: [f64::NAN; CONFIRM_WINDOWS],
             baseline: None,
+            held_hz: f64::NAN,
+            missing: 0,
             baseline_gain: 1.0 - (-1.0 / (band.spacing_hz * HOPS as f64 * BASELINE_S)).exp(),
         }
     }
@@ -152,14 +160,15 @@ impl Scout {
         .scout()
     }
 
-    /// Rests while a tracked estimate is near, or while `hold`; waking, it starts from
-    /// cold. Returns true if the state changed.
+    /// Rests while a tracked estimate is near, or while `hold` (never while it holds a
+    /// mode); waking, it starts from cold. Returns true if the state changed.
     pub fn rest_if_near(&mut self, estimates_hz: &[f64], spacing_hz: f64, hold: bool) -> bool {
         let c = self.tracker.centre_hz();
-        let near = hold
-            || estimates_hz
-                .iter()
-                .any(|f| (f - c).abs() < REST_SPACINGS * spacing_hz);
+        let near = self.held_hz.is_nan()
+            && (hold
+                || estimates_hz
+                    .iter()
+                    .any(|f| (f - c).abs() < REST_SPACINGS * spacing_hz));
         if near == self.resting {
             return false;
         }
@@ -168,23 +177,39 @@ impl Scout {
         true
     }
 
-    /// Judges one window's response: Some(peak Hz) once [`CONFIRM_WINDOWS`] in a row show a
-    /// new mode inside `band`, near the scout's tones and apart from `estimates_hz`.
+    /// The mode held, Hz, if any.
+    pub fn held_hz(&self) -> Option<f64> {
+        self.held_hz.is_finite().then_some(self.held_hz)
+    }
+
+    /// Judges one window's response against the learned one. `others_hz`: the estimates
+    /// of every other tracked mode; `may_hold`: a notch section is free.
     pub fn judge(
         &mut self,
         response: Option<[(f64, Complex<f64>); 2]>,
         band: &SearchBand,
-        estimates_hz: &[f64],
-    ) -> Option<f64> {
+        others_hz: &[f64],
+        may_hold: bool,
+    ) -> Judgement {
         let c = self.tracker.centre_hz();
         let sp = band.spacing_hz;
-        let h = response?;
+        let Some(h) = response else {
+            return Judgement::Nothing;
+        };
         let Some(base) = self.baseline else {
             self.baseline = Some([h[0].1, h[1].1]);
-            return None;
+            return Judgement::Nothing;
         };
-        let change = [(h[0].0, h[0].1 - base[0]), (h[1].0, h[1].1 - base[1])];
-        let large = (0..2).any(|i| change[i].1.norm() >= MIN_CHANGE * base[i].norm());
+        // The relative change H/H₀ − 1: a mode that appears in the table's response as a
+        // pole–zero pair (the specimen's mode, coupled to the table) multiplies it by
+        // (s² + 2ζ_z ω s + ω²)/(s² + 2ζ_p ω s + ω²), whose excess over 1 is one mode,
+        // 2(ζ_z − ζ_p)ω s/(s² + 2ζ_p ω s + ω²); the difference H − H₀ carries the slope of
+        // H₀ besides (eq 35 beside its 39 Hz flank: 1 Hz low at 49.67 Hz).
+        let change = [
+            (h[0].0, h[0].1 / base[0] - 1.0),
+            (h[1].0, h[1].1 / base[1] - 1.0),
+        ];
+        let large = (0..2).any(|i| change[i].1.norm() >= MIN_CHANGE);
         let peak = large
             .then(|| fit_mode(change))
             .flatten()
@@ -193,11 +218,34 @@ impl Scout {
             .filter(|f| (band.lo_hz..=band.hi_hz).contains(f))
             .filter(|f| (f - c).abs() <= sp)
             .filter(|f| {
-                estimates_hz
+                others_hz
                     .iter()
                     .all(|e| (e - f).abs() > APART_SPACINGS * sp)
             })
             .unwrap_or(f64::NAN);
+        self.recent_hz.rotate_left(1);
+        self.recent_hz[CONFIRM_WINDOWS - 1] = peak;
+        let finite = self.recent_hz.iter().filter(|v| v.is_finite());
+        let (n, sum) = finite.fold((0, 0.0), |(n, s), v| (n + 1, s + v));
+        if self.held_hz.is_finite() {
+            // Holding: the mode through the change, the mean of the last windows that show
+            // it; gone after RELEASE_HOPS hops without.
+            if peak.is_finite() {
+                self.missing = 0;
+                self.held_hz = sum / n as f64;
+                return Judgement::Holding(self.held_hz);
+            }
+            self.missing += 1;
+            if self.missing < RELEASE_HOPS {
+                return Judgement::Holding(self.held_hz);
+            }
+            self.held_hz = f64::NAN;
+            self.missing = 0;
+            self.recent_hz = [f64::NAN; CONFIRM_WINDOWS];
+            // The mode has gone: what the scout sees now is learned afresh.
+            self.baseline = Some([h[0].1, h[1].1]);
+            return Judgement::Lost;
+        }
         if peak.is_nan() {
             // Nothing new: the response is learned (slowly, so that a mode appearing is not).
             let g = self.baseline_gain;
@@ -206,30 +254,31 @@ impl Scout {
                 base[1] + g * (h[1].1 - base[1]),
             ]);
         }
-        self.recent_hz.rotate_left(1);
-        self.recent_hz[CONFIRM_WINDOWS - 1] = peak;
         let (lo, hi) = self
             .recent_hz
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
                 (a.min(*v), b.max(*v))
             });
-        let agreed = self.recent_hz.iter().all(|v| v.is_finite()) && hi - lo <= AGREE_FRACTION * sp;
-        agreed.then_some(peak)
+        let agreed = n == CONFIRM_WINDOWS && hi - lo <= AGREE_FRACTION * sp;
+        if agreed && may_hold {
+            self.held_hz = sum / n as f64;
+            self.missing = 0;
+            return Judgement::Found(self.held_hz);
+        }
+        Judgement::Nothing
     }
+}
 
-    /// Takes the scout's tracker for the mode it found at `peak_hz`, leaving a fresh one.
-    pub fn hand_over(
-        &mut self,
-        band: &SearchBand,
-        peak_hz: f64,
-        s: &TrackerSettings,
-        amplitude0: f64,
-    ) -> Tracker {
-        let fresh = Self::instrument(band, self.position, s, amplitude0);
-        let mut found = core::mem::replace(&mut self.tracker, fresh);
-        found.adopt(band.as_mode(), peak_hz);
-        self.recent_hz = [f64::NAN; CONFIRM_WINDOWS];
-        found
-    }
+/// What a scout's window said.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Judgement {
+    /// Nothing new.
+    Nothing,
+    /// A new mode, Hz: it needs a notch section.
+    Found(f64),
+    /// The mode held, Hz (its latest estimate).
+    Holding(f64),
+    /// The mode held has faded: its section is free.
+    Lost,
 }

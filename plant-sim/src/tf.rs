@@ -1,7 +1,7 @@
 //! Rational continuous transfer functions from drive to table displacement, discretised
 //! exactly with a zero-order hold (matrix exponential), e.g. the paper's eq 35.
 //!
-//! Realisation: controllable canonical form in time scaled by ω_ref = a₀^(1/n) (the geometric
+//! Realisation: observable canonical form (the numerator in B) in time scaled by ω_ref = a₀^(1/n) (the geometric
 //! mean of the pole magnitudes), so the matrices are of order one even when the raw
 //! coefficients span ten decades (eq 35's constant term is 1e10). Matrices are padded to
 //! [`MAX_TF_ORDER`] and statically sized, so re-discretising under a drift schedule does not
@@ -11,7 +11,10 @@
 //! When a mode's frequency changes while running, the state is mapped so that the output
 //! and its first n − 1 derivatives under the held drive stay continuous
 //! (x ← O_new⁻¹ (O_old x + (m_old − m_new) u), O the observability matrix, m the drive's
-//! share): the table does not jump when the specimen drifts.
+//! share): the table does not jump when the specimen drifts. When a zero changes, the state
+//! goes on (the numerator is in B): the output and its first two derivatives stay
+//! continuous, and a mode hidden by a zero at its frequency appears as its participation
+//! grows.
 
 use nalgebra::{DMatrix, SMatrix, SVector};
 use serde::{Deserialize, Serialize};
@@ -308,7 +311,7 @@ impl TfModel {
         a.complex_eigenvalues()
     }
 
-    /// Fills A, B, C (scaled controllable canonical form) and the output rows.
+    /// Fills A, B, C (scaled observable canonical form) and the output rows.
     fn realise(&mut self, num: &Poly, den: &Poly) {
         let n = self.order;
         let lead = den[n];
@@ -325,6 +328,12 @@ impl TfModel {
             self.c[i] = num[i] * scale;
         }
         self.b[n - 1] = omega_ref;
+        // The dual (observable) form: the same G(s) with the numerator in B and the
+        // denominator in A, so that a zero that moves changes how the drive enters the
+        // state and not how the state is read: the output goes on continuously (a mode
+        // whose participation grows), where a moving C stepped it.
+        self.a = self.a.transpose();
+        core::mem::swap(&mut self.b, &mut self.c);
         let ct = self.c.transpose();
         self.c_vel = (ct * self.a).transpose();
         self.c_acc = (ct * self.a * self.a).transpose();
@@ -378,8 +387,9 @@ impl TfModel {
         self.set_factor(Factor::PoleFrequency, index, f_hz, x, held)
     }
 
-    /// Sets one parameter of a second-order factor (factored models only), keeping the
-    /// output and its first n − 1 derivatives continuous under the `held` drive. Returns
+    /// Sets one parameter of a second-order factor (factored models only): a pole's keeps
+    /// the output and its first n − 1 derivatives continuous under the `held` drive, a
+    /// zero's keeps the state (the input map alone changes). Returns
     /// false (and changes nothing) if not applicable: no such factor, a value out of its
     /// range (a frequency must be positive, a pole's damping too, a zero's not negative).
     pub fn set_factor(
@@ -419,10 +429,16 @@ impl TfModel {
         }
         self.realise(&num, &den);
         self.discretise();
-        let (o_new, m_new) = self.derivative_map();
-        if let Some(inv) = o_new.try_inverse() {
-            *x = inv * (o_old * *x + (m_old - m_new) * held);
+        if pole {
+            let (o_new, m_new) = self.derivative_map();
+            if let Some(inv) = o_new.try_inverse() {
+                *x = inv * (o_old * *x + (m_old - m_new) * held);
+            }
         }
+        // A zero moves the input map only (A and C of the observable form are the
+        // denominator's): the state goes on, and with it the output. (Matching the output's
+        // derivatives instead needs the observability matrix, singular while a zero cancels
+        // a pole: a hidden mode appearing made a 50 m/s² jump.)
         self.resonances = factored_resonances(&f);
         self.factored = Some(f);
         true

@@ -313,6 +313,18 @@ fn a_zero_whose_damping_grows_makes_a_hidden_mode_appear_and_fade() {
     // Faded: hidden again, eq 35 again.
     assert_eq!(at[1].0, vec![39.0, 65.0]);
     assert!((at[1].1 - eq35(50.0)).norm() <= 1e-9 * eq35(50.0).norm());
+    // The table moves on without a jump, through the ramp and the step: the largest kink
+    // is within 1.5× the steady plant's (measured 1.47×, from the step, where the
+    // acceleration stays continuous and its rate steps: a zero's damping sets the third
+    // Markov parameter; through a 0.2 s ramp instead, under 1.1×). (Before the zero kept the state of the observable form, the
+    // observability matrix of the cancelled pair made a jump of 50 m/s² at the first
+    // change; keeping the state of the controllable form, where a zero moves C, 0.55 mm
+    // steps through the ramp and 0.1 m at the step.)
+    let mut steady = cfg.clone();
+    steady.schedule.clear();
+    let baseline = largest_kink_m(&steady, 20_000, |_, _| {});
+    let kink = largest_kink_m(&cfg, 20_000, |_, _| {});
+    assert!(kink < 1.5 * baseline, "{kink:e} m vs steady {baseline:e} m");
     let mut bad = cfg.clone();
     bad.schedule[0].to = -0.1;
     let e = Plant::new(&bad, 10_000.0).unwrap_err().to_string();

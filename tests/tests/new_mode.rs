@@ -78,7 +78,7 @@ fn trace(cfg: &RunConfig) -> Trace {
         sim.run(step, |_| {});
         tr.t.push(i as f64 * 0.01);
         tr.estimate
-            .push(sim.detector().estimates_hz().skip(2).find(in_band));
+            .push(sim.detector().found().map(|(_, f)| f).find(in_band));
         let a = sim.controller().notches().active();
         tr.notch.push(
             (0..a.count as usize)
@@ -152,20 +152,19 @@ fn a_mode_that_appears_in_the_search_band_is_found_notched_and_released_when_it_
         tr.notch[before_fade].unwrap(),
         released - FADE_S,
     );
-    // Issue #14's goal: found within 1 s, notched. Measured: 0.52 s and 0.52 s, first at
-    // 51.3 Hz (the mode still rising), within 1 Hz 2.24 s after (0.67 Hz low at the end:
-    // the two-point fit's bias beside the 60 Hz anti-resonance).
+    // Issue #14's goal: found within 1 s, notched. Measured: 0.22 s and 0.23 s, first at
+    // 49.05 Hz (the mode still rising), within 1 Hz from 0.64 s after, 49.96 Hz at the end.
     assert!(found - APPEAR_S <= 1.0 && notched - APPEAR_S <= 1.0);
     assert!(
         within_2.is_some_and(|t| t - APPEAR_S <= 1.0),
         "{within_2:?}"
     );
     assert!(
-        within_1.is_some_and(|t| t - APPEAR_S <= 2.5),
+        within_1.is_some_and(|t| t - APPEAR_S <= 1.0),
         "{within_1:?}"
     );
-    // Released within ~2 s of the fade (4 fresh windows without the mode after it has
-    // gone); measured 2.05 s.
+    // Released within ~2 s of the fade (1 s without the mode after it has gone, the fade
+    // taking 0.5 s); measured 1.85 s.
     assert!(released - FADE_S <= 2.5, "released {released}");
     // And the section stays a pass-through: no tracker comes back. It is the released
     // notch at depth 1, not the identity section (a_section_switches_in_and_out_of_use_*).
@@ -235,9 +234,9 @@ fn what_the_scouts_cost_the_configured_trackers_and_what_the_appearing_mode_cost
         );
         rows.push((before, after));
     }
-    // Measured: 0.09 / 0.13 Hz without the scouts, 0.11 / 0.23 Hz with (after the scouts
-    // were made to wait for the trackers' calibration and to be notched narrowly: 0.55 Hz
-    // before).
+    // Measured before: 0.03 / 0.09 Hz without the scouts, 0.19 / 0.23 Hz with (0.55 Hz
+    // before the scouts waited for the trackers' calibration and were notched narrowly in
+    // them); after: 0.81 / 2.00 Hz without, 0.54 / 2.00 Hz with.
     let with = rows[1].0;
     assert!(with[0] <= 0.2 && with[1] <= 0.35, "{with:?}");
 }

@@ -95,10 +95,6 @@ pub struct Tracker {
     period_s: f64,
     /// The line through the accepted estimates of a resonance that ramps.
     trend: trend::Trend,
-    /// Fresh windows in a row without the mode ([`Self::faint_windows`]).
-    faint_windows: u32,
-    /// The lock-in leads from cold whatever `cold_start` says (a tracker a scout found).
-    lead_lock_in: bool,
     /// A change of the cascade restarts the window (a scout's does not: [`Self::scout`]).
     settle_on_cascade: bool,
 }
@@ -168,8 +164,6 @@ impl Tracker {
             clock: 0,
             period_s: s.period_s,
             trend: trend::Trend::default(),
-            faint_windows: 0,
-            lead_lock_in: false,
             settle_on_cascade: true,
         }
     }
@@ -425,9 +419,6 @@ impl Tracker {
             }
         }
         let pair = mode.map(|m| m.peak_hz).filter(near);
-        if fresh {
-            self.note_presence(mode.as_ref());
-        }
         if let Some(h) = response {
             add_pair(&mut self.cpoints, &mut self.cpoint_count, h);
         }
@@ -445,9 +436,7 @@ impl Tracker {
             }
             // From cold, where the lock-in leads (`cold_start`): the powers' shape stays
             // current for the fallback.
-            (Some(p), Some(_))
-                if fresh && (s.cold_start == ColdStart::LockIn || self.lead_lock_in) =>
-            {
+            (Some(p), Some(_)) if fresh && s.cold_start == ColdStart::LockIn => {
                 self.update_shape(fresh);
                 p
             }

@@ -1,12 +1,10 @@
-//! A tracker as a scout's instrument: windows measured at fixed tones for the mode they
-//! show, without estimating or moving; and the hand-over of a scout's tracker to a mode
-//! it found, and the count of windows in which a tracked mode is missing.
+//! A tracker as a scout's instrument: windows measured at fixed tones for the plant's
+//! response at them, without estimating or moving.
 
 use nalgebra::Complex;
 
 use super::Tracker;
-use super::settings::{FADED_ZETA, ModeConfig, TrackerSettings};
-use crate::lock_in::ModeFit;
+use super::settings::TrackerSettings;
 
 /// What one hop of a scouting tracker gave.
 #[derive(Debug, Clone, Copy, Default)]
@@ -63,19 +61,6 @@ impl Tracker {
         ScanHop { response, replan }
     }
 
-    /// Hands this (scouting) tracker to a mode found at `estimate_hz`, searched within
-    /// `band`: from here it tracks, from cold, with the lock-in's fit leading (that is what
-    /// found the mode). Its next window settles first (its tones change slot in the plan).
-    pub fn adopt(&mut self, band: ModeConfig, estimate_hz: f64) {
-        self.mode = band;
-        self.estimate_hz = estimate_hz;
-        self.lead_lock_in = true;
-        self.settle_on_cascade = true;
-        self.faint_windows = 0;
-        self.trend.forget();
-        self.start_settling();
-    }
-
     /// Time since the tracker started, s.
     pub fn elapsed_s(&self) -> f64 {
         self.now_s()
@@ -84,22 +69,5 @@ impl Tracker {
     /// True once the two-point fit's bias is calibrated (from cold, at the first moves).
     pub fn calibrated(&self) -> bool {
         self.bias_hz.is_finite()
-    }
-
-    /// Fresh windows in a row whose two-point fit shows no mode near the estimate: none
-    /// fits, or it is damped more than [`FADED_ZETA`], or it peaks more than a spacing away.
-    pub fn faint_windows(&self) -> u32 {
-        self.faint_windows
-    }
-
-    pub(super) fn note_presence(&mut self, mode: Option<&ModeFit>) {
-        let present = mode.is_some_and(|m| {
-            m.zeta <= FADED_ZETA && (m.peak_hz - self.estimate_hz).abs() <= self.spacing_hz
-        });
-        self.faint_windows = if present {
-            0
-        } else {
-            self.faint_windows.saturating_add(1)
-        };
     }
 }

@@ -129,7 +129,3 @@ pub(super) const DECAY_PASSES: usize = 2;
 
 /// Moves from cold at which the bias calibration is tried.
 pub(super) const CALIBRATION_ATTEMPTS: u8 = 2;
-
-/// A two-point fit damped more than this is no lightly damped mode: a window that shows
-/// only such a fit counts towards releasing a tracker a scout gave ([`crate::scout`]).
-pub(super) const FADED_ZETA: f64 = 0.15;
