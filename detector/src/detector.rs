@@ -170,6 +170,15 @@ impl Detector {
             .filter_map(|(slot, sc)| Some(((*slot)?, sc.held_hz()?)))
     }
 
+    /// Each scout that holds a mode, with the mode's notch section.
+    pub fn holding(&self) -> impl Iterator<Item = (usize, &Scout)> + '_ {
+        self.scout_slots
+            .iter()
+            .zip(&self.scouts)
+            .filter_map(|(slot, sc)| Some(((*slot)?, sc)))
+            .filter(|(_, sc)| sc.held_hz().is_some())
+    }
+
     /// Sections a set spans: one past the highest in use or released.
     pub fn section_count(&self) -> usize {
         let released = (0..MAX_NOTCHES).filter(|s| self.released_lambda[*s].is_finite());

@@ -65,8 +65,7 @@ impl SearchBand {
     }
 }
 
-/// Most scouts over all bands (each costs what a tracker costs, per sample).
-pub const MAX_SCOUTS: usize = 4;
+pub use crate::tracker::MAX_SCOUTS;
 
 /// A scout's tones aim at this fraction of a tracker's target response
 /// (`detector.target_rms_m_s2`): a mode appearing under a scout's tone rings up, and the

@@ -167,6 +167,12 @@ impl DetectorProcess {
             s.centre_hz[slot] = t.centre_hz();
             s.amplitude[slot] = t.amplitude();
         }
+        // A mode a scout found and holds: its estimate, and the scout's tones.
+        for (slot, sc) in self.det.holding().filter(|(slot, _)| *slot < count) {
+            s.estimate_hz[slot] = sc.held_hz().unwrap_or(f64::NAN);
+            s.centre_hz[slot] = sc.tracker.centre_hz();
+            s.amplitude[slot] = sc.tracker.amplitude();
+        }
         s.count = count as u32;
         self.status.send(s)
     }

@@ -30,7 +30,8 @@ use measure::{HopSums, add_pair};
 pub use scan::ScanHop;
 use settings::*;
 pub use settings::{
-    CASCADE_XI, ColdStart, Estimator, HOPS, MAX_PRE, ModeConfig, SCOUT_TONE_XI, TrackerSettings,
+    CASCADE_XI, ColdStart, Estimator, HOPS, MAX_PRE, MAX_SCOUTS, ModeConfig, SCOUT_TONE_XI,
+    TrackerSettings,
 };
 
 /// A tracker's state.

@@ -85,8 +85,12 @@ pub const CASCADE_XI: f64 = 0.3;
 /// sat 0.25–0.5 Hz off with the scouts of a 44–58 Hz band beside it.
 pub const SCOUT_TONE_XI: f64 = 0.02;
 
+/// Most scouts over all bands (`[[detector.search]]`; each costs what a tracker costs, per
+/// sample).
+pub const MAX_SCOUTS: usize = 4;
+
 /// Most notches in a tracker's cascade: the other trackers', and two per scout.
-pub const MAX_PRE: usize = protocol::MAX_NOTCHES + 2 * crate::scout::MAX_SCOUTS;
+pub const MAX_PRE: usize = protocol::MAX_NOTCHES + 2 * MAX_SCOUTS;
 
 /// Hops per window: the window (one beat period of the tones) slides by 1/HOPS of itself.
 pub const HOPS: usize = 8;
