@@ -192,7 +192,8 @@ impl Scout {
     ) -> Judgement {
         let c = self.tracker.centre_hz();
         let sp = band.spacing_hz;
-        let Some(h) = response else {
+        let finite = |z: &Complex<f64>| z.re.is_finite() && z.im.is_finite() && z.norm() > 0.0;
+        let Some(h) = response.filter(|h| h.iter().all(|p| finite(&p.1))) else {
             return Judgement::Nothing;
         };
         let Some(base) = self.baseline else {
@@ -280,4 +281,114 @@ pub enum Judgement {
     Holding(f64),
     /// The mode held has faded: its section is free.
     Lost,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tracker::{ColdStart, Estimator};
+    use crate::weighting::{InputWeighting, Weighting};
+    use core::f64::consts::TAU;
+
+    fn settings() -> TrackerSettings {
+        TrackerSettings {
+            weighting: Weighting::new(InputWeighting::Acceleration, 1e-4),
+            period_s: 1e-4,
+            spacing_hz: 4.0,
+            priming_s: 0.1,
+            settle_s: 0.15,
+            estimator: Estimator::BlockLs,
+            cold_start: ColdStart::Powers,
+            mu: 5e-3,
+            normalised: true,
+            bandpass_q: 8.0,
+            target_rms_m_s2: 0.03,
+            amplitude_range: (1e-9, 2e-2),
+            reference_guard_m_s2: 0.05,
+        }
+    }
+
+    /// A response at f Hz: a 39 Hz mode's flank and a 60 Hz anti-resonance (eq 35's
+    /// shape), times the pole–zero pair of a mode at `f0` Hz whose zero is damped `zeta_z`
+    /// (the pole 0.03).
+    fn response(f: f64, f0: f64, zeta_z: f64) -> Complex<f64> {
+        let s = Complex::new(0.0, TAU * f);
+        let w = |f: f64| TAU * f;
+        let pair = |f: f64, z: f64| s * s + s * (2.0 * z * w(f)) + w(f) * w(f);
+        let base = pair(60.0, 0.01) / (pair(39.0, 0.035) * pair(65.0, 0.05));
+        base * pair(f0, zeta_z) / pair(f0, 0.03)
+    }
+
+    #[test]
+    fn a_pole_zero_pair_appearing_is_found_at_its_frequency_and_released_when_it_goes() {
+        let band = SearchBand {
+            lo_hz: 44.0,
+            hi_hz: 58.0,
+            spacing_hz: 4.0,
+        };
+        let mut scout = Scout::new(&band, 0, 0, &settings(), 1e-6);
+        let c = scout.tracker.centre_hz();
+        assert_eq!(c, 47.5);
+        let at = |f0: f64, zeta_z: f64| {
+            Some([
+                (c - 2.0, response(c - 2.0, f0, zeta_z)),
+                (c + 2.0, response(c + 2.0, f0, zeta_z)),
+            ])
+        };
+        // Learned while hidden; nothing found however long.
+        for _ in 0..50 {
+            assert_eq!(
+                scout.judge(at(50.0, 0.03), &band, &[], true),
+                Judgement::Nothing
+            );
+        }
+        // The mode appears: found on the third window that shows it, at its natural
+        // frequency (|F − 1| = |2Δζω s/(s² + 2ζ_p ω s + ω²)| peaks at ω exactly; the
+        // two-point fit's error is the s in the numerator, 9 % across the tones).
+        assert_eq!(
+            scout.judge(at(50.0, 0.15), &band, &[], true),
+            Judgement::Nothing
+        );
+        assert_eq!(
+            scout.judge(at(50.0, 0.15), &band, &[], true),
+            Judgement::Nothing
+        );
+        let Judgement::Found(f) = scout.judge(at(50.0, 0.15), &band, &[], true) else {
+            panic!("not found");
+        };
+        assert!((f - 50.0).abs() < 0.3, "{f}");
+        // Not beside a tracked mode, nor without a free section.
+        let mut other = Scout::new(&band, 0, 0, &settings(), 1e-6);
+        other.judge(at(50.0, 0.03), &band, &[], true);
+        for _ in 0..5 {
+            assert_eq!(
+                other.judge(at(50.0, 0.15), &band, &[49.0], true),
+                Judgement::Nothing
+            );
+            assert_eq!(
+                other.judge(at(50.0, 0.15), &band, &[], false),
+                Judgement::Nothing
+            );
+        }
+        // Held while it shows, released after RELEASE_HOPS hops without.
+        assert!(matches!(
+            scout.judge(at(50.0, 0.15), &band, &[], true),
+            Judgement::Holding(_)
+        ));
+        for _ in 0..RELEASE_HOPS - 1 {
+            let j = scout.judge(at(50.0, 0.03), &band, &[], true);
+            assert!(matches!(j, Judgement::Holding(_)), "{j:?}");
+        }
+        assert_eq!(
+            scout.judge(at(50.0, 0.03), &band, &[], true),
+            Judgement::Lost
+        );
+        assert_eq!(scout.held_hz(), None);
+        // Non-finite input is nothing, not a panic.
+        let nan = Some([
+            (45.5, Complex::new(f64::NAN, 0.0)),
+            (49.5, Complex::new(0.0, 0.0)),
+        ]);
+        assert_eq!(scout.judge(nan, &band, &[], true), Judgement::Nothing);
+    }
 }
