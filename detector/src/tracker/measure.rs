@@ -126,6 +126,16 @@ impl Tracker {
         ])
     }
 
+    /// Ends the priming block, which holds the start-up transient: it only sets the
+    /// amplitude. Returns true if the amplitude changed (a new plan is needed).
+    pub(super) fn end_priming(&mut self, rms_in: f64, s: &TrackerSettings) -> bool {
+        self.blocks = 1;
+        self.restart_block();
+        let changed = self.adjust_amplitude(rms_in, s);
+        self.settling |= changed;
+        changed
+    }
+
     /// Moves the amplitude towards the target response RMS (square-root steps), only when
     /// the response is off by more than 2× (each change disturbs the next measurement).
     pub(super) fn adjust_amplitude(&mut self, rms_in: f64, s: &TrackerSettings) -> bool {

@@ -368,12 +368,7 @@ impl Tracker {
         };
         let (rms_in, rms_ref) = ((w.yy / n).sqrt(), (w.rr / n).sqrt());
         if self.blocks == 0 {
-            // The priming block holds the start-up transient: it only sets the amplitude.
-            self.blocks = 1;
-            self.restart_block();
-            let changed = self.adjust_amplitude(rms_in, s);
-            self.settling |= changed;
-            return changed;
+            return self.end_priming(rms_in, s);
         }
         if fresh {
             self.blocks += 1;

@@ -37,14 +37,9 @@ impl Tracker {
         let n = w.lock.n.max(1) as f64;
         let (rms_in, rms_ref) = ((w.yy / n).sqrt(), (w.rr / n).sqrt());
         if self.blocks == 0 {
-            // The priming block only sets the amplitude.
-            self.blocks = 1;
-            self.restart_block();
-            let replan = self.adjust_amplitude(rms_in, s);
-            self.settling |= replan;
             return ScanHop {
                 response: None,
-                replan,
+                replan: self.end_priming(rms_in, s),
             };
         }
         if fresh {
