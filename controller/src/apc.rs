@@ -65,6 +65,10 @@ pub struct ApcConfig {
     pub predict: bool,
     /// A fitted ring pole per block at or above this magnitude is not trusted (0 < · < 1).
     pub max_ring_pole: f64,
+    /// When a notch set switches while the updates run, scale each tone's command by the
+    /// cascade's response at the tone before over after ([`Apc::notches_switched`]), so
+    /// that the drive keeps its component at the tone instead of waiting for the updates.
+    pub carry_over_notches: bool,
 }
 
 impl Default for ApcConfig {
@@ -78,6 +82,7 @@ impl Default for ApcConfig {
             settle_s: 0.15,
             predict: true,
             max_ring_pole: 0.9,
+            carry_over_notches: true,
         }
     }
 }
@@ -283,6 +288,35 @@ impl Apc {
             let phase = (n / s.block) % s.blocks;
             s.clean_from = (phase + 1).saturating_sub(s.blocks - s.measured);
             s.acc = C::new(0.0, 0.0);
+        }
+    }
+
+    /// A notch set switched at cycle `k`: once the updates run, each tone's command (and
+    /// the one it fades from) is multiplied by `ratio(f_hz)`, the cascade's response at the
+    /// tone before over after the switch, within `max_correction`.
+    ///
+    /// Exact where the tone's drive is the command's feedforward through the notches (the
+    /// loop's gain at the tone small: a notch near it); elsewhere it corrects the share of
+    /// the drive that goes through the feedforward, and the updates the rest.
+    pub fn notches_switched(&mut self, k: u64, ratio: impl Fn(f64) -> C) {
+        if !self.cfg.carry_over_notches || k < self.active_cycle {
+            return;
+        }
+        for s in &mut self.tones {
+            let r = ratio(s.w / core::f64::consts::TAU);
+            if !(r.re.is_finite() && r.im.is_finite()) {
+                continue;
+            }
+            let limit = self.cfg.max_correction * s.desired.norm();
+            let clamp = |c: C| {
+                if c.norm() > limit {
+                    c * (limit / c.norm())
+                } else {
+                    c
+                }
+            };
+            s.command = clamp(s.command * r);
+            s.previous = clamp(s.previous * r);
         }
     }
 

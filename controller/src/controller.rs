@@ -306,7 +306,12 @@ impl Controller {
         if bad {
             self.safe_stop = true;
         }
-        self.notches.begin_cycle(cycle);
+        if self.notches.begin_cycle(cycle)
+            && let Some((apc, _)) = &mut self.apc
+        {
+            let (notches, period_s) = (&self.notches, self.period_s);
+            apc.notches_switched(cycle, |f| notches.switch_ratio(f, period_s));
+        }
         let excitation = self.excitation.next(cycle)
             + self.cfg.valve_injection.value(cycle as f64 * self.period_s);
         let tracking_error_m_s2 = reference.a_m_s2 - fb.acceleration_m_s2;

@@ -71,6 +71,8 @@ pub struct NotchCascade {
     delay_followed: [f64; 2],
     /// The smoother's gain per cycle (1: none).
     delay_gain: f64,
+    /// The set active before the last switch.
+    previous: NotchSet,
 }
 
 impl NotchCascade {
@@ -88,6 +90,7 @@ impl NotchCascade {
             delay_samples: 0.0,
             delay_followed: [0.0; 2],
             delay_gain: 1.0,
+            previous: NotchSet::default(),
         }
     }
 
@@ -165,6 +168,7 @@ impl NotchCascade {
         *out += self.delay_gain * (*mid - *out);
         match self.pending {
             Some(p) if p.effective_cycle <= cycle => {
+                self.previous = self.active;
                 self.active = p;
                 self.pending = None;
                 self.applied += 1;
@@ -173,6 +177,21 @@ impl NotchCascade {
             }
             _ => false,
         }
+    }
+
+    /// The cascade's response N(e^{jωT}) at `f_hz` before the last switch over the one
+    /// after it: what a tone of the drive keeps of itself if its command is scaled by it.
+    pub fn switch_ratio(&self, f_hz: f64, period_s: f64) -> nalgebra::Complex<f64> {
+        let response = |set: &NotchSet| {
+            set.sections[..set.count as usize].iter().fold(
+                nalgebra::Complex::new(1.0, 0.0),
+                |acc, c| {
+                    let (mag, phase) = dsp::biquad::response(c, f_hz, period_s);
+                    acc * nalgebra::Complex::from_polar(mag, phase)
+                },
+            )
+        };
+        response(&self.previous) / response(&self.active)
     }
 
     /// The sections in use.

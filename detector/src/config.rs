@@ -60,6 +60,9 @@ pub struct DetectorConfig {
     pub warmup_blocks: u64,
     /// Stop exciting after this time, s (0: excite for the whole run).
     pub excite_until_s: f64,
+    /// Once the tones stop (`excite_until_s`), follow the mode nearest a steady sine
+    /// reference through the plant's response at it ([`crate::reference_probe`]).
+    pub reference_probe: bool,
     /// Corrupted sets to publish (testing the controller's set validation).
     pub faults: Vec<crate::faults::SetFault>,
     /// Bands searched for a resonance not in `modes` (`[[detector.search]]`); a mode found
@@ -101,6 +104,7 @@ impl Default for DetectorConfig {
             min_publish_interval_s: 0.05,
             warmup_blocks: 1,
             excite_until_s: 0.0,
+            reference_probe: true,
             faults: Vec::new(),
             search: Vec::new(),
         }

@@ -17,6 +17,8 @@ use crate::scout::{Judgement, Scout};
 use crate::tracker::{CASCADE_XI, SCOUT_TONE_XI, Tracker, TrackerSettings};
 pub use crate::weighting::{InputWeighting, Weighting};
 
+mod follow;
+
 /// What the detector reads each cycle.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct DetectorInput {
@@ -70,6 +72,8 @@ pub struct Detector {
     /// `[[detector.faults]]` as (cycle, kind), in time order.
     faults: Vec<(u64, crate::faults::SetFaultKind)>,
     next_fault: usize,
+    /// The reference probe, once the tones stop (None: `reference_probe = false`).
+    follower: Option<follow::Follower>,
 }
 
 /// Interval at which a drifting estimate is checked for publication between hops, s.
@@ -138,6 +142,7 @@ impl Detector {
                 f
             },
             next_fault: 0,
+            follower: cfg.reference_probe.then(|| follow::Follower::new(period_s)),
             cfg: cfg.clone(),
         };
         d.rest_scouts();
@@ -197,6 +202,11 @@ impl Detector {
         self.slotted()
             .map(|(slot, t)| (slot, t.estimate_hz()))
             .chain(self.found())
+    }
+
+    /// The mode the reference probe follows, as (tracker index, sine Hz), if any.
+    pub fn following(&self) -> Option<(usize, f64)> {
+        self.follower.as_ref().and_then(|f| f.following())
     }
 
     /// The scouts of `[[detector.search]]`.
@@ -371,7 +381,14 @@ impl Detector {
         let signal = self.weight_signal.apply(raw);
         let reference = self.weight_reference.apply(input.reference_m_s2);
         if cycle >= self.excite_until_cycle {
-            // No tones, nothing to measure: the estimates and the notches hold.
+            // No tones: the estimates and the notches hold, or follow the sine's probe.
+            if let Some(fw) = self.follower.as_mut()
+                && fw
+                    .probe
+                    .step(input.reference_m_s2, input.acceleration_m_s2, input.drive)
+            {
+                return self.follow_reference(cycle);
+            }
             return DetectorOutput::default();
         }
         let mut ended = 0u32;

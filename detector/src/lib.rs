@@ -13,6 +13,7 @@ pub mod faults;
 pub mod fir_lms;
 pub mod lock_in;
 pub mod peak_fit;
+pub mod reference_probe;
 pub mod scout;
 pub mod tracker;
 pub mod weighting;

@@ -178,6 +178,27 @@ impl Tracker {
             .map_or(self.estimate_hz, |f| f.clamp(lo, hi))
     }
 
+    /// The mode through the newest pair of the tones' complex response
+    /// ([`fit_mode`]; None before one is measured or if none fits).
+    pub fn mode_fit(&self) -> Option<crate::lock_in::ModeFit> {
+        let k = self.cpoint_count.checked_sub(2)?;
+        fit_mode([self.cpoints[k], self.cpoints[k + 1]])
+    }
+
+    /// Puts the estimate at `f_hz` (within the search band), measured by something other
+    /// than the tones ([`crate::reference_probe`]); a drift line is dropped.
+    pub fn follow(&mut self, f_hz: f64) {
+        let (lo, hi) = self.band_hz();
+        self.trend.forget();
+        self.estimate_hz = f_hz.clamp(lo, hi);
+    }
+
+    /// True if `f_hz` is inside the search band, expected ± search.
+    pub fn in_band(&self, f_hz: f64) -> bool {
+        let (lo, hi) = self.band_hz();
+        (lo..=hi).contains(&f_hz)
+    }
+
     /// The search band, expected ± search, Hz.
     fn band_hz(&self) -> (f64, f64) {
         (

@@ -1,0 +1,183 @@
+//! Issue #14, item 2: the default bench (no detector key changed) follows a resonance that
+//! moves during its 40 Hz sine test, with no tones: the sine is the probe
+//! (`detector/src/reference_probe.rs`). In the reference simulation, against the plant's
+//! truth, and against the same run without the probe.
+//!
+//! `cargo test --release -p shaketable-tests --test during_sine -- --nocapture 2>&1 | grep RESULT`
+
+use controller::reference::ReferenceKind;
+use plant_sim::schedule::{DriftEvent, DriftParam};
+use shaketable::config::RunConfig;
+use shaketable::sim::Simulation;
+
+/// What one run did after the resonance started to move.
+struct Outcome {
+    /// From when the notch stays within 0.5 Hz of the truth, s after the move began.
+    notch_within_s: f64,
+    /// Worst |notch − truth| from `worst_from_s` on, Hz.
+    worst_notch_hz: f64,
+    /// Final notch and truth, Hz.
+    final_hz: (f64, f64),
+    /// Largest tracking error after the move began, m/s².
+    error_max_m_s2: f64,
+    tripped: bool,
+    /// The probe locked onto the sine at some point.
+    followed: bool,
+}
+
+/// The default bench, `duration_s` long, its first mode moved by `schedule`, with or
+/// without the probe.
+fn run(schedule: Vec<DriftEvent>, duration_s: f64, probe: bool, worst_from_s: f64) -> Outcome {
+    let mut cfg = RunConfig {
+        duration_s,
+        ..RunConfig::default()
+    };
+    cfg.detector.reference_probe = probe;
+    let at_s = schedule.first().map_or(duration_s, |e| e.at_s);
+    cfg.plant.schedule = schedule;
+    let mut sim = Simulation::new(&cfg).unwrap();
+    let step = (0.01 * cfg.rate_hz) as u64;
+    let mut o = Outcome {
+        notch_within_s: 0.0,
+        worst_notch_hz: 0.0,
+        final_hz: (f64::NAN, f64::NAN),
+        error_max_m_s2: 0.0,
+        tripped: false,
+        followed: false,
+    };
+    for i in 1..=(cfg.cycles() / step) {
+        let mut e: f64 = 0.0;
+        sim.run(step, |r| e = e.max(r.output.tracking_error_m_s2.abs()));
+        let t = i as f64 * 0.01;
+        let truth = sim.plant().resonance_peaks_hz(cfg.truth_derivative())[0];
+        let notch = sim.controller().notches().active().centre_hz[0];
+        o.followed |= sim.detector().following().is_some();
+        o.final_hz = (notch, truth);
+        if t > at_s {
+            o.error_max_m_s2 = o.error_max_m_s2.max(e);
+            if (notch - truth).abs() > 0.5 {
+                o.notch_within_s = t + 0.01 - at_s;
+            }
+        }
+        if t >= worst_from_s {
+            o.worst_notch_hz = o.worst_notch_hz.max((notch - truth).abs());
+        }
+    }
+    o.tripped = sim.guard().tripped().is_some();
+    o
+}
+
+fn step_at(at_s: f64, to_hz: f64) -> Vec<DriftEvent> {
+    vec![DriftEvent {
+        param: DriftParam::PoleFrequency,
+        index: 0,
+        at_s,
+        to: to_hz,
+        ramp_s: 0.0,
+    }]
+}
+
+#[test]
+fn the_default_bench_follows_a_3_hz_step_during_its_sine() {
+    // The sine is at full amplitude from 2 s and APC has converged by 3 s; the step comes
+    // at three phases of APC's update cycle.
+    for to in [36.0, 42.0] {
+        for at in [3.3, 4.0, 5.13] {
+            let with = run(step_at(at, to), at + 3.0, true, at + 2.5);
+            let without = run(step_at(at, to), at + 3.0, false, at + 2.5);
+            eprintln!(
+                "RESULT step 38.9 -> {to} Hz at {at} s under the 40 Hz sine: notch within 0.5 Hz {:.2} s after, final {:.2} (truth {:.2}); error max {:.2} m/s2 (without the probe {:.2}, notch stays {:.2})",
+                with.notch_within_s,
+                with.final_hz.0,
+                with.final_hz.1,
+                with.error_max_m_s2,
+                without.error_max_m_s2,
+                without.final_hz.0,
+            );
+            assert!(with.followed && !with.tripped && !without.tripped);
+            // Measured 0.64–0.86 s down (the notch slews 0.5 Hz a hop), 1.36–1.53 s up
+            // (across the sine, after the loop has settled enough to read it).
+            let limit = if to < 39.0 { 1.0 } else { 2.0 };
+            assert!(
+                with.notch_within_s <= limit,
+                "{to} at {at}: {} s",
+                with.notch_within_s
+            );
+            assert!(
+                with.worst_notch_hz <= 0.3,
+                "{to} at {at}: {}",
+                with.worst_notch_hz
+            );
+            // Without the probe the notch stays where identification left it.
+            assert!(
+                (without.final_hz.0 - 38.9).abs() < 0.1,
+                "{}",
+                without.final_hz.0
+            );
+            // What following costs the test: measured 1.0–1.3× the error without.
+            assert!(
+                with.error_max_m_s2 <= 1.5 * without.error_max_m_s2,
+                "{to} at {at}: {} vs {}",
+                with.error_max_m_s2,
+                without.error_max_m_s2
+            );
+        }
+    }
+}
+
+#[test]
+fn the_default_bench_follows_a_drift_across_its_sine() {
+    let drift = || {
+        vec![DriftEvent {
+            param: DriftParam::PoleFrequency,
+            index: 0,
+            at_s: 4.0,
+            to: 45.0,
+            ramp_s: 10.0,
+        }]
+    };
+    let with = run(drift(), 16.0, true, 4.5);
+    let without = run(drift(), 16.0, false, 4.5);
+    eprintln!(
+        "RESULT drift 39 -> 45 Hz over 10 s under the 40 Hz sine: notch worst {:.2} Hz, final {:.2} (truth {:.2}); error max {:.2} m/s2 (without the probe: notch worst {:.2} Hz, error max {:.2})",
+        with.worst_notch_hz,
+        with.final_hz.0,
+        with.final_hz.1,
+        with.error_max_m_s2,
+        without.worst_notch_hz,
+        without.error_max_m_s2,
+    );
+    assert!(with.followed && !with.tripped);
+    // The notch keeps 1 Hz from the sine while the mode crosses it: 2.2 Hz worst, there.
+    assert!(with.worst_notch_hz <= 2.5, "{}", with.worst_notch_hz);
+    assert!((with.final_hz.0 - with.final_hz.1).abs() <= 0.3);
+    assert!(without.worst_notch_hz > 5.0);
+}
+
+#[test]
+fn the_probe_leaves_a_steady_plant_and_a_record_alone() {
+    // The default bench as it is: the notch stays where identification left it.
+    let steady = run(Vec::new(), 6.0, true, 2.0);
+    assert!(
+        steady.followed,
+        "the probe never locked onto the default sine"
+    );
+    assert!(
+        steady.worst_notch_hz < 0.1,
+        "moved by {}",
+        steady.worst_notch_hz
+    );
+    // A record is no steady sine: the probe never locks.
+    let mut cfg = RunConfig {
+        duration_s: 6.0,
+        ..RunConfig::default()
+    };
+    cfg.controller.reference = ReferenceKind::Elcentro { pga_g: 0.3 };
+    let mut sim = Simulation::new(&cfg).unwrap();
+    let mut locked = false;
+    for _ in 0..600 {
+        sim.run(100, |_| {});
+        locked |= sim.detector().following().is_some();
+    }
+    assert!(!locked);
+}
