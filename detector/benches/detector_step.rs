@@ -78,5 +78,35 @@ fn benches(c: &mut Criterion) {
     }
 }
 
-criterion_group!(group, benches);
+/// The default detector once its tones stopped, locked onto a 40 Hz sine reference: the
+/// reference probe's cycle (two band-passes for each of two signals, a phasor, three sums).
+fn probe(c: &mut Criterion) {
+    let cfg = DetectorConfig {
+        excite_until_s: 0.1,
+        ..DetectorConfig::default()
+    };
+    let mut det = Detector::new(&cfg, 10_000.0).unwrap();
+    let input = |k: u64| {
+        let w = core::f64::consts::TAU * 40.0 * k as f64 * 1e-4;
+        DetectorInput {
+            acceleration_m_s2: 3.1 * (w + 0.2).sin(),
+            reference_m_s2: 3.0 * w.sin(),
+            drive: 6e-5 * (w - 0.6).sin(),
+        }
+    };
+    let mut k = 0u64;
+    while det.probe_locked_hz().is_none() && k < 100_000 {
+        k += 1;
+        det.step(k, &input(k));
+    }
+    assert!(det.probe_locked_hz().is_some(), "the probe never locked");
+    c.bench_function("detector/step_reference_probe", |b| {
+        b.iter(|| {
+            k += 1;
+            black_box(det.step(k, black_box(&input(k))))
+        })
+    });
+}
+
+criterion_group!(group, benches, probe);
 criterion_main!(group);

@@ -204,6 +204,11 @@ impl Detector {
             .chain(self.found())
     }
 
+    /// The steady sine the reference probe is locked to, Hz, if any.
+    pub fn probe_locked_hz(&self) -> Option<f64> {
+        self.follower.as_ref().and_then(|f| f.probe.locked_hz())
+    }
+
     /// The mode the reference probe follows, as (tracker index, sine Hz), if any.
     pub fn following(&self) -> Option<(usize, f64)> {
         self.follower.as_ref().and_then(|f| f.following())
