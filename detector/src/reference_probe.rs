@@ -6,16 +6,19 @@
 //!    that agree within [`FREQ_TOL_HZ`] lock the probe to it (a record or a sweep never
 //!    does, and unlocks it).
 //! 2. A lock-in at that frequency measures the plant's response G = A/U, acceleration over
-//!    the valve drive, over a window of whole cycles. G is the plant's whatever the loop
-//!    does around it (APC's corrections, a new notch set), once their transients are gone:
-//!    a window is taken only when it agrees with the two before within [`STEADY_TOL`].
+//!    the valve drive, over a window of whole cycles, both through the same band-passes at
+//!    the sine ([`BANDPASS_Q`]). G is the plant's whatever the loop does around it (APC's
+//!    corrections, a new notch set) once their transients are gone; a window is steady when
+//!    it agrees with the two before within [`STEADY_TOL`].
 //! 3. A change of G is read as a move of the nearest tracked mode's pole pair. Near it the
-//!    plant is G(s) = c(s)/D(s), D(s) = s² + 2ζω_n s + ω_n², with c(s) what the other
-//!    factors make; if only that pair moved, G₀/G = D'/D at the sine's frequency, so
-//!    D' = D·G₀/G gives the new ω_n' and ζ' in closed form ([`moved_mode`]). D itself is
-//!    the tracker's last mode fit through its tones ([`crate::lock_in::fit_mode`]).
+//!    plant is G(s) = c(s)/D̃(s), D̃ = 1 − (ω/ω_n)² + 2jζω/ω_n the pair of unit static gain,
+//!    with c(s) what the other factors make; if only that pair moved, G₀/G = D̃'/D̃ at the
+//!    sine's frequency, so D̃' = D̃·G₀/G gives the new ω_n' and ζ' in closed form
+//!    ([`moved_mode`]). D̃ itself is the tracker's last mode fit through its tones
+//!    ([`crate::lock_in::fit_mode`]).
 //!
-//! Per sample: one phasor rotation, two complex accumulations and two λ sums; no tones.
+//! Per sample: two λ sums; once locked, four biquads, a phasor rotation and two complex
+//! accumulations. No tones.
 
 use dsp::biquad::Df1State;
 use nalgebra::Complex;
