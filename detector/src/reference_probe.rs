@@ -249,7 +249,7 @@ fn factor(natural_hz: f64, zeta: f64, f_hz: f64) -> Complex<f64> {
 
 /// The mode after its pole pair moved: D̃' = D̃·G₀/G at `f_hz`, where `base` is the mode
 /// when the response there was `g0` and it is now `g`; D̃ is the factor of unit static
-/// gain ([`factor`]): the move keeps the table's static gain, as the plant's drift does.
+/// gain (`factor`): the move keeps the table's static gain, as the plant's drift does.
 /// None if D̃' is no positively damped pole pair with a peak (what moved was not that
 /// pair alone).
 pub fn moved_mode(base: &ModeFit, g0: Complex<f64>, g: Complex<f64>, f_hz: f64) -> Option<ModeFit> {
