@@ -24,6 +24,7 @@ use dsp::biquad::Df1State;
 use nalgebra::Complex;
 use protocol::BiquadCoeffs;
 
+use crate::fir_lms::{lambda_of_sums, lambda_to_hz};
 use crate::lock_in::ModeFit;
 
 /// Length of a hop while the sine is identified, s; once locked, the whole cycles nearest.
@@ -43,22 +44,6 @@ pub const STEADY_TOL: f64 = 0.01;
 pub const AMPLITUDE_TOL: f64 = 0.05;
 /// Least reference amplitude the probe measures with, m/s² (peak).
 pub const MIN_AMPLITUDE_M_S2: f64 = 0.1;
-
-/// The mode the probe follows: tracker `tracker`, whose pole pair was `base` when the
-/// response at the sine was `g0`.
-#[derive(Debug, Clone, Copy)]
-pub struct Following {
-    /// Index of the tracker.
-    pub tracker: usize,
-    /// The sine's frequency, Hz.
-    pub f_hz: f64,
-    /// The response at it when followed from, acceleration over drive.
-    pub g0: Complex<f64>,
-    /// The mode then.
-    pub base: ModeFit,
-    /// The tracker's estimate less the fit's peak then, Hz (its calibrated bias).
-    pub offset_hz: f64,
-}
 
 /// One window's response at the sine.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -171,13 +156,13 @@ impl ReferenceProbe {
     pub fn end_hop(&mut self) -> Option<Window> {
         let n = self.n as f64;
         let hop = (self.hop_a, self.hop_u);
-        let lambda = 0.5 * self.sxy / self.sxx;
+        let lambda = lambda_of_sums(self.sxx, self.sxy);
         let amplitude = (2.0 * self.sxx / n).sqrt();
         let (zero, one) = (Complex::new(0.0, 0.0), Complex::new(1.0, 0.0));
         (self.n, self.sxx, self.sxy, self.hop_a, self.hop_u) = (0, 0.0, 0.0, zero, zero);
         // Renormalise the oscillator once a hop (the rotation's rounding would grow).
         self.phasor /= self.phasor.norm();
-        let f_hz = lambda.acos() / (core::f64::consts::TAU * self.period_s);
+        let f_hz = lambda.map_or(f64::NAN, |l| lambda_to_hz(l, self.period_s));
         let sine = amplitude >= MIN_AMPLITUDE_M_S2 && f_hz.is_finite() && f_hz > 0.0;
         let agrees = |f: f64, a: f64, tol: f64| {
             (f_hz - f).abs() <= FREQ_TOL_HZ && (amplitude / a - 1.0).abs() <= tol

@@ -18,7 +18,9 @@ use protocol::MAX_NOTCHES;
 
 use super::{Detector, DetectorOutput};
 use crate::lock_in::ModeFit;
-use crate::reference_probe::{FREQ_TOL_HZ, Following, ReferenceProbe, Window, moved_mode};
+use nalgebra::Complex;
+
+use crate::reference_probe::{FREQ_TOL_HZ, ReferenceProbe, Window, moved_mode};
 
 /// A fine move only by more than this, Hz (a steady window's spread is ~0.02 Hz).
 pub const FOLLOW_MIN_HZ: f64 = 0.1;
@@ -45,6 +47,22 @@ pub const SLEW_HZ_PER_HOP: f64 = 0.5;
 /// loop overshoots once it leaves (a drift across the sine followed closely: 12.5 m/s² of
 /// error against a 3 m/s² sine; flip-flopping across it, 4.9 m/s²).
 pub const SINE_CLEARANCE_HZ: f64 = 1.0;
+
+/// The mode the probe follows: tracker `tracker`, whose pole pair was `base` when the
+/// response at the sine was `g0`.
+#[derive(Debug, Clone, Copy)]
+struct Following {
+    /// Index of the tracker.
+    tracker: usize,
+    /// The sine's frequency, Hz.
+    f_hz: f64,
+    /// The response at it when followed from, acceleration over drive.
+    g0: Complex<f64>,
+    /// The mode then.
+    base: ModeFit,
+    /// The tracker's estimate less the fit's peak then, Hz (its calibrated bias).
+    offset_hz: f64,
+}
 
 /// The probe and what it follows.
 #[derive(Debug, Clone)]
