@@ -98,7 +98,7 @@ impl NotchCascade {
     /// through two one-pole smoothers of time constant `tau_s` each at the loop period
     /// `period_s`, instead of at once.
     ///
-    /// Measured (`cargo test --release -p shaketable-tests --test retracking switching`):
+    /// Measured (`cargo test --release -p shaketable-tests --test e2e retracking::a_notch_set_switching`):
     /// with the advance switched at once, each set switching under a 3 Hz sine put a kink
     /// in the cascade's output 112× the largest second difference elsewhere; the notch
     /// sections themselves switch without one (0.89× with the advance off).

@@ -338,7 +338,7 @@ impl Detector {
     /// changes by (ξ r Δa / D)(x₀ − x₂) at the switch (a of its depth, r = sin ω_c T), and
     /// the notch's state decays into the pass-through at the notch's own rate, where the
     /// identity section would step the drive by the whole component the notch removed
-    /// (`cargo test --release -p shaketable-tests --test new_mode switch`).
+    /// (`cargo test --release -p shaketable-tests --test e2e new_mode::a_section_switches`).
     pub fn notch_set(&self, effective_cycle: u64) -> NotchSet {
         let mut set = NotchSet {
             effective_cycle,

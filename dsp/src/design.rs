@@ -24,11 +24,27 @@ impl Default for NotchDesign {
 }
 
 /// Eq 33: Ω_c² = (1 − λ*)/(1 + λ*).
+///
+/// With λ* = cos ω_cT (eq 30) this is the prewarped centre tan(ω_cT/2):
+/// ```
+/// use shaketable_dsp::design::omega_c_from_lambda;
+/// let w_t = std::f64::consts::TAU * 40.0 / 10_000.0;
+/// assert!((omega_c_from_lambda(w_t.cos()) - (w_t / 2.0).tan()).abs() < 1e-12);
+/// ```
 pub fn omega_c_from_lambda(lambda: f64) -> f64 {
     ((1.0 - lambda) / (1.0 + lambda)).sqrt()
 }
 
 /// Eq 22: the notch of width ξ and depth a at prewarped centre Ω_c = tan(ω_c T/2).
+///
+/// Its gain is a at the centre and 1 at DC:
+/// ```
+/// use shaketable_dsp::{biquad::response, design::notch_eq22};
+/// let (f_c, t) = (40.0, 1e-4);
+/// let c = notch_eq22((std::f64::consts::PI * f_c * t).tan(), 0.08, 0.02);
+/// assert!((response(&c, f_c, t).0 - 0.02).abs() < 1e-9);
+/// assert!((response(&c, 0.0, t).0 - 1.0).abs() < 1e-12);
+/// ```
 pub fn notch_eq22(omega_c: f64, xi: f64, a: f64) -> BiquadCoeffs {
     let o2 = omega_c * omega_c;
     let den = 1.0 + 2.0 * xi * omega_c + o2;
@@ -41,7 +57,15 @@ pub fn notch_eq22(omega_c: f64, xi: f64, a: f64) -> BiquadCoeffs {
     }
 }
 
-/// Eq 34: the notch coefficients straight from λ*, width ξ and depth a.
+/// Eq 34: the notch coefficients straight from λ*, width ξ and depth a; they keep eq 34's
+/// identity α₂ + α₀ = 1 + β₀.
+///
+/// ```
+/// use shaketable_dsp::design::notch_eq34;
+/// let c = notch_eq34(0.9, 0.08, 0.02);
+/// assert!((c.alpha2 + c.alpha0 - (1.0 + c.beta0)).abs() < 1e-15);
+/// assert_eq!(c.alpha1, c.beta1);
+/// ```
 pub fn notch_eq34(lambda: f64, xi: f64, a: f64) -> BiquadCoeffs {
     let r = (1.0 - lambda * lambda).max(0.0).sqrt();
     let den = 1.0 + xi * r;
@@ -55,6 +79,13 @@ pub fn notch_eq34(lambda: f64, xi: f64, a: f64) -> BiquadCoeffs {
 }
 
 /// A band-pass biquad (constant 0 dB peak) centred at `f_hz` with quality `q` (RBJ cookbook).
+///
+/// ```
+/// use shaketable_dsp::{biquad::response, design::bandpass};
+/// let c = bandpass(40.0, 2.0, 1e-4);
+/// let (mag, phase) = response(&c, 40.0, 1e-4);
+/// assert!((mag - 1.0).abs() < 1e-9 && phase.abs() < 1e-9);
+/// ```
 pub fn bandpass(f_hz: f64, q: f64, period_s: f64) -> BiquadCoeffs {
     let w = core::f64::consts::TAU * f_hz * period_s;
     let alpha = w.sin() / (2.0 * q);

@@ -143,7 +143,12 @@ impl Process for MonitorProcess {
         };
         let gateway = match &cfg.zenoh_listen {
             Some(endpoint) => {
-                let metadata = shaketable_recorder_process::metadata(run);
+                let metadata = recorder::metadata::metadata(recorder::metadata::RunIdentity {
+                    config: &run.text,
+                    run_id: &run.run_id,
+                    mode: run.mode().as_str(),
+                    crates: runtime::CRATES,
+                });
                 let paced = run.mode() == runtime::Mode::Lockstep && cfg.wait_remote_recorder;
                 let g = Gateway::open(endpoint, &run.run_id, &metadata, paced)?;
                 tracing::info!(%endpoint, "monitor: Zenoh gateway listening");

@@ -2,7 +2,10 @@
 //!
 //! Written out here rather than taken from a crate so that a seed gives the same noise on
 //! every machine and every dependency version: the recorded runs and the lockstep digests
-//! depend on it.
+//! depend on it. The Gaussian's transforms are `libm`'s (a pure-Rust port of musl's): std's
+//! `ln` and `sin_cos` call the platform's maths library, whose last bits differ between
+//! platforms, so a recording made on one machine could fail `replay --verify` on another.
+//! A test pins the first samples of a seeded stream to committed values.
 
 /// xoshiro256++ (Blackman & Vigna, 2019), with a Box–Muller Gaussian on top.
 #[derive(Debug, Clone)]
@@ -59,8 +62,10 @@ impl NoiseRng {
         if let Some(g) = self.spare_gaussian.take() {
             return g;
         }
-        let r = (-2.0 * self.uniform_open().ln()).sqrt();
-        let (s, c) = (core::f64::consts::TAU * self.uniform_open()).sin_cos();
+        // IEEE 754 makes `sqrt` and the products exact to the last bit everywhere.
+        let r = (-2.0 * libm::log(self.uniform_open())).sqrt();
+        let phase = core::f64::consts::TAU * self.uniform_open();
+        let (s, c) = (libm::sin(phase), libm::cos(phase));
         self.spare_gaussian = Some(r * s);
         r * c
     }
@@ -81,6 +86,32 @@ mod tests {
         assert_eq!(xa, xb);
         assert_ne!(xa, xc);
     }
+
+    /// The first samples of seed 2026, as this code gave them (bit patterns): any platform or
+    /// dependency that changes one bit of the noise fails here, not in a replay.
+    #[test]
+    fn a_seeded_stream_is_the_committed_one_to_the_bit() {
+        let mut r = NoiseRng::new(2026);
+        let bits: Vec<u64> = (0..4).map(|_| r.next_u64()).collect();
+        let gauss: Vec<u64> = (0..6).map(|_| r.gaussian().to_bits()).collect();
+        assert_eq!(bits, PINNED_BITS);
+        assert_eq!(gauss, PINNED_GAUSSIAN);
+    }
+
+    const PINNED_BITS: [u64; 4] = [
+        0x6d4ff0619c339b97,
+        0x9d34f4497825b7a7,
+        0xb8d25ad967770acd,
+        0xdd36bb1af6b6f104,
+    ];
+    const PINNED_GAUSSIAN: [u64; 6] = [
+        0x40023b418cbd5281,
+        0xbff580242b2eb6ce,
+        0x3fe0cd3f2f7a6e35,
+        0xbfd8b0cb800f4e59,
+        0xbfe39ab2b8f6d820,
+        0x3fb9d5fc5a64601f,
+    ];
 
     #[test]
     fn gaussian_moments() {

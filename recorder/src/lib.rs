@@ -2,6 +2,7 @@
 //! tolerant reader ([`reader`]) and per-topic bookkeeping of what arrived (counts and
 //! sequence gaps).
 
+pub mod metadata;
 pub mod reader;
 pub mod schema;
 pub mod sink;

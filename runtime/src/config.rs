@@ -16,6 +16,16 @@ pub enum Mode {
     Lockstep,
 }
 
+impl Mode {
+    /// Its name in a file and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Realtime => "realtime",
+            Mode::Lockstep => "lockstep",
+        }
+    }
+}
+
 /// How a process waits for its next message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
@@ -38,12 +48,60 @@ pub struct ProcessConfig {
     pub wait: WaitStrategy,
     /// Wait strategy in lockstep mode.
     pub lockstep_wait: WaitStrategy,
-    /// Pin to this CPU (core_affinity); none: leave it to the scheduler.
+    /// Pin to this CPU (core_affinity); `"none"`: leave it to the scheduler (written out,
+    /// so a file merged onto a pinned base can unpin).
+    #[serde(with = "cpu_pin")]
     pub cpu: Option<usize>,
     /// SCHED_FIFO priority 1..=99 in real-time mode; 0: the normal scheduler.
     pub fifo_priority: u8,
     /// Lock all pages in memory (`mlockall`) in real-time mode.
     pub mlockall: bool,
+}
+
+/// `cpu = 1` or `cpu = "none"`.
+mod cpu_pin {
+    use serde::de::{Error, Unexpected, Visitor};
+    use serde::{Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(cpu: &Option<usize>, s: S) -> Result<S::Ok, S::Error> {
+        match cpu {
+            Some(c) => s.serialize_u64(*c as u64),
+            None => s.serialize_str("none"),
+        }
+    }
+
+    struct Pin;
+
+    impl Visitor<'_> for Pin {
+        type Value = Option<usize>;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a CPU number or \"none\"")
+        }
+
+        fn visit_u64<E: Error>(self, v: u64) -> Result<Self::Value, E> {
+            usize::try_from(v)
+                .map(Some)
+                .map_err(|_| E::invalid_value(Unexpected::Unsigned(v), &self))
+        }
+
+        fn visit_i64<E: Error>(self, v: i64) -> Result<Self::Value, E> {
+            u64::try_from(v)
+                .map_err(|_| E::invalid_value(Unexpected::Signed(v), &self))
+                .and_then(|v| self.visit_u64(v))
+        }
+
+        fn visit_str<E: Error>(self, v: &str) -> Result<Self::Value, E> {
+            match v {
+                "none" => Ok(None),
+                _ => Err(E::invalid_value(Unexpected::Str(v), &self)),
+            }
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<usize>, D::Error> {
+        d.deserialize_any(Pin)
+    }
 }
 
 impl ProcessConfig {

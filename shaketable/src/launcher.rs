@@ -15,8 +15,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use anyhow::Context;
+use plant_sim_process::PlantReport;
 use protocol::services::Role;
-use runtime::report::{ControllerReport, DetectorReport, PlantReport, RecorderReport};
+use shaketable_controller_process::ControllerReport;
+use shaketable_detector_process::DetectorReport;
+use shaketable_recorder_process::RecorderReport;
 
 use crate::config::RunConfig;
 use crate::summary::{PipelineSummary, Summary};

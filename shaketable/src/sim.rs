@@ -165,7 +165,7 @@ impl Simulation {
             notches_enabled: self.cfg.controller.notches_enabled,
             notch_sets_applied: self.controller.notches().applied(),
             notch_sets_rejected: self.controller.notches().rejected(),
-            notch_rejections: runtime::report::NotchRejections::from_counts(
+            notch_rejections: shaketable_controller_process::NotchRejections::from_counts(
                 self.controller.notches().rejected_by(),
             ),
             tracking_error_max_m_s2: self.errors.max_abs(),

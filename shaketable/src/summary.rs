@@ -27,7 +27,7 @@ pub struct Summary {
     pub notch_sets_rejected: u64,
     /// Why it refused them, per reason (the last good set stayed each time).
     #[serde(default)]
-    pub notch_rejections: runtime::report::NotchRejections,
+    pub notch_rejections: shaketable_controller_process::NotchRejections,
     /// Largest |a_r − a_f| after `report_after_s`, m/s².
     pub tracking_error_max_m_s2: f64,
     /// RMS of a_r − a_f after `report_after_s`, m/s².
@@ -75,7 +75,7 @@ pub struct PipelineSummary {
     pub sensors_skipped: u64,
     /// Amplitude-phase control: corrections made, predicted from the fitted ring, skipped.
     #[serde(default)]
-    pub apc: runtime::report::ApcReport,
+    pub apc: shaketable_controller_process::ApcReport,
     /// Cycles missing from the detector's input (tap sequence gaps).
     pub detector_gaps: u64,
     /// Hash over the drives the plant applied (differs from `drive_digest` on misses).

@@ -9,9 +9,11 @@ use shaketable::config::RunConfig;
 use shaketable::summary::Summary;
 
 /// The directory of the workspace's binaries (`target/release` beside `deps/`). Under
-/// cargo, the binaries are brought up to date once per test binary first
-/// (`cargo build --release -p shaketable --bins`, a no-op after `cargo test --workspace`), so
-/// `cargo test -p shaketable-tests` never runs stale ones.
+/// cargo, the binaries are brought up to date once per test binary first, with the README's
+/// own test command (`cargo test --workspace --release --no-run`: the same feature
+/// resolution, so after that command it is a no-op — `cargo build -p shaketable --bins`
+/// resolved features differently and rebuilt iceoryx2 and the rest of the stack on every
+/// run), so `cargo test -p shaketable-tests` never runs stale ones.
 pub fn bin_dir() -> PathBuf {
     static BUILT: std::sync::OnceLock<()> = std::sync::OnceLock::new();
     let exe = std::env::current_exe().expect("test executable");
@@ -19,7 +21,7 @@ pub fn bin_dir() -> PathBuf {
     BUILT.get_or_init(|| {
         if let Ok(cargo) = std::env::var("CARGO") {
             let status = Command::new(cargo)
-                .args(["build", "--release", "-p", "shaketable", "--bins"])
+                .args(["test", "--workspace", "--release", "--no-run"])
                 .current_dir(env!("CARGO_MANIFEST_DIR"))
                 .status()
                 .expect("run cargo build");
@@ -32,6 +34,7 @@ pub fn bin_dir() -> PathBuf {
         "controller",
         "detector",
         "recorder",
+        "monitor",
     ] {
         assert!(
             dir.join(b).exists(),
@@ -218,7 +221,9 @@ pub fn kill(pid: i32, sig: i32) {
 /// would otherwise be the other tests' load).
 pub static MACHINE: std::sync::RwLock<()> = std::sync::RwLock::new(());
 
-/// Shared use of the machine (lockstep and supervision tests).
+/// Shared use of the machine: every test of the e2e binary that loads the cores takes it
+/// (lockstep, supervision, the reference simulations), so that a real-time measurement
+/// under [`exclusive`] has the machine to itself.
 pub fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
     MACHINE.read().unwrap_or_else(|e| e.into_inner())
 }

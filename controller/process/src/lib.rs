@@ -8,10 +8,12 @@
 use controller::{Controller, ControllerConfig, Feedback};
 use protocol::services::Role;
 use protocol::{DetectorStatus, Drive, ExcitationCommand, NotchCommand, Sensor, flags};
+pub use report::{ApcReport, ControllerReport, NotchRejections};
 use runtime::clock::monotonic_ns;
 use runtime::ports::{Bus, In, Out, PortError};
 use runtime::process::{Flow, Process, RunContext};
-use runtime::report::{ApcReport, ControllerReport, NotchRejections};
+
+pub mod report;
 use runtime::rt::RtReport;
 use runtime::stats::{DriveDigest, ErrorStats};
 use runtime::wait::{Waited, Waiter};

@@ -12,10 +12,12 @@ use protocol::services::Role;
 use protocol::{
     CycleRecord, DetectorStatus, ExcitationCommand, MAX_NOTCHES, NotchCommand, contents, flags,
 };
+pub use report::DetectorReport;
 use runtime::clock::monotonic_ns;
 use runtime::ports::{Bus, In, Out, PortError};
 use runtime::process::{Flow, Process, RunContext};
-use runtime::report::DetectorReport;
+
+pub mod report;
 use runtime::rt::RtReport;
 use runtime::wait::{Waited, Waiter};
 

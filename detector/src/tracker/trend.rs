@@ -27,7 +27,7 @@ const TREND_MIN_SPAN_S: f64 = 0.5;
 /// Slower drifts are left alone (the window follows them), Hz/s.
 const TREND_MIN_SLOPE_HZ_S: f64 = 0.2;
 /// How far ahead of the newest point the line is read: the estimates' lag, s. Measured on
-/// the 1 Hz/s ramp of eq 35 and the stiffness steps (`--test retracking`): 0.1 s → 0.59 Hz
+/// the 1 Hz/s ramp of eq 35 and the stiffness steps (`--test e2e retracking::`): 0.1 s → 0.59 Hz
 /// worst ramp error, 0.15 s → 0.55 Hz, 0.2 and 0.3 s → 0.54 Hz (the ramp's onset, before
 /// any line); at 0.3 s the `hydraulic-gentle` stiffness step's settling, which fits a line
 /// within the tolerance, overshoots (0.53 s to settle against 0.00 at 0.2 s).

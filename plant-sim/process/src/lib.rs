@@ -10,6 +10,7 @@
 
 mod realtime;
 mod replay;
+pub mod report;
 
 use plant_sim::{DrivePolicy, Guard, Measurements, Plant, PlantConfig, SafetyConfig};
 use protocol::services::Role;
@@ -17,12 +18,12 @@ use protocol::{
     CycleRecord, DetectorStatus, Drive, Event, MAX_NOTCHES, OperatorCommand, PlantTruth,
     RecorderStatus, Sensor, contents, event, flags,
 };
+pub use report::PlantReport;
 use runtime::Mode;
 use runtime::backpressure::RecorderLead;
 use runtime::clock::monotonic_ns;
 use runtime::ports::{Bus, In, Out, PortError};
 use runtime::process::{Flow, Process, RunContext};
-use runtime::report::PlantReport;
 use runtime::rt::RtReport;
 use runtime::stats::DriveDigest;
 use runtime::wait::{Waited, Waiter};

@@ -1,10 +1,10 @@
 //! The real-time cycle: absolute wake-ups at kT on CLOCK_MONOTONIC, a deadline for the
 //! drive, the hold-then-ramp policy on a miss.
 
+use crate::report::PlantReport;
 use runtime::PipelineConfig;
 use runtime::clock::{monotonic_ns, sleep_until_ns};
 use runtime::process::Flow;
-use runtime::report::PlantReport;
 use runtime::stats::LatencyHistogram;
 use runtime::wait::{Waited, Waiter};
 

@@ -22,10 +22,12 @@ use protocol::{
 use recorder::StreamCount;
 use recorder::sink::{Item, write_loop};
 use recorder::writer::{RecordingWriter, topic_index};
+pub use report::RecorderReport;
 use runtime::clock::monotonic_ns;
 use runtime::ports::{Bus, In, Out};
 use runtime::process::{Flow, Process, RunContext};
-use runtime::report::RecorderReport;
+
+pub mod report;
 use runtime::rt::{self, RtReport};
 use runtime::wait::{Waited, Waiter};
 
@@ -269,24 +271,13 @@ impl RecorderProcess {
     }
 }
 
-/// The recording's `shaketable` metadata: the configuration, versions, run id, mode (also
-/// what a remote recorder gets from the target's gateway).
+/// The recording's `shaketable` metadata ([`recorder::metadata`]) of this run (the monitor's
+/// remote recorder writes the same).
 pub fn metadata(run: &RunContext) -> BTreeMap<String, String> {
-    let mut m = BTreeMap::new();
-    m.insert("config".to_owned(), run.text.clone());
-    m.insert(
-        "protocol_version".to_owned(),
-        protocol::PROTOCOL_VERSION.to_string(),
-    );
-    m.insert(
-        "shaketable_version".to_owned(),
-        env!("CARGO_PKG_VERSION").to_owned(),
-    );
-    m.insert("crates".to_owned(), runtime::CRATES.to_owned());
-    m.insert("run_id".to_owned(), run.run_id.clone());
-    m.insert(
-        "mode".to_owned(),
-        format!("{:?}", run.mode()).to_lowercase(),
-    );
-    m
+    recorder::metadata::metadata(recorder::metadata::RunIdentity {
+        config: &run.text,
+        run_id: &run.run_id,
+        mode: run.mode().as_str(),
+        crates: runtime::CRATES,
+    })
 }

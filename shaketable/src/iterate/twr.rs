@@ -18,51 +18,9 @@
 //!
 //! Pure numerics: no I/O; the runs are the caller's.
 
-use nalgebra::Complex;
 use serde::{Deserialize, Serialize};
 
-/// A complex number.
-pub type C = Complex<f64>;
-
-/// Radix-2 FFT in place (`x.len()` a power of two; other lengths are left unchanged):
-/// forward X_k = Σ_n x_n e^{−2πi kn/N}, or with `inverse` the same sum with e^{+2πi kn/N}
-/// (not divided by N).
-pub fn fft(x: &mut [C], inverse: bool) {
-    let n = x.len();
-    if n < 2 || !n.is_power_of_two() {
-        return;
-    }
-    let mut j = 0;
-    for i in 1..n {
-        let mut bit = n >> 1;
-        while j & bit != 0 {
-            j ^= bit;
-            bit >>= 1;
-        }
-        j |= bit;
-        if i < j {
-            x.swap(i, j);
-        }
-    }
-    let sign = if inverse { 1.0 } else { -1.0 };
-    // Twiddles of the largest stage, each computed directly (no accumulated rounding).
-    let twiddle: Vec<C> = (0..n / 2)
-        .map(|k| C::from_polar(1.0, sign * core::f64::consts::TAU * k as f64 / n as f64))
-        .collect();
-    let mut len = 2;
-    while len <= n {
-        let stride = n / len;
-        for start in (0..n).step_by(len) {
-            for k in 0..len / 2 {
-                let a = x[start + k];
-                let b = x[start + k + len / 2] * twiddle[k * stride];
-                x[start + k] = a + b;
-                x[start + k + len / 2] = a - b;
-            }
-        }
-        len <<= 1;
-    }
-}
+pub use crate::spectral::{C, fft, hann};
 
 /// The command → response frequency response, from cross-spectra summed over the Welch
 /// segments of every run added.
@@ -75,13 +33,6 @@ pub struct FrfEstimate {
     s_aa: Vec<f64>,
     s_ca: Vec<C>,
     segments: usize,
-}
-
-/// The periodic Hann window of `len` samples, w_n = ½ − ½ cos(2πn/len) (Welch segments).
-pub fn hann(len: usize) -> Vec<f64> {
-    (0..len)
-        .map(|n| 0.5 - 0.5 * (core::f64::consts::TAU * n as f64 / len as f64).cos())
-        .collect()
 }
 
 impl FrfEstimate {
@@ -289,43 +240,7 @@ pub fn rms_and_peak(x: &[f64]) -> (f64, f64) {
 mod tests {
     use super::*;
 
-    /// A reproducible pseudo-random sequence in [−1, 1].
-    fn noise(n: usize, seed: u64) -> Vec<f64> {
-        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-        (0..n)
-            .map(|_| {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-            })
-            .collect()
-    }
-
-    #[test]
-    fn the_fft_equals_the_direct_dft_and_inverts() {
-        let n = 64;
-        let x: Vec<C> = noise(2 * n, 3)
-            .chunks(2)
-            .map(|p| C::new(p[0], p[1]))
-            .collect();
-        let mut y = x.clone();
-        fft(&mut y, false);
-        for (k, yk) in y.iter().enumerate() {
-            let direct: C = x
-                .iter()
-                .enumerate()
-                .map(|(j, xj)| {
-                    xj * C::from_polar(1.0, -core::f64::consts::TAU * (j * k) as f64 / n as f64)
-                })
-                .sum();
-            assert!((yk - direct).norm() < 1e-12, "bin {k}");
-        }
-        fft(&mut y, true);
-        for (a, b) in x.iter().zip(&y) {
-            assert!((a - b / n as f64).norm() < 1e-14);
-        }
-    }
+    use crate::spectral::tests::noise;
 
     /// A second-order section y_n = b0 x_n + b1 x_{n−1} + b2 x_{n−2} − a1 y_{n−1} − a2 y_{n−2}.
     struct Biquad {

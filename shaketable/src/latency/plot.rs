@@ -5,15 +5,9 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
+use crate::plot::{err, register_font};
+
 use super::report::LatencyReport;
-
-static FONT: &[u8] = include_bytes!("../../../data/fonts/DejaVuSans.ttf");
-
-/// Registers the shipped font as `sans-serif` (every figure of the project uses it).
-pub fn register_font() -> anyhow::Result<()> {
-    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-        .map_err(|_| anyhow::anyhow!("the shipped font does not load"))
-}
 
 /// Draws the report.
 pub fn png(report: &LatencyReport, loop_series: &[(u64, u64)], path: &Path) -> anyhow::Result<()> {
@@ -115,8 +109,4 @@ pub fn png(report: &LatencyReport, loop_series: &[(u64, u64)], path: &Path) -> a
     .map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
-}
-
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow::anyhow!("plot: {e:?}")
 }

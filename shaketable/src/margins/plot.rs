@@ -6,18 +6,16 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{Curves, Report};
+use crate::plot::{err, register_font};
 
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow::anyhow!("plot: {e:?}")
-}
+use super::{Curves, Report};
 
 const COLOURS: [RGBColor; 2] = [RGBColor(200, 40, 40), RGBColor(30, 90, 200)];
 const NAMES: [&str; 2] = ["without notches", "with notches"];
 
 /// Draws the three panels to `path` (1200 × 1300 px).
 pub fn png(report: &Report, curves: &[Curves; 2], path: &Path) -> anyhow::Result<()> {
-    crate::latency::plot::register_font()?;
+    register_font()?;
     let root = BitMapBackend::new(path, (1200, 1300)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let panels = root.split_evenly((3, 1));

@@ -4,7 +4,7 @@
 //! Welch power spectrum ([`Welch`]) and the samples around the largest tracking error
 //! ([`Zoom`]).
 
-use crate::iterate::twr::{C, fft, hann};
+pub use crate::spectral::Welch;
 
 /// Buckets an envelope or point series keeps at most (the plots are ~1 500 px wide).
 pub const MAX_BUCKETS: usize = 2_048;
@@ -138,93 +138,6 @@ impl<const N: usize> Points<N> {
     }
 }
 
-/// One-sided power spectral density by Welch's method: Hann segments of `len` samples
-/// (a power of two), half overlapping, periodograms averaged. Memory: two segments.
-#[derive(Debug, Clone)]
-pub struct Welch {
-    len: usize,
-    ring: Vec<f64>,
-    filled: usize,
-    since: usize,
-    window: Vec<f64>,
-    sum: Vec<f64>,
-    segments: u64,
-    scratch: Vec<C>,
-}
-
-impl Welch {
-    /// An empty estimate with segments of `len` samples (rounded up to a power of two).
-    pub fn new(len: usize) -> Self {
-        let len = len.max(16).next_power_of_two();
-        let window = hann(len);
-        Self {
-            len,
-            ring: vec![0.0; len],
-            filled: 0,
-            since: 0,
-            window,
-            sum: vec![0.0; len / 2 + 1],
-            segments: 0,
-            scratch: vec![C::new(0.0, 0.0); len],
-        }
-    }
-
-    /// Adds one sample (a NaN restarts the segment).
-    pub fn push(&mut self, v: f64) {
-        if !v.is_finite() {
-            self.filled = 0;
-            self.since = 0;
-            return;
-        }
-        let i = self.filled % self.len;
-        self.ring[i] = v;
-        self.filled += 1;
-        self.since += 1;
-        if self.filled >= self.len && self.since >= self.len / 2 {
-            self.since = 0;
-            self.segment();
-        }
-    }
-
-    fn segment(&mut self) {
-        // The ring's oldest sample is at `filled % len`.
-        let start = self.filled % self.len;
-        for n in 0..self.len {
-            let x = self.ring[(start + n) % self.len];
-            self.scratch[n] = C::new(x * self.window[n], 0.0);
-        }
-        fft(&mut self.scratch, false);
-        for (s, x) in self.sum.iter_mut().zip(&self.scratch) {
-            *s += x.norm_sqr();
-        }
-        self.segments += 1;
-    }
-
-    /// Segments averaged.
-    pub fn segments(&self) -> u64 {
-        self.segments
-    }
-
-    /// (frequency, Hz; PSD, unit²/Hz) at `rate_hz`, one-sided: P_k = c |X_k|² / (f_s Σ w²),
-    /// c = 2 except at DC and Nyquist, so Σ P_k Δf is the signal's mean square.
-    pub fn density(&self, rate_hz: f64) -> Vec<(f64, f64)> {
-        if self.segments == 0 {
-            return Vec::new();
-        }
-        let w2: f64 = self.window.iter().map(|w| w * w).sum();
-        let scale = 1.0 / (rate_hz * w2 * self.segments as f64);
-        let last = self.sum.len() - 1;
-        self.sum
-            .iter()
-            .enumerate()
-            .map(|(k, s)| {
-                let c = if k == 0 || k == last { 1.0 } else { 2.0 };
-                (k as f64 * rate_hz / self.len as f64, c * s * scale)
-            })
-            .collect()
-    }
-}
-
 /// One sample of the zoomed window: cycle, reference, measured, error (m/s²).
 pub type ZoomSample = (u64, f64, f64, f64);
 
@@ -331,23 +244,6 @@ mod tests {
         assert!(hit.0 <= 777_777, "{hit:?}");
         // Buckets tile the cycles in order.
         assert!(b.windows(2).all(|w| w[0].0 < w[1].0));
-    }
-
-    #[test]
-    fn welch_of_a_sine_in_noise_free_data_integrates_to_its_mean_square() {
-        // A 50 Hz sine of amplitude 2 at 1 kHz: mean square 2, all of it near 50 Hz.
-        let rate_hz = 1_000.0;
-        let mut w = Welch::new(1_024);
-        for k in 0..20_000 {
-            w.push(2.0 * (core::f64::consts::TAU * 50.0 * k as f64 / rate_hz).sin());
-        }
-        let d = w.density(rate_hz);
-        let df = rate_hz / 1_024.0;
-        let total: f64 = d.iter().map(|(_, p)| p * df).sum();
-        assert!((total - 2.0).abs() < 0.01, "Parseval: {total} vs 2");
-        let peak = d.iter().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
-        assert!((peak.0 - 50.0).abs() <= df, "{peak:?}");
-        assert!(w.segments() > 30);
     }
 
     #[test]

@@ -7,6 +7,8 @@ use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
+use crate::plot::{err, register_font};
+
 use super::Collected;
 use super::collect::{Envelope, Points};
 
@@ -21,17 +23,13 @@ const COLOURS: [RGBColor; 4] = [
 ];
 const GREY: RGBColor = RGBColor(90, 90, 90);
 
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow::anyhow!("plot: {e:?}")
-}
-
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 type Chart<'a, 'b> =
     ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// Draws every figure into `out`; returns their paths in page order.
 pub fn all(c: &Collected, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    crate::latency::plot::register_font()?;
+    register_font()?;
     type Draw = fn(&Collected, &Area) -> anyhow::Result<()>;
     let figures: [(&str, Draw); 7] = [
         ("estimates.png", estimates),

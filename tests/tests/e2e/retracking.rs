@@ -1,7 +1,7 @@
 //! Issue #14: the detector re-tracks a resonance that steps or ramps, in the reference
 //! simulation (the same libraries the processes run), measured against the plant's truth.
 //!
-//! `cargo test --release -p shaketable-tests --test retracking -- --nocapture 2>&1 | grep RESULT`
+//! `cargo test --release -p shaketable-tests --test e2e retracking:: -- --nocapture 2>&1 | grep RESULT`
 
 use plant_sim::schedule::{DriftEvent, DriftParam};
 use shaketable::config::RunConfig;
@@ -99,6 +99,7 @@ fn step_is_retracked(label: &str, cfg: &RunConfig, at_s: f64) -> Trace {
 
 #[test]
 fn a_3_hz_step_of_the_first_eq35_mode_is_retracked() {
+    let _machine = shaketable_tests::procs::shared();
     for to in [36.0, 42.0] {
         let mut cfg = identification("paper-eq35", 6.0);
         cfg.detector.modes[0].search_hz = 12.0;
@@ -109,6 +110,7 @@ fn a_3_hz_step_of_the_first_eq35_mode_is_retracked() {
 
 #[test]
 fn a_20_percent_stiffness_step_on_hydraulic_is_retracked() {
+    let _machine = shaketable_tests::procs::shared();
     for preset in ["hydraulic", "hydraulic-gentle"] {
         let mut cfg = identification(preset, 6.0);
         let k = cfg.plant.hydraulic.k_n_m;
@@ -144,6 +146,7 @@ fn ramp_1_hz_per_s(duration_s: f64) -> shaketable::config::RunConfig {
 
 #[test]
 fn a_1_hz_per_s_ramp_is_followed_within_half_a_hertz() {
+    let _machine = shaketable_tests::procs::shared();
     let cfg = ramp_1_hz_per_s(10.0);
     let tr = trace(&cfg, 0);
     let worst = tr.worst(&tr.estimate, 2.0);
@@ -162,6 +165,7 @@ fn a_1_hz_per_s_ramp_is_followed_within_half_a_hertz() {
 
 #[test]
 fn a_notch_set_switching_under_a_running_sine_makes_no_step_in_the_drive() {
+    let _machine = shaketable_tests::procs::shared();
     // Issue #14, switching: the notch must not move faster than the cascade can follow
     // without a transient. Eq 35 with its first mode ramping 39 -> 45 Hz over 6 s from 2 s,
     // the detector exciting throughout, and a 3 Hz, 3 m/s² sine through the notches: sets

@@ -61,6 +61,7 @@ fn identify_with_skips(every: u64, run: u64) -> (Vec<f64>, Vec<f64>, u64) {
 
 #[test]
 fn skipped_controller_cycles_do_not_move_the_estimates() {
+    let _machine = shaketable_tests::procs::shared();
     let (truth, clean, _) = identify_with_skips(0, 1);
     // About 4 % of the cycles skipped, in runs of up to 7 (the CI run's longest).
     let (_, skipping, skipped) = identify_with_skips(100, 7);

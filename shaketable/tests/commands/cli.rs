@@ -2,7 +2,7 @@
 
 use std::process::Command;
 
-fn shaketable(args: &[&str]) -> std::process::Output {
+pub(super) fn shaketable(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_shaketable"))
         .args(args)
         .output()
@@ -127,4 +127,51 @@ fn wake_jitter_writes_cyclictest_shaped_json() {
     );
     assert!(min <= p50 && p50 <= max, "{t}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_flags_are_named_before_anything_starts() {
+    for (args, flag) in [
+        (vec!["run", "--duration", "nan"], "--duration"),
+        (vec!["run", "--duration=-1"], "--duration"),
+        (vec!["sim", "--duration", "inf"], "--duration"),
+        (vec!["run", "--cycles", "0"], "--cycles"),
+        (vec!["run", "--rate", "0"], "--rate"),
+        (vec!["run", "--max-miss-ratio", "2"], "--max-miss-ratio"),
+        (
+            vec!["run", "--out", "/proc/x.mcap", "--duration", "1"],
+            "--out",
+        ),
+        (
+            vec!["run", "--summary-json", "/proc/x.json"],
+            "--summary-json",
+        ),
+        (vec!["margins", "--png", "/proc/x.png"], "--png"),
+        (
+            vec!["report", "/nonexistent.mcap", "--out", "/proc/x"],
+            "--out",
+        ),
+        (vec!["wake-jitter", "--cycles", "0"], "--cycles"),
+        (
+            vec!["replay", "republish", "/nonexistent.mcap", "--speed", "0"],
+            "--speed",
+        ),
+    ] {
+        let t0 = std::time::Instant::now();
+        let out = shaketable(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(flag), "{args:?} does not name {flag}: {err}");
+        assert!(t0.elapsed().as_secs_f64() < 5.0, "{args:?} worked first");
+    }
+    // A flag a command would ignore is not accepted.
+    for args in [
+        vec!["plant", "--summary-json", "x.json"],
+        vec!["throughput", "--summary-json", "x.json"],
+        vec!["latency", "--summary-json", "x.json"],
+        vec!["run", "--preset", "eq35"],
+    ] {
+        let out = shaketable(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?} accepted");
+    }
 }

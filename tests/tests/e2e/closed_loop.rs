@@ -34,6 +34,7 @@ fn settled_within(history: &[(f64, Vec<f64>)], truth: &[f64], tol_hz: f64) -> Op
 
 #[test]
 fn eq35_estimates_settle_within_half_a_hertz_in_one_second() {
+    let _machine = shaketable_tests::procs::shared();
     // Paper Fig. 7. Truth: the displacement-response peaks of eq 35, 38.94 and 66.31 Hz.
     let (h, truth) = estimate_history("paper-eq35", 4.0);
     assert!(
@@ -59,6 +60,7 @@ fn eq35_estimates_settle_within_half_a_hertz_in_one_second() {
 
 #[test]
 fn hydraulic_estimate_settles_within_half_a_hertz() {
+    let _machine = shaketable_tests::procs::shared();
     // The hydraulic model's one resonance (the 84.1 Hz velocity-response peak), started at
     // 80 Hz. Measured: within 0.5 Hz from 0.60 s with the gentle loop, from 0.75 s inside
     // the bandwidth tuning's loop, which the notch must first make stable (issue #14's
@@ -107,6 +109,7 @@ fn sweep_peaks(name: &str) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
 
 #[test]
 fn sweep_every_resonance_peak_drops_by_20_db_eq35() {
+    let _machine = shaketable_tests::procs::shared();
     // Paper Figs. 8–9.
     let (truth, off, on) = sweep_peaks("paper-eq35");
     for ((f, a), b) in truth.iter().zip(&off).zip(&on) {
@@ -121,6 +124,7 @@ fn sweep_every_resonance_peak_drops_by_20_db_eq35() {
 
 #[test]
 fn sweep_every_resonance_peak_drops_by_20_db_hydraulic() {
+    let _machine = shaketable_tests::procs::shared();
     let (truth, off, on) = sweep_peaks("hydraulic-gentle");
     for ((f, a), b) in truth.iter().zip(&off).zip(&on) {
         let drop_db = 20.0 * (a / b).log10();
@@ -174,6 +178,7 @@ fn max_error(name: &str, f_hz: f64, notches: bool, apc: bool) -> f64 {
 
 #[test]
 fn sine_40_hz_tracks_to_a_tenth_with_notches_and_apc() {
+    let _machine = shaketable_tests::procs::shared();
     // Paper Fig. 10: 1.8 -> < 0.1 m/s². Without APC, eq 35's own gain of ~10 at 40 Hz (its
     // 38.9 Hz peak) stays: a notch on the peak removes the peak, not the gain a hertz away.
     // APC measures the response at 40 Hz and corrects the command.
@@ -192,6 +197,7 @@ fn sine_40_hz_tracks_to_a_tenth_with_notches_and_apc() {
 
 #[test]
 fn sine_3_hz_tracks_to_a_tenth_with_notches_and_apc() {
+    let _machine = shaketable_tests::procs::shared();
     // Paper Fig. 14 (experiment): 1.5 -> 0.3 m/s².
     for name in ["paper-eq35", "hydraulic", "hydraulic-gentle", "tf-37hz"] {
         let with = max_error(name, 3.0, true, true);
@@ -231,6 +237,7 @@ fn drift_worst_error_hz(ramp_at_s: f64) -> f64 {
 
 #[test]
 fn drifting_resonance_39_to_45_hz_is_tracked_within_1_hz() {
+    let _machine = shaketable_tests::procs::shared();
     // The window slides every 31 ms, but each move of the tones holds the estimate for a
     // settle and a window (0.4 s), so the worst error depends on where the ramp starts: the
     // issue's case (ramp from 2 s) must hold 1 Hz, and 13 start phases 1.1 Hz (measured:
@@ -256,6 +263,7 @@ fn drifting_resonance_39_to_45_hz_is_tracked_within_1_hz() {
 
 #[test]
 fn sim_is_deterministic_and_counts_notch_sets() {
+    let _machine = shaketable_tests::procs::shared();
     let cfg = identification("paper-eq35", 2.0);
     let a = {
         let mut s = Simulation::new(&cfg).unwrap();
@@ -274,6 +282,7 @@ fn sim_is_deterministic_and_counts_notch_sets() {
 
 #[test]
 fn every_notch_set_is_applied_at_1_10_and_20_khz() {
+    let _machine = shaketable_tests::procs::shared();
     // The stability margin is a decay rate, not a radius: a radius margin of 1e-3 rejected
     // the default 39 Hz notch at 20 kHz (applied 1, rejected 2 in the default run).
     for rate_hz in [1_000.0, 10_000.0, 20_000.0] {

@@ -3,7 +3,7 @@
 //! (`detector/src/reference_probe.rs`). In the reference simulation, against the plant's
 //! truth, and against the same run without the probe.
 //!
-//! `cargo test --release -p shaketable-tests --test during_sine -- --nocapture 2>&1 | grep RESULT`
+//! `cargo test --release -p shaketable-tests --test e2e during_sine:: -- --nocapture 2>&1 | grep RESULT`
 
 use controller::reference::ReferenceKind;
 use plant_sim::schedule::{DriftEvent, DriftParam};
@@ -79,6 +79,7 @@ fn step_at(at_s: f64, to_hz: f64) -> Vec<DriftEvent> {
 
 #[test]
 fn the_default_bench_follows_a_3_hz_step_during_its_sine() {
+    let _machine = shaketable_tests::procs::shared();
     // The sine is at full amplitude from 2 s and APC has converged by 3 s; the step comes
     // at three phases of APC's update cycle.
     for to in [36.0, 42.0] {
@@ -127,6 +128,7 @@ fn the_default_bench_follows_a_3_hz_step_during_its_sine() {
 
 #[test]
 fn the_default_bench_follows_a_drift_across_its_sine() {
+    let _machine = shaketable_tests::procs::shared();
     let drift = || {
         vec![DriftEvent {
             param: DriftParam::PoleFrequency,
@@ -156,6 +158,7 @@ fn the_default_bench_follows_a_drift_across_its_sine() {
 
 #[test]
 fn the_probe_leaves_a_steady_plant_and_a_record_alone() {
+    let _machine = shaketable_tests::procs::shared();
     // The default bench as it is: the notch stays where identification left it.
     let steady = run(Vec::new(), 6.0, true, 2.0);
     assert!(

@@ -2,7 +2,7 @@
 //! hand, it takes the machine for that long):
 //!
 //! ```text
-//! cargo test --release -p shaketable-tests --test soak -- --ignored --nocapture
+//! cargo test --release -p shaketable-tests --test e2e soak:: -- --ignored --nocapture
 //! SHAKETABLE_SOAK_S=120 cargo test ...   # a shorter one
 //! ```
 //!

@@ -7,7 +7,7 @@
 //! appears, its peak 14 dB (ζ_z/ζ_p = 5) above the response around it. At 7 s it falls back
 //! in 0.5 s: the mode fades.
 //!
-//! `cargo test --release -p shaketable-tests --test new_mode -- --nocapture 2>&1 | grep RESULT`
+//! `cargo test --release -p shaketable-tests --test e2e new_mode:: -- --nocapture 2>&1 | grep RESULT`
 
 use detector::scout::SearchBand;
 use plant_sim::schedule::{DriftEvent, DriftParam};
@@ -107,6 +107,7 @@ impl Trace {
 
 #[test]
 fn a_mode_that_appears_in_the_search_band_is_found_notched_and_released_when_it_fades() {
+    let _machine = shaketable_tests::procs::shared();
     let tr = trace(&appearing_mode(10.0, true));
     // Nothing is found while the mode is hidden.
     let early = (0..tr.t.len()).find(|&i| tr.t[i] < APPEAR_S && tr.estimate[i].is_some());
@@ -176,6 +177,7 @@ fn a_mode_that_appears_in_the_search_band_is_found_notched_and_released_when_it_
 
 #[test]
 fn without_a_search_band_the_mode_is_not_tracked_and_no_tones_are_added() {
+    let _machine = shaketable_tests::procs::shared();
     let cfg = appearing_mode(5.0, false);
     let tr = trace(&cfg);
     assert!(tr.estimate.iter().all(Option::is_none));
@@ -218,6 +220,7 @@ fn configured_worst_hz(cfg: &RunConfig, from_s: f64, to_s: f64) -> [f64; 2] {
 
 #[test]
 fn what_the_scouts_cost_the_configured_trackers_and_what_the_appearing_mode_costs_them() {
+    let _machine = shaketable_tests::procs::shared();
     // Before the mode appears (2–3 s): the scouts' tones beside the configured trackers.
     // After (3–6 s): the plant's response changes under the trackers; with or without
     // scouts, they leave their peaks for up to ~1.5 s (a limit of the trackers' re-tracking,
@@ -298,6 +301,7 @@ fn switch_steps(out: protocol::BiquadCoeffs) -> (f64, f64, f64) {
 
 #[test]
 fn a_section_switches_in_and_out_of_use_without_a_step() {
+    let _machine = shaketable_tests::procs::shared();
     // In: pass-through (the identity section, whose state follows the input) → notch. Out,
     // as the detector releases a tracker: the same notch at depth 1 (H = 1 exactly); and,
     // for comparison, the identity section.

@@ -144,6 +144,7 @@ fn every_process_binary_is_wiring() {
         "shaketable/src/bin/controller.rs",
         "shaketable/src/bin/detector.rs",
         "shaketable/src/bin/recorder.rs",
+        "shaketable/src/bin/monitor.rs",
     ] {
         let text = std::fs::read_to_string(root().join(bin)).unwrap();
         assert!(
@@ -154,6 +155,31 @@ fn every_process_binary_is_wiring() {
         assert!(
             text.contains("runtime::process::main::<"),
             "{bin} does not use the runner"
+        );
+    }
+}
+
+#[test]
+fn the_command_is_one_dispatcher() {
+    let main = std::fs::read_to_string(root().join("shaketable/src/main.rs")).unwrap();
+    let lines = main.lines().count();
+    assert!(lines <= 150, "shaketable/src/main.rs: {lines} lines");
+    // One match over the commands, each arm one call into the command's module.
+    assert_eq!(main.matches("match command").count(), 1, "one dispatcher");
+    assert!(!main.contains("fn real_main"), "a second dispatcher");
+    let cli = root().join("shaketable/src/cli");
+    for e in std::fs::read_dir(&cli).unwrap().flatten() {
+        let name = e
+            .file_name()
+            .to_string_lossy()
+            .trim_end_matches(".rs")
+            .to_owned();
+        if name == "mod" {
+            continue;
+        }
+        assert!(
+            main.contains(&format!("cli::{name}::")),
+            "cli/{name}.rs is not dispatched from main.rs"
         );
     }
 }

@@ -9,7 +9,7 @@ use protocol::services::Topic;
 use recorder::schema::schema;
 use recorder::writer::channel_name;
 
-const LAYOUT: &str = include_str!("../../foxglove/shaketable.json");
+const LAYOUT: &str = include_str!("../../../foxglove/shaketable.json");
 
 /// One field: its base type and, for a fixed array, its length.
 #[derive(Debug)]

@@ -16,6 +16,7 @@ struct SensorV0 {
 
 #[test]
 fn a_binary_of_another_protocol_version_is_refused_by_name() {
+    let _machine = shaketable_tests::procs::shared();
     let dir = scratch("version");
     let mut cfg = RunConfig::default();
     polite(&mut cfg);

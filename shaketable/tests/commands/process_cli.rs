@@ -12,11 +12,12 @@ fn run(exe: &str, config: &std::path::Path) -> (bool, String) {
     )
 }
 
-const BINARIES: [&str; 4] = [
+const BINARIES: [&str; 5] = [
     env!("CARGO_BIN_EXE_plant-sim"),
     env!("CARGO_BIN_EXE_controller"),
     env!("CARGO_BIN_EXE_detector"),
     env!("CARGO_BIN_EXE_recorder"),
+    env!("CARGO_BIN_EXE_monitor"),
 ];
 
 #[test]

@@ -1,4 +1,7 @@
-//! The run configuration: one TOML file, every table optional, unknown keys rejected.
+//! The run configuration: one TOML file, every table optional, unknown keys rejected, merged
+//! onto the default bench or a preset ([`layer`]).
+
+pub mod layer;
 
 use anyhow::Context;
 use controller::ControllerConfig;
@@ -8,10 +11,16 @@ use detector::tracker::ModeConfig;
 use plant_sim::{ModelKind, PlantConfig};
 use serde::{Deserialize, Serialize};
 
+pub use layer::Preset;
+
 /// The whole run configuration (`shaketable config --print-default` shows every key).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
+    /// The preset this configuration starts from (none: the default bench, `paper-eq35`);
+    /// a file's keys are merged onto it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub preset: Option<Preset>,
     /// Loop rate, Hz: the plant samples and the controller computes once per period.
     pub rate_hz: f64,
     /// Run length, s.
@@ -49,6 +58,7 @@ impl Default for RunConfig {
             ..DetectorConfig::default()
         };
         Self {
+            preset: None,
             rate_hz: 10_000.0,
             duration_s: 5.0,
             report_after_s: DEFAULT_IDENTIFY_S + 1.5,
@@ -63,16 +73,28 @@ impl Default for RunConfig {
 }
 
 /// Names of the built-in presets.
-pub const PRESETS: [&str; 3] = ["paper-eq35", "hydraulic", "hydraulic-gentle"];
+pub const PRESETS: [&str; 3] = [
+    Preset::PaperEq35.name(),
+    Preset::Hydraulic.name(),
+    Preset::HydraulicGentle.name(),
+];
 
 impl RunConfig {
-    /// A built-in preset: `paper-eq35` (the default), `hydraulic` or `hydraulic-gentle`.
+    /// A built-in preset by name: `paper-eq35` (the default), `hydraulic` or
+    /// `hydraulic-gentle`.
     pub fn preset(name: &str) -> anyhow::Result<Self> {
-        match name {
-            "paper-eq35" => Ok(Self::default()),
-            "hydraulic" => Ok(Self::hydraulic()),
-            "hydraulic-gentle" => Ok(Self::hydraulic_gentle()),
-            other => anyhow::bail!("unknown preset {other:?}; known: {PRESETS:?}"),
+        match Preset::from_name(name) {
+            Some(p) => Ok(Self::from_preset(p)),
+            None => anyhow::bail!("unknown preset {name:?}; known: {PRESETS:?}"),
+        }
+    }
+
+    /// A built-in preset.
+    pub fn from_preset(preset: Preset) -> Self {
+        match preset {
+            Preset::PaperEq35 => Self::default(),
+            Preset::Hydraulic => Self::hydraulic(),
+            Preset::HydraulicGentle => Self::hydraulic_gentle(),
         }
     }
 
@@ -83,6 +105,7 @@ impl RunConfig {
     /// The specimen mode (28 Hz, ζ 0.16) is too damped to be a resonance worth a notch.
     pub fn hydraulic() -> Self {
         let mut c = Self::hydraulic_gentle();
+        c.preset = Some(Preset::Hydraulic);
         c.controller.tvc = TvcConfig::for_hydraulic();
         c.detector.notch.xi = 0.25;
         c
@@ -91,7 +114,10 @@ impl RunConfig {
     /// The hydraulic plant with the gentle tuning ([`TvcConfig::for_hydraulic_gentle`]):
     /// a displacement loop at about 2 Hz, stable without notches.
     pub fn hydraulic_gentle() -> Self {
-        let mut c = Self::default();
+        let mut c = Self {
+            preset: Some(Preset::HydraulicGentle),
+            ..Self::default()
+        };
         c.plant.model = ModelKind::Hydraulic;
         c.controller.tvc = TvcConfig::for_hydraulic_gentle();
         c.detector.modes = vec![ModeConfig {
@@ -112,16 +138,62 @@ impl RunConfig {
         c
     }
 
-    /// Reads and parses `path`; errors name the file and the key.
+    /// Reads `path` and merges it onto its base ([`RunConfig::parse`]); errors name the file
+    /// and the key.
     pub fn load(path: &std::path::Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read config {}", path.display()))?;
-        Self::parse(&text).with_context(|| format!("in config {}", path.display()))
+        Self::load_onto(None, path)
     }
 
-    /// Parses TOML text.
+    /// Reads `path` and merges it onto `preset` (`--preset`), or onto the preset the file
+    /// names, or onto the default bench ([`RunConfig::parse_onto`]).
+    pub fn load_onto(preset: Option<Preset>, path: &std::path::Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read config {}", path.display()))?;
+        Self::parse_onto(preset, &text).with_context(|| format!("in config {}", path.display()))
+    }
+
+    /// Parses TOML text merged onto the preset it names, or onto the default bench.
     pub fn parse(text: &str) -> anyhow::Result<Self> {
-        let cfg: Self = toml::from_str(text)?;
+        Self::parse_onto(None, text)
+    }
+
+    /// Parses TOML text merged onto a base ([`layer`]): `preset` when given, else the preset
+    /// the text names (`preset = "…"`), else the default bench. The two may not disagree.
+    /// Every value is then checked; an error names the key.
+    pub fn parse_onto(preset: Option<Preset>, text: &str) -> anyhow::Result<Self> {
+        let layer: toml::Table = match text.parse() {
+            Ok(t) => t,
+            // The parser's error shows the line and the column.
+            Err(e) => {
+                return Err(toml::from_str::<Self>(text)
+                    .err()
+                    .map_or(e.into(), Into::into));
+            }
+        };
+        let named = match layer.get("preset") {
+            None => None,
+            Some(v) => Some(Preset::deserialize(v.clone()).map_err(|_| {
+                anyhow::anyhow!("preset = {v}: unknown preset; known: {PRESETS:?}")
+            })?),
+        };
+        let base = match (preset, named) {
+            (Some(a), Some(b)) if a != b => anyhow::bail!(
+                "--preset {a} and the file's preset = \"{b}\" disagree: give one of them"
+            ),
+            (a, b) => a.or(b).unwrap_or_default(),
+        };
+        let mut table = toml::Table::try_from(Self::from_preset(base))
+            .context("internal: the base configuration does not serialise")?;
+        layer::merge(&mut table, layer);
+        let cfg: Self = match table.try_into() {
+            Ok(c) => c,
+            // The file alone, when it is wrong by itself too, gives the line and the column.
+            Err(merged) => {
+                return Err(toml::from_str::<Self>(text)
+                    .err()
+                    .map_or(merged.into(), Into::into));
+            }
+        };
         cfg.pipeline.validate()?;
         cfg.safety.validate()?;
         cfg.monitor.validate()?;

@@ -1,0 +1,24 @@
+//! The end-to-end tests, one binary: the closed loop of the libraries, and the real binaries
+//! over real shared memory (each module was a test binary of its own; one link instead of
+//! nineteen). Run one module with `cargo test --release -p shaketable-tests --test e2e
+//! <module>::`.
+
+mod closed_loop;
+mod during_sine;
+mod foxglove_layout;
+mod injected_faults;
+mod iterate;
+mod late_controller;
+mod latency;
+mod layering;
+mod live_view;
+mod margins;
+mod new_mode;
+mod pipeline;
+mod protocol_version;
+mod recording;
+mod remote;
+mod report;
+mod reproduce;
+mod retracking;
+mod soak;
