@@ -111,6 +111,7 @@ fn leaves(node: &serde_json::Value, out: &mut BTreeSet<String>) {
 
 #[test]
 fn every_panel_is_placed_and_every_path_names_a_recorded_field() {
+    let _machine = shaketable_tests::procs::shared();
     let layout: serde_json::Value = serde_json::from_str(LAYOUT).unwrap();
     let panels = layout["configById"].as_object().unwrap();
     let mut placed = BTreeSet::new();
@@ -137,6 +138,7 @@ fn every_panel_is_placed_and_every_path_names_a_recorded_field() {
 
 #[test]
 fn the_path_check_refuses_what_foxglove_could_not_plot() {
+    let _machine = shaketable_tests::procs::shared();
     assert!(check_path("/drive.reference_m_s2").is_ok());
     assert!(check_path("/notch.set.centre_hz[3]").is_ok());
     assert!(check_path("/notch.set.sections[0].beta1").is_ok());

@@ -106,6 +106,7 @@ fn iterations_reduce_the_el_centro_error_and_lockstep_equals_sim() {
 
 #[test]
 fn a_reference_that_is_not_a_time_history_is_refused_by_name() {
+    let _machine = shaketable_tests::procs::shared();
     let dir = scratch("iterate-bad");
     let o = shaketable(
         &[

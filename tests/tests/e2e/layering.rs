@@ -38,6 +38,7 @@ fn cargo_tree(package: &str) -> String {
 
 #[test]
 fn the_algorithm_crates_are_pure() {
+    let _machine = shaketable_tests::procs::shared();
     for package in [
         "plant-sim",
         "shaketable-controller",
@@ -108,6 +109,7 @@ fn module_refs(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
 
 #[test]
 fn no_module_imports_one_that_imports_it() {
+    let _machine = shaketable_tests::procs::shared();
     let out = std::process::Command::new("git")
         .current_dir(root())
         .args(["ls-files", "*src/lib.rs"])
@@ -139,6 +141,7 @@ fn no_module_imports_one_that_imports_it() {
 
 #[test]
 fn every_process_binary_is_wiring() {
+    let _machine = shaketable_tests::procs::shared();
     for bin in [
         "shaketable/src/bin/plant-sim.rs",
         "shaketable/src/bin/controller.rs",
@@ -161,6 +164,7 @@ fn every_process_binary_is_wiring() {
 
 #[test]
 fn the_command_is_one_dispatcher() {
+    let _machine = shaketable_tests::procs::shared();
     let main = std::fs::read_to_string(root().join("shaketable/src/main.rs")).unwrap();
     let lines = main.lines().count();
     assert!(lines <= 150, "shaketable/src/main.rs: {lines} lines");
@@ -182,4 +186,27 @@ fn the_command_is_one_dispatcher() {
             "cli/{name}.rs is not dispatched from main.rs"
         );
     }
+}
+
+/// One test binary runs every module's tests side by side: a real-time measurement holds
+/// the machine exclusively only if every other test takes the shared lock.
+#[test]
+fn every_end_to_end_test_takes_the_machine_lock() {
+    let _machine = shaketable_tests::procs::shared();
+    let dir = root().join("tests/tests/e2e");
+    let mut checked = 0;
+    for e in std::fs::read_dir(&dir).unwrap().flatten() {
+        let text = std::fs::read_to_string(e.path()).unwrap();
+        for test in text.split("#[test]").skip(1) {
+            let body = &test[..test.find("\n}\n").unwrap_or(test.len())];
+            let name = body.split("fn ").nth(1).and_then(|s| s.split('(').next());
+            assert!(
+                body.contains("shared()") || body.contains("exclusive()"),
+                "{}: {name:?} takes neither shared() nor exclusive()",
+                e.path().display()
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 60, "{checked} tests");
 }
