@@ -15,6 +15,9 @@ pub struct MonitorConfig {
     /// Forward every off-loop topic to Zenoh, listening here (`tcp/0.0.0.0:7447`); none: no
     /// gateway.
     pub zenoh_listen: Option<String>,
+    /// Draw the live line on the launcher's terminal (`shaketable run` sets it when its
+    /// standard error is a terminal).
+    pub console: bool,
     /// Hold cycle 0 until a remote recorder (`shaketable record --connect`) is connected
     /// (it must come within `pipeline.connect_timeout_s`).
     pub wait_remote_recorder: bool,
@@ -29,6 +32,7 @@ impl Default for MonitorConfig {
         Self {
             foxglove: None,
             zenoh_listen: None,
+            console: false,
             wait_remote_recorder: false,
             foxglove_rate_hz: TopicRates::default(),
             linger_s: 2.0,

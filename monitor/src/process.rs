@@ -28,6 +28,7 @@ use runtime::wait::{Waited, Waiter};
 use serde::Serialize;
 
 use crate::config::MonitorConfig;
+use crate::console::Console;
 use crate::live::{Live, LiveCounts};
 use crate::remote::Gateway;
 
@@ -90,6 +91,7 @@ pub struct MonitorProcess {
     operator: Out<OperatorCommand>,
     live: Option<Live>,
     gateway: Option<Gateway>,
+    console: Option<Console>,
     cfg: MonitorConfig,
     run_id: String,
     summary_path: Option<PathBuf>,
@@ -159,6 +161,9 @@ impl Process for MonitorProcess {
             }
             None => None,
         };
+        let console = cfg
+            .console
+            .then(|| Console::new(run.common.rate_hz, run.common.cycles()));
         // The ports last: the plant's start-up barrier counts them, so cycle 0 waits for
         // the servers (and, with wait_remote_recorder, for the remote recorder).
         Ok(Self {
@@ -171,6 +176,7 @@ impl Process for MonitorProcess {
             operator: bus.publisher()?,
             live,
             gateway,
+            console,
             cfg,
             run_id: run.run_id.clone(),
             summary_path: args.summary,
@@ -192,6 +198,9 @@ impl Process for MonitorProcess {
         if let Some(l) = &self.live {
             self.report.live_clients_max = self.report.live_clients_max.max(l.clients());
         }
+        if let Some(line) = self.console.as_mut().and_then(|c| c.due(Instant::now())) {
+            draw(&line, false);
+        }
         if got == Waited::Stop {
             return Ok(Flow::Done);
         }
@@ -199,6 +208,9 @@ impl Process for MonitorProcess {
     }
 
     fn stop(&mut self) -> anyhow::Result<()> {
+        if let Some(c) = &mut self.console {
+            draw(&c.line(), true);
+        }
         for (q, _) in self.pending_stops.drain(..) {
             Gateway::answer(&q, r#"{"error":"the run ended before a trip was seen"}"#);
         }
@@ -247,6 +259,9 @@ impl MonitorProcess {
         while let Some(r) = self.tap.next()? {
             any = true;
             self.drives_tapped = self.drives_tapped.max(r.drives_tapped);
+            if let Some(c) = &mut self.console {
+                c.tap(&r);
+            }
             if r.contents & contents::SENSOR != 0 {
                 let s = r.sensor;
                 if s.flags & flags::STOP != 0 {
@@ -272,6 +287,9 @@ impl MonitorProcess {
         }
         while let Some(c) = self.notch.next()? {
             any = true;
+            if let Some(con) = &mut self.console {
+                con.notch(&c);
+            }
             self.forward(c.publish_ns, &c);
         }
         while let Some(t) = self.truth.next()? {
@@ -280,6 +298,9 @@ impl MonitorProcess {
         }
         while let Some(e) = self.events.next()? {
             any = true;
+            if let Some(c) = &mut self.console {
+                c.event(&e);
+            }
             self.forward(e.publish_ns, &e);
         }
         while let Some(c) = self.excitation.next()? {
@@ -361,6 +382,10 @@ impl MonitorProcess {
         match self.phase {
             Phase::Running => {}
             Phase::PlantStopped(at) => {
+                if self.live.is_none() && self.gateway.is_none() {
+                    // The live line alone: nothing to serve after the run.
+                    return Flow::Done;
+                }
                 if self.detector_stopped || at.elapsed() > DETECTOR_DRAIN {
                     if let Some(g) = &self.gateway {
                         let end = serde_json::json!({
@@ -407,6 +432,14 @@ impl MonitorProcess {
         serde_json::from_str::<serde_json::Value>(&text).ok()?;
         Some(text)
     }
+}
+
+/// Redraws the live line in place on standard error; `last` ends it with a newline.
+fn draw(line: &str, last: bool) {
+    use std::io::Write;
+    let mut err = std::io::stderr().lock();
+    let _ = write!(err, "\r\x1b[K{line}{}", if last { "\n" } else { "" });
+    let _ = err.flush();
 }
 
 /// `{topic: count}` of the forwarded topics.

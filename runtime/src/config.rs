@@ -38,6 +38,13 @@ pub enum WaitStrategy {
     /// Sleep on the process's iceoryx2 wake-up event through a WaitSet (no busy CPU; the
     /// publisher notifies after each message this process waits for).
     Event,
+    /// Poll for `park_spin_us`, yield for `park_yield_us`, then sleep on the role's doorbell,
+    /// a futex in shared memory ([`crate::doorbell`]) that the publisher rings only when the
+    /// role sleeps: fast hand-offs while the peer answers quickly, no burnt core while it
+    /// does not, and no time slices given away to other programs on a busy machine (a yield
+    /// that lost the core skips the yield phase for a while). The lockstep default:
+    /// lockstep has no deadline, and its processes share the cores.
+    Park,
 }
 
 /// Real-time setup and wait strategy of one process.
@@ -56,6 +63,11 @@ pub struct ProcessConfig {
     pub fifo_priority: u8,
     /// Lock all pages in memory (`mlockall`) in real-time mode.
     pub mlockall: bool,
+    /// With `park`: how long the process polls before it yields, µs (0 by default: a
+    /// spinner starves a peer that shares its core, and lockstep's peers do).
+    pub park_spin_us: f64,
+    /// With `park`: how long it then yields before it sleeps, µs.
+    pub park_yield_us: f64,
 }
 
 /// `cpu = 1` or `cpu = "none"`.
@@ -108,10 +120,12 @@ impl ProcessConfig {
     fn with(wait: WaitStrategy, cpu: Option<usize>, fifo_priority: u8) -> Self {
         Self {
             wait,
-            lockstep_wait: WaitStrategy::Yield,
+            lockstep_wait: WaitStrategy::Park,
             cpu,
             fifo_priority,
             mlockall: true,
+            park_spin_us: 0.0,
+            park_yield_us: 500.0,
         }
     }
 
@@ -214,15 +228,27 @@ impl PipelineConfig {
         check("connect_timeout_s", c, c > 0.0 && c.is_finite(), "> 0")?;
         let s = self.status_every_cycles as f64;
         check("status_every_cycles", s, s >= 1.0, ">= 1")?;
-        for (field, p) in [
-            ("plant.fifo_priority", &self.plant),
-            ("controller.fifo_priority", &self.controller),
-            ("detector.fifo_priority", &self.detector),
-            ("recorder.fifo_priority", &self.recorder),
-            ("monitor.fifo_priority", &self.monitor),
+        for (role, p) in [
+            ("plant", &self.plant),
+            ("controller", &self.controller),
+            ("detector", &self.detector),
+            ("recorder", &self.recorder),
+            ("monitor", &self.monitor),
         ] {
             let v = p.fifo_priority as f64;
-            check(field, v, p.fifo_priority <= 99, "0..=99")?;
+            check(
+                &format!("{role}.fifo_priority"),
+                v,
+                p.fifo_priority <= 99,
+                "0..=99",
+            )?;
+            for (key, v) in [
+                ("park_spin_us", p.park_spin_us),
+                ("park_yield_us", p.park_yield_us),
+            ] {
+                let ok = v.is_finite() && (0.0..=1e6).contains(&v);
+                check(&format!("{role}.{key}"), v, ok, "0..=1e6")?;
+            }
         }
         Ok(())
     }

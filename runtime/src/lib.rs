@@ -7,7 +7,7 @@
 //!   wake-ups, the loop's hops);
 //! - [`process`]: the [`process::Process`] trait and the one skeleton every process runs;
 //! - [`ports`]: the iceoryx2 node and the typed ports the topology gives a role;
-//! - [`wait`]: the `spin`, `yield` and `event` wait strategies;
+//! - [`wait`], [`doorbell`]: the `spin`, `yield`, `event` and `park` wait strategies;
 //! - [`clock`], [`rt`], [`stop`]: CLOCK_MONOTONIC, real-time setup, SIGINT/SIGTERM;
 //! - [`report`], [`stats`]: what each process writes at exit for the launcher's summary;
 //! - [`child`]: the command line every process binary takes;
@@ -17,6 +17,7 @@ pub mod backpressure;
 pub mod child;
 pub mod clock;
 pub mod config;
+pub mod doorbell;
 pub mod ports;
 pub mod process;
 pub mod report;

@@ -16,6 +16,7 @@ use protocol::services::{Role, topic_service, wake_service};
 use protocol::{Message, PROTOCOL_VERSION};
 
 use crate::config::{PipelineConfig, WaitStrategy};
+use crate::doorbell::{Bell, DoorbellError, Doorbells};
 use crate::topology::Graph;
 
 /// A raw publisher of `T`.
@@ -122,6 +123,9 @@ pub enum PortError {
     /// Receiving failed.
     #[error("receive failed")]
     Receive(#[source] ReceiveError),
+    /// The doorbells of the `park` strategy could not be set up.
+    #[error(transparent)]
+    Doorbell(#[from] DoorbellError),
 }
 
 /// One opened service the start-up barrier watches: (publishers, subscribers) now, and the
@@ -140,6 +144,8 @@ pub struct Bus {
     role: Role,
     graph: Graph,
     waits: [WaitStrategy; Role::ALL.len()],
+    /// The run's doorbells, when some role parks.
+    doorbells: Option<std::sync::Arc<Doorbells>>,
     watches: RefCell<Vec<Watch>>,
 }
 
@@ -185,14 +191,32 @@ impl Bus {
             .map_err(PortError::Node)?;
         let _ = node.try_cleanup_dead_nodes();
         let waits = Role::ALL.map(|r| pipeline.process(r).wait_for(pipeline.mode));
+        let doorbells = match waits.contains(&WaitStrategy::Park) {
+            true => Some(Doorbells::open(run_id)?),
+            false => None,
+        };
         Ok(Self {
             node,
             run_id: run_id.to_owned(),
             role,
             graph,
             waits,
+            doorbells,
             watches: RefCell::new(Vec::new()),
         })
+    }
+
+    /// `role`'s doorbell, when some role of the run parks.
+    pub fn doorbell(&self, role: Role) -> Option<Bell> {
+        self.doorbells.as_ref().map(|d| d.bell(role))
+    }
+
+    /// Removes the doorbell file once every process has it mapped (after the start-up
+    /// barrier): the mappings stay, nothing is left behind in `/dev/shm`.
+    pub fn unlink_doorbells(&self) {
+        if let Some(d) = &self.doorbells {
+            d.unlink();
+        }
     }
 
     /// The run id.
@@ -277,14 +301,20 @@ impl Bus {
                 service: topic_service(&self.run_id, T::TOPIC),
                 source,
             })?;
-        let mut wakers = Vec::new();
+        let (mut wakers, mut bells) = (Vec::new(), Vec::new());
         for s in self.graph.subscribers(spec.topic) {
-            if s.waits && self.waits[role_index(s.role)] == WaitStrategy::Event {
-                wakers.push(notifier(&self.wake(s.role)?)?);
+            match (s.waits, self.waits[role_index(s.role)]) {
+                (true, WaitStrategy::Event) => wakers.push(notifier(&self.wake(s.role)?)?),
+                (true, WaitStrategy::Park) => bells.extend(self.doorbell(s.role)),
+                _ => {}
             }
         }
         self.watch(svc);
-        Ok(Out { port, wakers })
+        Ok(Out {
+            port,
+            wakers,
+            bells,
+        })
     }
 
     /// This role's subscriber of `T`, with the buffer the topology gives it.
@@ -332,11 +362,12 @@ impl Bus {
     }
 }
 
-/// A publisher that wakes its event-waiting subscribers after each send.
+/// A publisher that wakes its waiting subscribers after each send.
 #[derive(Debug)]
 pub struct Out<T: Message + ZeroCopySend> {
     port: Pub<T>,
     wakers: Vec<Notifier>,
+    bells: Vec<Bell>,
 }
 
 impl<T: Message + ZeroCopySend> Out<T> {
@@ -363,11 +394,15 @@ impl<T: Message + ZeroCopySend> Out<T> {
         Ok(())
     }
 
-    /// Wakes the event-waiting subscribers (no-op when there is none).
+    /// Wakes the event-waiting subscribers and rings the parking ones' doorbells (no-op
+    /// when there is none).
     #[inline]
     pub fn wake(&self) {
         for n in &self.wakers {
             let _ = n.notify();
+        }
+        for b in &self.bells {
+            b.ring();
         }
     }
 }

@@ -68,6 +68,9 @@ pub trait Process: Sized {
     type Args;
     /// What it writes at exit for the launcher.
     type Report: Serialize;
+    /// With the `park` wait strategy: how many rings wake it from a sleep. A reader that
+    /// takes every sample and is on no one's critical path wakes once per batch.
+    const PARK_BATCH: u32 = 1;
 
     /// Builds the algorithm from the configuration and opens its ports on `bus`.
     fn open(run: &RunContext, args: Self::Args, bus: &Bus) -> anyhow::Result<Self>;
@@ -120,12 +123,20 @@ pub fn run<P: Process>(child: &ChildArgs, args: P::Args) -> anyhow::Result<()> {
     let listener: Listener = crate::ports::listener(&wake)?;
     let waitset: Waitset = wait::waitset()?;
     let _guard = wait::attach(&waitset, &listener, strategy)?;
-    let waiter = Waiter::new(strategy, &waitset, &listener);
+    let mut waiter = Waiter::new(strategy, &waitset, &listener);
+    if let Some(bell) = bus.doorbell(P::ROLE) {
+        let (spin_ns, yield_ns) = (
+            (me.park_spin_us * 1e3) as u64,
+            (me.park_yield_us * 1e3) as u64,
+        );
+        waiter = waiter.with_park(wait::Park::new(bell, P::PARK_BATCH, spin_ns, yield_ns));
+    }
 
     let what = format!("{}: its peers", P::ROLE.as_str());
     wait::connect(run.pipeline.connect_timeout_s, &what, || {
         Ok(bus.peers_connected()? && process.ready()?)
     })?;
+    bus.unlink_doorbells();
     tracing::debug!(role = P::ROLE.as_str(), "connected");
     let mut outcome = process.start(&waiter);
     while outcome.is_ok() {

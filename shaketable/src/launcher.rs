@@ -91,6 +91,8 @@ pub fn run(cfg: &RunConfig, launch: &Launch) -> anyhow::Result<Summary> {
     std::fs::write(&config_path, cfg.to_toml())
         .with_context(|| format!("cannot write {}", config_path.display()))?;
 
+    // The processes unlink their doorbells once all have them; if one died before, this does.
+    let _doorbells = RemoveOnDrop(runtime::doorbell::path(&launch.run_id));
     let mut procs: Vec<Proc> = Vec::new();
     for role in runtime::topology::Graph::of(&cfg.pipeline).roles() {
         // One process group for the run, led by the first child.
@@ -197,6 +199,15 @@ fn spawn(
         report,
         status: None,
     })
+}
+
+/// A file removed when the run ends, however it ends.
+struct RemoveOnDrop(std::path::PathBuf);
+
+impl Drop for RemoveOnDrop {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
 }
 
 /// Removes what dead iceoryx2 nodes (of earlier, killed runs) left behind.

@@ -74,6 +74,9 @@ impl Process for RecorderProcess {
     const ROLE: Role = Role::Recorder;
     type Args = RecorderArgs;
     type Report = RecorderReport;
+    /// It takes every sample and paces nothing but the lockstep lead (1024 cycles, with its
+    /// progress every 256): woken every 64 messages, it drains them in one go.
+    const PARK_BATCH: u32 = 64;
 
     fn open(run: &RunContext, args: RecorderArgs, bus: &Bus) -> anyhow::Result<Self> {
         let (tx, writer) = match &args.out {

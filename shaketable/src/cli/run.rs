@@ -1,5 +1,6 @@
 //! `shaketable run`: the process set over iceoryx2, supervised; the summary and exit code.
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use super::{RunArgs, check_json_out, exit, finite_in, writable_file, write_json};
@@ -41,6 +42,14 @@ pub struct Args {
     /// With --zenoh-listen: cycle 0 waits until a remote recorder is connected.
     #[arg(long, requires = "zenoh_listen")]
     pub wait_remote_recorder: bool,
+    /// Show a live line while the run goes (elapsed of total, error rms, misses, the notch
+    /// set or the trip), drawn by the off-loop monitor from the tap. Default: when standard
+    /// error is a terminal.
+    #[arg(long, conflicts_with = "no_live")]
+    pub live: bool,
+    /// No live line, even on a terminal.
+    #[arg(long)]
+    pub no_live: bool,
 }
 
 /// Runs the bench; the exit code says how it ended.
@@ -63,7 +72,9 @@ pub fn main(args: &Args) -> anyhow::Result<u8> {
         cfg.monitor.zenoh_listen = Some(e.clone());
     }
     cfg.monitor.wait_remote_recorder |= args.wait_remote_recorder;
-    cfg.pipeline.monitored |= cfg.monitor.foxglove.is_some() || cfg.monitor.zenoh_listen.is_some();
+    cfg.monitor.console = !args.no_live && (args.live || std::io::stderr().is_terminal());
+    cfg.pipeline.monitored |=
+        cfg.monitor.foxglove.is_some() || cfg.monitor.zenoh_listen.is_some() || cfg.monitor.console;
     cfg.monitor.validate()?;
     check_json_out("--summary-json", args.summary_json.as_deref())?;
     let mut launch = Launch::new(args.run_id.clone())?;

@@ -39,10 +39,10 @@ pub fn main(args: &Args) -> anyhow::Result<()> {
         } else {
             "processes, --no-record"
         };
-        let same = if s.drive_digest == sim_digest {
-            "digest = sim"
-        } else {
-            "DIGEST DIFFERS"
+        let same = match (&s.trip, s.drive_digest == sim_digest) {
+            (_, true) => "digest = sim".to_owned(),
+            (Some(trip), false) => format!("DIGEST DIFFERS: {} cycles, trip {trip}", s.cycles),
+            (None, false) => format!("DIGEST DIFFERS: {} cycles", s.cycles),
         };
         println!(
             "{name:<34} {rate:>12.0} cycles/s  {:.3}  {same}",

@@ -227,3 +227,64 @@ fn the_live_view_served_on_the_host_over_zenoh_decodes_the_same() {
     let sm = &got["topics"]["/summary"]["last"];
     assert_eq!(sm["cycles"].as_u64(), Some(s.cycles), "{got}");
 }
+
+/// `run --live` (the default on a terminal): the monitor draws the live line from the tap;
+/// its last state is the run's end, its notch centres the detector's, and `--no-live` draws
+/// nothing.
+#[test]
+fn run_live_draws_a_line_from_the_tap_and_no_live_none() {
+    let _machine = shaketable_tests::procs::shared();
+    let dir = scratch("live_line");
+    let cfg = RunConfig {
+        duration_s: 1.0,
+        ..RunConfig::default()
+    };
+    let config = write_config(&dir, &cfg);
+    let json = dir.join("summary.json");
+    let (c, j) = (config.to_str().unwrap(), json.to_str().unwrap());
+    let common = ["run", "--config", c, "--mode", "lockstep", "--no-record"];
+    let id = run_id("live_line");
+    let mut args = common.to_vec();
+    args.extend(["--run-id", &id, "--summary-json", j, "--live"]);
+    let out = shaketable_tests::procs::shaketable(&args, 300);
+    assert_ok(&out);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = err
+        .split(['\r', '\n'])
+        .map(|l| l.trim_start_matches("\x1b[K"))
+        .filter(|l| l.starts_with("t ") && l.contains("error rms"))
+        .collect();
+    eprintln!(
+        "RESULT live line: {} draws, last {:?}",
+        lines.len(),
+        lines.last()
+    );
+    let last = lines.last().expect("a live line");
+    assert!(last.starts_with("t 1.00 / 1.00 s"), "{last}");
+    assert!(last.contains("misses 0"), "{last}");
+    // The notch centres on the line sit on the plant's resonances (the detector's sets).
+    let s = summary(&json);
+    let notch: Vec<f64> = last
+        .rsplit_once("notch ")
+        .expect("a notch set on the line")
+        .1
+        .trim_end_matches(" Hz")
+        .split(' ')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(notch.len(), s.resonances_true_hz.len(), "{last}");
+    for (n, t) in notch.iter().zip(&s.resonances_true_hz) {
+        assert!(
+            (n - t).abs() < 2.0,
+            "{last} vs truth {:?}",
+            s.resonances_true_hz
+        );
+    }
+
+    let id = run_id("live_line_off");
+    let mut args = common.to_vec();
+    args.extend(["--run-id", &id, "--no-live"]);
+    let out = shaketable_tests::procs::shaketable(&args, 300);
+    assert_ok(&out);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("error rms"));
+}
