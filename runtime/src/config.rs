@@ -42,8 +42,8 @@ pub enum WaitStrategy {
     /// a futex in shared memory ([`crate::doorbell`]) that the publisher rings only when the
     /// role sleeps: fast hand-offs while the peer answers quickly, no burnt core while it
     /// does not, and no time slices given away to other programs on a busy machine (a yield
-    /// that lost the core skips the yield phase for a while). The lockstep default:
-    /// lockstep has no deadline, and its processes share the cores.
+    /// that lost the core skips the yield phase for a while). Opt-in for now: as the
+    /// lockstep default, two real-time tests after it failed in full-suite runs (#28).
     Park,
 }
 
@@ -120,7 +120,7 @@ impl ProcessConfig {
     fn with(wait: WaitStrategy, cpu: Option<usize>, fifo_priority: u8) -> Self {
         Self {
             wait,
-            lockstep_wait: WaitStrategy::Park,
+            lockstep_wait: WaitStrategy::Yield,
             cpu,
             fifo_priority,
             mlockall: true,

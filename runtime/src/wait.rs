@@ -110,6 +110,40 @@ impl Park {
         }
     }
 
+    /// One step of a wait that began at `since_ns` (0: it begins now; set back to 0 after a
+    /// sleep, so the next step polls fast again): a spin, a yield, or a sleep on the bell
+    /// until `batch` rings, `deadline_ns` or [`MAX_SLEEP_NS`]. Returns what `poll` gave when
+    /// the sleep checked it.
+    #[inline]
+    pub fn pause<T, E>(
+        &self,
+        since_ns: &mut u64,
+        deadline_ns: Option<u64>,
+        poll: impl FnOnce() -> Result<Option<T>, E>,
+    ) -> Result<Option<T>, E> {
+        let now = monotonic_ns();
+        if *since_ns == 0 {
+            *since_ns = now;
+        }
+        let waited = now - *since_ns;
+        if waited < self.spin_ns {
+            core::hint::spin_loop();
+            return Ok(None);
+        }
+        if waited < self.spin_ns + self.yield_ns && !self.contended(now) {
+            std::thread::yield_now();
+            let after = monotonic_ns();
+            self.yielded(after - now, after);
+            return Ok(None);
+        }
+        let left = deadline_ns.map_or(MAX_SLEEP_NS, |d| d.saturating_sub(now));
+        let got = self
+            .bell
+            .sleep(self.batch, left.clamp(1, MAX_SLEEP_NS), poll);
+        *since_ns = 0;
+        got
+    }
+
     /// Whether the core is taken to be contended at `now_ns`.
     fn contended(&self, now_ns: u64) -> bool {
         now_ns < self.contended_until_ns.get()
@@ -181,29 +215,10 @@ impl<'a> Waiter<'a> {
                 WaitStrategy::Event => self.sleep(deadline_ns)?,
                 WaitStrategy::Park => match &self.park {
                     Some(park) => {
-                        let now = monotonic_ns();
-                        if park_since_ns == 0 {
-                            park_since_ns = now;
-                        }
-                        let waited = now - park_since_ns;
-                        if waited < park.spin_ns {
-                            core::hint::spin_loop();
-                            continue;
-                        }
-                        if waited < park.spin_ns + park.yield_ns && !park.contended(now) {
-                            std::thread::yield_now();
-                            let after = monotonic_ns();
-                            park.yielded(after - now, after);
-                            continue;
-                        }
-                        let left = deadline_ns.map_or(MAX_SLEEP_NS, |d| d.saturating_sub(now));
-                        let timeout = left.clamp(1, MAX_SLEEP_NS);
-                        let got = park.bell.sleep(park.batch, timeout, &mut poll);
+                        let got = park.pause(&mut park_since_ns, deadline_ns, &mut poll);
                         if let Some(v) = got.map_err(Into::into)? {
                             return Ok(Waited::Got(v));
                         }
-                        // Woken: poll fast again for a while.
-                        park_since_ns = 0;
                     }
                     None => std::thread::yield_now(),
                 },
