@@ -29,9 +29,8 @@ pub struct ControllerProcess {
     /// The detector's progress (lockstep only).
     status: Option<In<DetectorStatus>>,
     detector_next_cycle: u64,
-    /// The plant's deadline-miss count in the last sample, and how many samples in a row
-    /// it has risen.
-    plant_misses: (u64, u64),
+    /// Runs of the plant's deadline misses.
+    plant_misses: MissRun,
     /// A sensor sample younger than this (half a period) is the newest there is, ns.
     fresh_ns: u64,
     report_from: u64,
@@ -64,7 +63,7 @@ impl Process for ControllerProcess {
                 None => None,
             },
             detector_next_cycle: 0,
-            plant_misses: (0, 0),
+            plant_misses: MissRun::default(),
             fresh_ns: (0.5e9 / rate_hz) as u64,
             report_from: (run.common.report_after_s * rate_hz).round() as u64,
             digest: DriveDigest::default(),
@@ -188,15 +187,9 @@ impl Process for ControllerProcess {
 }
 
 impl ControllerProcess {
-    /// A run of `MISS_RUN` or more plant deadline misses (drives held for that many cycles)
-    /// is a disturbance APC must not fit; a lone miss holds one drive for one cycle and
-    /// is not.
+    /// Tells APC about a run of held drives (see [`MissRun`]).
     fn note_plant_misses(&mut self, k: u64, misses: u64) {
-        const MISS_RUN: u64 = 3;
-        let (last, run) = self.plant_misses;
-        let run = if misses > last { run + 1 } else { 0 };
-        self.plant_misses = (misses, run);
-        if run >= MISS_RUN {
+        if self.plant_misses.held(misses) {
             self.ctl.drives_held(k);
         }
     }
@@ -214,6 +207,30 @@ impl ControllerProcess {
             let _ = self.ctl.propose_notches(&c.set);
         }
         Ok(())
+    }
+}
+
+/// A run of [`MissRun::MISS_RUN`] or more plant deadline misses (drives held for that many
+/// cycles) is a disturbance APC must not fit; a lone miss holds one drive for one cycle and
+/// is not. Fed each sample's `deadline_misses`, in the order the controller took them (a
+/// replay feeds it the recorded ones).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MissRun {
+    /// The count in the last sample.
+    last: u64,
+    /// Samples in a row in which it rose.
+    run: u64,
+}
+
+impl MissRun {
+    /// Samples in a row with a new miss that make a run.
+    pub const MISS_RUN: u64 = 3;
+
+    /// Takes a sample's miss count; whether the drives are now held for a run.
+    pub fn held(&mut self, misses: u64) -> bool {
+        self.run = if misses > self.last { self.run + 1 } else { 0 };
+        self.last = misses;
+        self.run >= Self::MISS_RUN
     }
 }
 

@@ -183,22 +183,27 @@ impl DetectorProcess {
 /// What one tap gave: the input for cycle k (with the Drive's publish time), and whether
 /// the stream ended.
 #[derive(Debug)]
-struct Step {
-    input: Option<(u64, DetectorInput, u64)>,
-    stop: bool,
+pub struct Step {
+    /// Cycle k, the detector's input for it, and Drive(k)'s publish time (ns).
+    pub input: Option<(u64, DetectorInput, u64)>,
+    /// The stream ended.
+    pub stop: bool,
 }
 
 /// Turns taps into the detector's inputs, keeping the last reference for a cycle whose
-/// drive was late, and counting the cycles missing from the stream.
+/// drive was late, and counting the cycles missing from the stream. Public so that a replay
+/// feeds the detector exactly as the process did.
 #[derive(Debug, Default)]
-struct Inputs {
+pub struct Inputs {
     next: Option<u64>,
     reference_m_s2: f64,
     drive_ns: u64,
 }
 
 impl Inputs {
-    fn take(&mut self, r: &CycleRecord, gaps: &mut u64) -> Step {
+    /// The input a tap gives (none for a drive-only tap or the stop); `gaps` counts the
+    /// cycles missing before it.
+    pub fn take(&mut self, r: &CycleRecord, gaps: &mut u64) -> Step {
         let stop = r.flags & flags::STOP != 0;
         if stop || r.contents & contents::SENSOR == 0 {
             // The end, or a late drive forwarded for the recording.

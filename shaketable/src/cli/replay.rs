@@ -18,14 +18,19 @@ pub struct Args {
     /// The MCAP file.
     #[arg(required = true)]
     pub file: Option<PathBuf>,
-    /// Re-run the recorded config and compare every drive and notch set bit for bit; exit
-    /// non-zero at the first difference (`replay verify FILE`).
+    /// Verify every drive and notch set bit for bit: a lockstep recording re-simulated
+    /// whole, a real-time one by re-running its controller and detector on what they
+    /// received; exit non-zero at the first difference (`replay verify FILE`).
     #[arg(
         long,
         required_unless_present = "republish",
         conflicts_with = "republish"
     )]
     pub verify: bool,
+    /// With --verify: re-run the controller and detector on the recorded inputs also for a
+    /// lockstep recording (a real-time one always is).
+    #[arg(long, requires = "verify")]
+    pub recorded_inputs: bool,
     /// Publish the recorded sensor stream onto the services with its original timing, to a
     /// live controller + detector (`replay republish FILE`).
     #[arg(long)]
@@ -37,10 +42,15 @@ pub struct Args {
 /// The subcommand forms.
 #[derive(Debug, clap::Subcommand)]
 pub enum Action {
-    /// Re-run the recorded config; compare every drive and notch set bit for bit.
+    /// Verify every drive and notch set bit for bit (lockstep: re-simulated whole; real
+    /// time: the controller and detector re-run on their recorded inputs).
     Verify {
         /// The MCAP file.
         file: PathBuf,
+        /// Re-run the controller and detector on the recorded inputs also for a lockstep
+        /// recording.
+        #[arg(long)]
+        recorded_inputs: bool,
     },
     /// Publish the recorded sensors to a live controller + detector.
     Republish {
@@ -65,25 +75,28 @@ pub struct Playback {
 /// Verifies or republishes.
 pub fn main(args: &Args) -> anyhow::Result<()> {
     match (&args.action, &args.file) {
-        (Some(Action::Verify { file }), _) => verify(file),
+        (
+            Some(Action::Verify {
+                file,
+                recorded_inputs,
+            }),
+            _,
+        ) => verify(file, *recorded_inputs),
         (Some(Action::Republish { file, playback }), _) => republish(file, playback),
         (None, Some(file)) if args.republish => republish(file, &args.playback),
-        (None, Some(file)) => verify(file),
+        (None, Some(file)) => verify(file, args.recorded_inputs),
         (None, None) => anyhow::bail!("replay: give a recording"),
     }
 }
 
-fn verify(file: &Path) -> anyhow::Result<()> {
+fn verify(file: &Path, recorded_inputs: bool) -> anyhow::Result<()> {
     let bar = indicatif::ProgressBar::new(0);
-    let n = crate::replay::verify(file, |i, n| {
+    let v = crate::replay::verify(file, recorded_inputs, |i, n| {
         bar.set_length(n);
         bar.set_position(i);
     })?;
     bar.finish_and_clear();
-    println!(
-        "{}: {n} cycles, every drive and notch set equal bit for bit",
-        file.display()
-    );
+    println!("{}: {}", file.display(), v.render());
     Ok(())
 }
 

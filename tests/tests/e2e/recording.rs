@@ -80,29 +80,155 @@ fn info_and_verify_on_a_lockstep_recording_and_a_tampered_copy() {
     assert_ok(&out);
     assert!(String::from_utf8_lossy(&out.stdout).contains("20000 cycles"));
 
+    // The controller and detector re-run on the recorded inputs agree with the whole
+    // re-simulation.
+    let out = shaketable(
+        &[
+            "replay",
+            "verify",
+            mcap.to_str().unwrap(),
+            "--recorded-inputs",
+        ],
+        300,
+    );
+    assert_ok(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("20000 cycles, every drive equal") && text.contains("0 cycles it skipped"),
+        "{text}"
+    );
+
     // The same file with the drive of cycle 12 345 changed by one ulp.
-    let r = recorder::reader::read(&std::fs::read(&mcap).unwrap()).unwrap();
-    let tampered = mcap.with_file_name("tampered.mcap");
+    let tampered = rewrite(
+        &mcap,
+        "tampered.mcap",
+        |d| {
+            if d.cycle == 12_345 {
+                d.drive = f64::from_bits(d.drive.to_bits() + 1);
+            }
+        },
+        |_| {},
+    );
+    let out = shaketable(&["replay", tampered.to_str().unwrap(), "--verify"], 300);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("first difference at cycle 12345"), "{err}");
+}
+
+/// A copy of a recording (its sensors, drives, notch sets, plans and statuses) with `edit`
+/// applied to every drive and `edit_sensor` to every sensor sample.
+fn rewrite(
+    mcap: &Path,
+    name: &str,
+    mut edit: impl FnMut(&mut protocol::Drive),
+    mut edit_sensor: impl FnMut(&mut protocol::Sensor),
+) -> PathBuf {
+    let r = recorder::reader::read(&std::fs::read(mcap).unwrap()).unwrap();
+    let path = mcap.with_file_name(name);
     let mut w =
-        recorder::writer::RecordingWriter::create(&tampered, &r.metadata["shaketable"]).unwrap();
+        recorder::writer::RecordingWriter::create(&path, &r.metadata["shaketable"]).unwrap();
     for s in &r.sensors {
-        w.write(s.publish_ns, s).unwrap();
+        let mut s = *s;
+        edit_sensor(&mut s);
+        w.write(s.publish_ns, &s).unwrap();
     }
     for d in &r.drives {
         let mut d = *d;
-        if d.cycle == 12_345 {
-            d.drive = f64::from_bits(d.drive.to_bits() + 1);
-        }
+        edit(&mut d);
         w.write(d.publish_ns, &d).unwrap();
     }
     for c in &r.notches {
         w.write(c.publish_ns, c).unwrap();
     }
+    for c in &r.excitations {
+        w.write(c.publish_ns, &**c).unwrap();
+    }
+    for c in &r.statuses {
+        w.write(c.publish_ns, c).unwrap();
+    }
     w.finish("recorder", &Default::default()).unwrap();
-    let out = shaketable(&["replay", tampered.to_str().unwrap(), "--verify"], 300);
+    path
+}
+
+#[test]
+fn a_realtime_recording_verifies_by_rerunning_its_controller_and_detector() {
+    let _machine = shared();
+    let dir = scratch("verify-rt");
+    let mut cfg = RunConfig {
+        duration_s: 2.0,
+        ..RunConfig::default()
+    };
+    cfg.pipeline.mode = Mode::Realtime;
+    polite(&mut cfg);
+    let config = write_config(&dir, &cfg);
+    let mcap = dir.join("rt.mcap");
+    let id = run_id("verify-rt");
+    let out = shaketable(
+        &[
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--run-id",
+            &id,
+            "--out",
+            mcap.to_str().unwrap(),
+            "--max-miss-ratio",
+            "1",
+        ],
+        300,
+    );
+    assert_ok(&out);
+    let out = shaketable(&["replay", "verify", mcap.to_str().unwrap()], 300);
+    assert_ok(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    eprintln!("RESULT real-time verify: {text}");
+    // Every drive the controller computed, and the detector on all 20 000 taps.
+    let r = recorder::reader::read(&std::fs::read(&mcap).unwrap()).unwrap();
+    let drives = r.drives.iter().filter(|d| d.flags & 1 == 0).count();
+    assert!(
+        text.contains(&format!("{drives} cycles, every drive equal bit for bit")),
+        "{drives} drives: {text}"
+    );
+    assert!(
+        text.contains("the detector re-run on 20000 cycles"),
+        "{text}"
+    );
+    assert!(r.notches.len() >= 2, "{} notch sets", r.notches.len());
+
+    // One drive changed by one ulp, in the middle of the run.
+    let k = r.drives[drives / 2].cycle;
+    let tampered = rewrite(
+        &mcap,
+        "tampered.mcap",
+        |d| {
+            if d.cycle == k {
+                d.drive = f64::from_bits(d.drive.to_bits() + 1);
+            }
+        },
+        |_| {},
+    );
+    let out = shaketable(&["replay", "verify", tampered.to_str().unwrap()], 300);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
-    assert!(err.contains("first difference at cycle 12345"), "{err}");
+    assert!(
+        err.contains(&format!("first difference at cycle {k}: recorded drive")),
+        "{err}"
+    );
+    // The applied drive the samples carry scaled by 1 + 1e-6: the detector's input alone
+    // (the controller never reads it), so every drive still verifies and its sets do not.
+    let tampered = rewrite(
+        &mcap,
+        "tampered-applied.mcap",
+        |_| {},
+        |s| s.applied_drive *= 1.0 + 1e-6,
+    );
+    let out = shaketable(&["replay", "verify", tampered.to_str().unwrap()], 300);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("detector: notch set") && err.contains("differs"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! Recordings: `shaketable info` (what a file holds, truncated or not) and
-//! `shaketable replay --verify` (re-simulate the recorded config in one thread and compare
-//! every drive and notch set bit for bit).
+//! `shaketable replay --verify`: a lockstep recording is re-simulated whole in one thread
+//! ([`resim`]); a real-time one has its controller and detector re-run on what they received
+//! ([`inputs`]). Either compares every drive and notch set bit for bit.
 
 use std::path::Path;
 
@@ -8,7 +9,88 @@ use anyhow::Context;
 use recorder::reader::{Recording, read};
 
 use crate::config::RunConfig;
-use crate::sim::Simulation;
+
+pub mod inputs;
+pub mod resim;
+
+/// How a recording was verified, and what it held.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Verification {
+    /// Cycles whose drive was re-computed and found equal.
+    pub cycles: u64,
+    /// Whether the plant was re-simulated too (a lockstep recording), or the controller and
+    /// detector re-run on their recorded inputs.
+    pub resimulated: bool,
+    /// Cycles the controller skipped (it took a newer sample): inputs, not divergences.
+    pub skipped_cycles: u64,
+    /// Notch sets and excitation plans found equal.
+    pub notch_sets: u64,
+    /// Excitation plans found equal (re-run only).
+    pub plans: u64,
+    /// Notch sets that reached the controller after the cycle they named (read from the
+    /// drives: the first cycle each was in force).
+    pub late_sets: u64,
+    /// Excitation plans that reached the controller after the cycle they named (read from
+    /// the excitation the drives carry).
+    pub late_plans: u64,
+    /// Cycles the detector was re-run on (re-run only).
+    pub detector_cycles: u64,
+    /// Why the detector's output was taken as input rather than verified, if it was.
+    pub detector_unverified: Option<String>,
+}
+
+impl Verification {
+    /// One paragraph for the terminal.
+    pub fn render(&self) -> String {
+        if self.resimulated {
+            return format!(
+                "{} cycles, every drive and notch set equal bit for bit (plant, controller and detector re-simulated)",
+                self.cycles
+            );
+        }
+        let mut s = format!(
+            "{} cycles, every drive equal bit for bit (the controller re-run on the recorded sensors; {} cycles it skipped are inputs)",
+            self.cycles, self.skipped_cycles
+        );
+        match &self.detector_unverified {
+            None => {
+                s += &format!(
+                    "; the detector re-run on {} cycles: {} notch sets and {} excitation plans equal bit for bit",
+                    self.detector_cycles, self.notch_sets, self.plans
+                );
+            }
+            Some(why) => s += &format!("; the detector not verified: {why}"),
+        }
+        if self.late_sets + self.late_plans > 0 {
+            s += &format!(
+                "; {} notch sets and {} plans reached the controller after the cycle they named (inputs)",
+                self.late_sets, self.late_plans
+            );
+        }
+        s
+    }
+}
+
+/// Verifies a recording: lockstep by re-simulation, real time by re-running the controller
+/// and detector on their recorded inputs (`inputs_only` forces that on a lockstep one).
+/// `progress(done, total)` is called now and then.
+pub fn verify(
+    path: &Path,
+    inputs_only: bool,
+    progress: impl FnMut(u64, u64),
+) -> anyhow::Result<Verification> {
+    let r = load(path)?;
+    let text = r
+        .meta("config")
+        .context("the recording has no config metadata")?;
+    let cfg = RunConfig::parse(text).context("the recorded config")?;
+    let lockstep = r.meta("mode") == Some("lockstep");
+    if lockstep && !inputs_only {
+        resim::verify(&r, &cfg, progress)
+    } else {
+        inputs::verify(&r, &cfg, lockstep, progress)
+    }
+}
 
 /// Reads a recording file (the readable prefix of a damaged one).
 pub fn load(path: &Path) -> anyhow::Result<Recording> {
@@ -131,69 +213,4 @@ pub fn info(path: &Path) -> anyhow::Result<String> {
         }
     }
     Ok(out)
-}
-
-/// Re-simulates the recorded config and compares every drive and notch set bit for bit.
-/// Returns the number of cycles compared; errors name the first differing cycle.
-pub fn verify(path: &Path, mut progress: impl FnMut(u64, u64)) -> anyhow::Result<u64> {
-    let r = load(path)?;
-    let text = r
-        .meta("config")
-        .context("the recording has no config metadata")?;
-    let cfg = RunConfig::parse(text).context("the recorded config")?;
-    if r.meta("mode") != Some("lockstep") {
-        tracing::warn!(
-            "not a lockstep recording: a real-time run differs wherever a deadline was missed"
-        );
-    }
-    let drives: Vec<_> = r.drives.iter().filter(|d| d.flags & 1 == 0).collect();
-    let mut sim = Simulation::new(&cfg)?;
-    let mut sets = Vec::new();
-    let n = drives.len() as u64;
-    for (i, d) in drives.iter().enumerate() {
-        anyhow::ensure!(
-            d.cycle == i as u64,
-            "the recording misses cycle {i} (next drive is for cycle {}): cannot verify past it",
-            d.cycle
-        );
-        let before = sim.controller().notches().applied();
-        let rec = sim.step();
-        if rec.output.drive.to_bits() != d.drive.to_bits() {
-            anyhow::bail!(
-                "first difference at cycle {}: recorded drive {:e}, re-simulated {:e}",
-                d.cycle,
-                d.drive,
-                rec.output.drive
-            );
-        }
-        if sim.controller().notches().applied() != before {
-            sets.push(*sim.controller().notches().active());
-        }
-        if i % 4096 == 0 {
-            progress(i as u64, n);
-        }
-    }
-    progress(n, n);
-    let recorded: Vec<_> = r
-        .notches
-        .iter()
-        .map(|c| c.set)
-        .filter(|s| s.effective_cycle < n)
-        .collect();
-    for (i, (a, b)) in recorded.iter().zip(&sets).enumerate() {
-        anyhow::ensure!(
-            a == b,
-            "notch set {} differs (effective at cycle {} recorded, {} re-simulated)",
-            i + 1,
-            a.effective_cycle,
-            b.effective_cycle
-        );
-    }
-    anyhow::ensure!(
-        recorded.len() == sets.len(),
-        "{} notch sets recorded, {} re-simulated",
-        recorded.len(),
-        sets.len()
-    );
-    Ok(n)
 }
