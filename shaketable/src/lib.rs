@@ -1,18 +1,8 @@
-//! The shaketable application: run configuration, the reference simulation, summaries.
+//! The `shaketable` command: [`cli`], a thin layer over the two libraries, operating the
+//! bench ([`shaketable_bench`]) and analysing runs ([`shaketable_analysis`]). Their modules
+//! are re-exported here under their old paths (`shaketable::config`, `shaketable::report`…).
 
 pub mod cli;
-pub mod config;
-pub mod iterate;
-pub mod jitter;
-pub mod latency;
-pub mod launcher;
-pub mod margins;
-pub mod plot;
-pub mod remote;
-pub mod replay;
-pub mod report;
-pub mod reproduce;
-pub mod sim;
-pub mod spectral;
-pub mod summary;
-pub mod supervise;
+
+pub use shaketable_analysis::{iterate, latency, margins, plot, report, reproduce, spectral};
+pub use shaketable_bench::{config, jitter, launcher, replay, sim, summary, supervise};

@@ -1,5 +1,5 @@
 //! `shaketable`: the one command a lab engineer types. Each command's arguments and body
-//! live in `shaketable::cli::<command>` (the remote ones in `shaketable::remote`); this file
+//! live in `shaketable::cli::<command>` (the remote ones in `shaketable::cli::remote`); this file
 //! only dispatches and maps errors to exit codes.
 
 use clap::{Parser, Subcommand};
@@ -60,11 +60,11 @@ enum Command {
     Iterate(cli::iterate::Args),
     /// Record a target's run from this host over Zenoh (`run --zenoh-listen` on the
     /// target): the same MCAP file a local recorder writes; waits for the run, ends with it.
-    Record(shaketable::remote::RecordArgs),
+    Record(shaketable::cli::remote::RecordArgs),
     /// Serve a target's runs live to Foxglove from this host (over Zenoh).
-    Monitor(shaketable::remote::MonitorArgs),
+    Monitor(shaketable::cli::remote::MonitorArgs),
     /// Trip a target's run to safe state (`remote_stop`) over Zenoh.
-    Stop(shaketable::remote::StopArgs),
+    Stop(shaketable::cli::remote::StopArgs),
     /// Configuration: print the default or a preset, print a file's effective
     /// configuration, check a file.
     Config(cli::config::Args),
@@ -88,9 +88,9 @@ fn dispatch(command: Command) -> anyhow::Result<u8> {
         Command::Replay(a) => done(cli::replay::main(&a)),
         Command::Plant(a) => done(cli::plant::main(&a)),
         Command::Margins(a) => done(cli::margins::main(&a)),
-        Command::Record(a) => done(shaketable::remote::record(&a).map(|_| ())),
-        Command::Monitor(a) => done(shaketable::remote::monitor(&a)),
-        Command::Stop(a) => done(shaketable::remote::stop(&a)),
+        Command::Record(a) => done(shaketable::cli::remote::record(&a).map(|_| ())),
+        Command::Monitor(a) => done(shaketable::cli::remote::monitor(&a)),
+        Command::Stop(a) => done(shaketable::cli::remote::stop(&a)),
         Command::Config(a) => done(cli::config::main(&a)),
     }
 }

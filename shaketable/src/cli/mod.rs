@@ -9,6 +9,7 @@ pub mod iterate;
 pub mod latency;
 pub mod margins;
 pub mod plant;
+pub mod remote;
 pub mod replay;
 pub mod report;
 pub mod reproduce;

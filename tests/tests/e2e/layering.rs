@@ -63,6 +63,25 @@ fn the_algorithm_crates_are_pure() {
     }
 }
 
+/// Operating the bench does not need the analysis: `shaketable-bench` links neither
+/// `shaketable-analysis` nor plotting, the analysis builds on the bench, and the command's
+/// library holds only the command layer.
+#[test]
+fn the_bench_and_the_analysis_are_two_libraries_under_a_thin_command() {
+    let _machine = shaketable_tests::procs::shared();
+    let bench = cargo_tree("shaketable-bench");
+    for banned in ["shaketable-analysis", "plotters", "shaketable v"] {
+        assert!(
+            !bench.contains(banned),
+            "shaketable-bench uses {banned}: {bench}"
+        );
+    }
+    assert!(cargo_tree("shaketable-analysis").contains("shaketable-bench"));
+    let lib = std::fs::read_to_string(root().join("shaketable/src/lib.rs")).unwrap();
+    let mods: Vec<_> = lib.lines().filter(|l| l.starts_with("pub mod")).collect();
+    assert_eq!(mods, ["pub mod cli;"], "shaketable/src/lib.rs");
+}
+
 /// `crate::<module>` references of each top-level module of the crate in `src`.
 fn module_refs(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
     let mut refs: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();

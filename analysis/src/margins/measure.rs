@@ -10,9 +10,9 @@
 use nalgebra::Complex;
 
 use super::linear::LinearLoop;
-use crate::config::RunConfig;
 use controller::injection::{InjectionTone, ValveInjection};
 use controller::reference::{ReferenceKind, SineComponent};
+use shaketable_bench::config::RunConfig;
 
 type C = Complex<f64>;
 
@@ -38,7 +38,7 @@ impl Plan {
         let identify_s = if cfg.detector.excite_until_s > 0.0 {
             cfg.detector.excite_until_s
         } else {
-            crate::config::DEFAULT_IDENTIFY_S
+            shaketable_bench::config::DEFAULT_IDENTIFY_S
         };
         Self {
             identify_s,
@@ -160,7 +160,7 @@ pub fn run(
     loop_hz: &[f64],
     tracking_hz: &[f64],
 ) -> anyhow::Result<Measured> {
-    let (summary, recording) = crate::launcher::run_recorded(exp)?;
+    let (summary, recording) = shaketable_bench::launcher::run_recorded(exp)?;
     let rate = exp.rate_hz;
     let k0 = ((plan.start_s + plan.settle_s) * rate).round() as u64;
     let n = (rate / plan.resolution_hz).round() as u64;

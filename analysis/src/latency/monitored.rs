@@ -12,8 +12,8 @@ use std::time::Duration;
 use serde::Serialize;
 use shaketable_monitor::host::{self, RecordOptions};
 
-use crate::config::RunConfig;
-use crate::launcher::{Launch, run};
+use shaketable_bench::config::RunConfig;
+use shaketable_bench::launcher::{Launch, run};
 
 /// One run of the series.
 #[derive(Debug, Clone, Serialize)]

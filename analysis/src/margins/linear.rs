@@ -16,7 +16,7 @@ use nalgebra::Complex;
 use plant_sim::Plant;
 use protocol::BiquadCoeffs;
 
-use crate::config::RunConfig;
+use shaketable_bench::config::RunConfig;
 
 type C = Complex<f64>;
 

@@ -10,8 +10,8 @@ pub mod plot;
 use nalgebra::Complex;
 use serde::{Deserialize, Serialize};
 
-use crate::config::RunConfig;
 use linear::{LinearLoop, Margins, bandwidth_hz, log_grid, margins};
+use shaketable_bench::config::RunConfig;
 
 /// The tracking bandwidth is read above this frequency (below it the input filter of eq 1
 /// shapes the reference), Hz.
@@ -127,7 +127,7 @@ pub fn converged_notches(
     c.controller.reference = controller::reference::ReferenceKind::None;
     c.controller.notches_enabled = true;
     c.detector.excite_until_s = plan.identify_s;
-    let mut sim = crate::sim::Simulation::new(&c)?;
+    let mut sim = shaketable_bench::sim::Simulation::new(&c)?;
     sim.run((plan.start_s * c.rate_hz) as u64, |_| {});
     if let Some(t) = sim.guard().tripped() {
         anyhow::bail!("the identification run tripped before a notch set converged: {t}");

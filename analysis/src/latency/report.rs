@@ -9,8 +9,8 @@ use serde::Serialize;
 
 use super::analyse::Figure;
 use super::baseline::Baseline;
-use crate::config::RunConfig;
-use crate::summary::Summary;
+use shaketable_bench::config::RunConfig;
+use shaketable_bench::summary::Summary;
 
 /// Percentiles of one figure, ns.
 #[derive(Debug, Clone, Serialize)]

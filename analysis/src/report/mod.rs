@@ -102,7 +102,7 @@ impl Default for Collected {
     fn default() -> Self {
         Self {
             metadata: BTreeMap::new(),
-            rate_hz: crate::config::RunConfig::default().rate_hz,
+            rate_hz: shaketable_bench::config::RunConfig::default().rate_hz,
             rate_known: false,
             peaks_hz: Vec::new(),
             report_from: 0,
@@ -154,7 +154,7 @@ impl Collected {
         if name == "shaketable"
             && let Some(cfg) = m
                 .get("config")
-                .and_then(|t| crate::config::RunConfig::parse(t).ok())
+                .and_then(|t| shaketable_bench::config::RunConfig::parse(t).ok())
         {
             self.rate_hz = cfg.rate_hz;
             self.rate_known = true;

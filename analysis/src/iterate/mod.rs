@@ -13,7 +13,6 @@
 //! Each run uses another sensor-noise seed: noise is not repeatable on a rig, and an
 //! iteration must not learn to cancel it.
 
-pub mod cli;
 pub mod twr;
 
 use std::path::{Path, PathBuf};
@@ -23,7 +22,7 @@ use controller::input_filter::InputFilter;
 use controller::reference::{Reference, ReferenceKind};
 use serde::{Deserialize, Serialize};
 
-use crate::config::RunConfig;
+use shaketable_bench::config::RunConfig;
 use twr::{FrfEstimate, UpdateSettings, band_limited, correction, rms_and_peak};
 
 /// After the record, the run goes on this long (the table's settling is corrected too), s.
@@ -343,7 +342,7 @@ fn floor(
 
 fn build_reference(cfg: &RunConfig) -> anyhow::Result<Reference> {
     let c = &cfg.controller;
-    let history = crate::sim::load_history(cfg)?;
+    let history = shaketable_bench::sim::load_history(cfg)?;
     Reference::new(
         &c.reference,
         c.reference_start_s,
@@ -391,7 +390,7 @@ fn measure(cfg: &RunConfig, w: &Window, mode: RunMode) -> anyhow::Result<Measure
     };
     match mode {
         RunMode::Sim => {
-            let mut sim = crate::sim::Simulation::new(cfg)?;
+            let mut sim = shaketable_bench::sim::Simulation::new(cfg)?;
             sim.run(cfg.cycles(), |r| {
                 if let Some(i) = in_window(r.cycle) {
                     a[i] = r.measurements.acceleration_m_s2;
@@ -411,7 +410,7 @@ fn measure(cfg: &RunConfig, w: &Window, mode: RunMode) -> anyhow::Result<Measure
             } else {
                 runtime::Mode::Realtime
             };
-            let (summary, recording) = crate::launcher::run_recorded(&cfg)?;
+            let (summary, recording) = shaketable_bench::launcher::run_recorded(&cfg)?;
             let mut seen = vec![false; w.n];
             for s in &recording.sensors {
                 if s.flags & protocol::flags::STOP != 0 {

@@ -14,8 +14,8 @@ use std::path::Path;
 
 use anyhow::Context;
 
-use crate::config::RunConfig;
-use crate::launcher::{Launch, run};
+use shaketable_bench::config::RunConfig;
+use shaketable_bench::launcher::{Launch, run};
 
 pub use report::LatencyReport;
 
@@ -67,7 +67,7 @@ pub fn measure(cfg: &RunConfig, out_dir: &Path, round_trips: u64) -> anyhow::Res
     let _ = ticker.join();
     bar.finish_and_clear();
     let summary = summary?;
-    let recording = crate::replay::load(&mcap)?;
+    let recording = shaketable_bench::replay::load(&mcap)?;
     let figures = analyse::figures(&recording);
     let deadline_ns = (cfg.pipeline.deadline_fraction / cfg.rate_hz * 1e9).round() as u64;
     let causes = analyse::miss_causes(&recording, deadline_ns);

@@ -4,7 +4,7 @@
 use controller::reference::ReferenceKind;
 use plant_sim::schedule::{DriftEvent, DriftParam};
 
-use crate::config::RunConfig;
+use shaketable_bench::config::RunConfig;
 
 /// The preset `name` with the reference switched off (identification only), `duration_s` long.
 pub fn identification(name: &str, duration_s: f64) -> RunConfig {

@@ -13,10 +13,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::launcher::{self, Launch};
 use crate::report::{self, Collected, Options};
-use crate::summary::Summary;
 use experiments::{Experiment, Measure};
+use shaketable_bench::launcher::{self, Launch};
+use shaketable_bench::summary::Summary;
 
 /// One row of the table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -109,11 +109,11 @@ pub fn reproduce(
         outcomes.push(run_one(e, out)?);
     }
     progress(list.len(), total, "margins");
-    let hydraulic = crate::config::RunConfig::preset("hydraulic")?;
+    let hydraulic = shaketable_bench::config::RunConfig::preset("hydraulic")?;
     let (margins, curves) = crate::margins::report(&hydraulic, true)?;
     crate::margins::plot::png(&margins, &curves, &out.join("margins.png"))?;
     // Fig. 8, the amplitude-phase characteristic of eq 35, without and with the notches.
-    let eq35 = crate::config::RunConfig::preset("paper-eq35")?;
+    let eq35 = shaketable_bench::config::RunConfig::preset("paper-eq35")?;
     let (bode_eq35, curves) = crate::margins::report(&eq35, true)?;
     crate::margins::plot::png(&bode_eq35, &curves, &out.join("margins-eq35.png"))?;
     progress(total, total, "table");
