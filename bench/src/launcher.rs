@@ -270,6 +270,8 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
         drive_digest: ctl.drive_digest,
         loop_s: plant.loop_ns as f64 * 1e-9,
         trip: plant.trip.clone(),
+        report_after_s: cfg.report_after_s,
+        whole_run: plant.whole_run,
         pipeline: Some(PipelineSummary {
             run_id: launch.run_id.clone(),
             interrupted: plant.interrupted,

@@ -176,6 +176,8 @@ impl Simulation {
             drive_digest: self.digest.hex(),
             loop_s: 0.0,
             trip: self.guard.tripped().cloned(),
+            report_after_s: self.cfg.report_after_s,
+            whole_run: self.guard.whole_run(),
             pipeline: None,
         }
     }

@@ -28,7 +28,8 @@ pub struct Summary {
     /// Why it refused them, per reason (the last good set stayed each time).
     #[serde(default)]
     pub notch_rejections: shaketable_controller_process::NotchRejections,
-    /// Largest |a_r − a_f| after `report_after_s`, m/s².
+    /// Largest |a_r − a_f| after `report_after_s`, m/s² (the settled window; the whole
+    /// run is `whole_run`).
     pub tracking_error_max_m_s2: f64,
     /// RMS of a_r − a_f after `report_after_s`, m/s².
     pub tracking_error_rms_m_s2: f64,
@@ -46,6 +47,13 @@ pub struct Summary {
     /// The interlock that tripped (signal, value, limit, cycle); null when none did.
     #[serde(default)]
     pub trip: Option<protocol::Trip>,
+    /// Where the windowed tracking figures start, s.
+    #[serde(default)]
+    pub report_after_s: f64,
+    /// The whole run from cycle 0: the largest |a| measured (and its cycle), the largest
+    /// |a_r| commanded, their ratio `peak_ratio`, the largest |a_r − a|.
+    #[serde(default)]
+    pub whole_run: plant_sim::WholeRun,
     /// What only a multi-process run has (absent for `sim`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pipeline: Option<PipelineSummary>,
@@ -132,7 +140,8 @@ impl Summary {
              resonances  true (peak) [{}] Hz, natural [{}] Hz\n\
              estimated               [{}] Hz\n\
              notches     {} | sets applied {} rejected {}\n\
-             tracking    max |a_r - a| {:.4} m/s2, rms {:.4} m/s2\n\
+             tracking    max |a_r - a| {:.4} m/s2, rms {:.4} m/s2 (from {:.2} s)\n\
+             whole run   {}\n\
              deadline misses {} | safe stop {} | plant fault {}\n\
              drive digest {} | loop {:.3} s ({:.0} cycles/s)",
             self.mode,
@@ -147,6 +156,8 @@ impl Summary {
             self.notch_sets_rejected,
             self.tracking_error_max_m_s2,
             self.tracking_error_rms_m_s2,
+            self.report_after_s,
+            self.whole_run.render(self.rate_hz),
             self.deadline_misses,
             self.safe_stop,
             self.plant_fault.as_deref().unwrap_or("none"),

@@ -7,9 +7,76 @@
 //! After a trip every drive is ignored: the valve ramps to zero within `ramp_down_s`, and
 //! the run ends once it is there ([`Guard::finished`]).
 
+use serde::{Deserialize, Serialize};
+
 use crate::drive_policy::DrivePolicy;
 use crate::interlock::{Interlocks, SafetyConfig, Trip};
 use crate::sensors::Measurements;
+
+/// What the table did over the whole run, from cycle 0: a run is judged whole, the start
+/// and any overshoot included, not only after a settling window. The guard sees every
+/// cycle's measurement and every drive's reference, in the plant process and in the
+/// reference simulation alike.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct WholeRun {
+    /// Largest |ẍ_p| measured, m/s².
+    pub acceleration_peak_m_s2: f64,
+    /// The cycle it was measured at.
+    pub acceleration_peak_cycle: u64,
+    /// Largest |a_r| commanded (the reference after the input filter), m/s².
+    pub reference_peak_m_s2: f64,
+    /// Largest |a_r − ẍ_p| over the cycles whose drive came, m/s².
+    pub tracking_error_max_m_s2: f64,
+    /// `acceleration_peak_m_s2 / reference_peak_m_s2`: how far the table went past what it
+    /// was asked (null when nothing was commanded).
+    pub peak_ratio: Option<f64>,
+}
+
+impl WholeRun {
+    /// The acceleration measured at cycle k, m/s².
+    #[inline]
+    pub fn measured(&mut self, k: u64, a_m_s2: f64) {
+        if a_m_s2.abs() > self.acceleration_peak_m_s2 {
+            self.acceleration_peak_m_s2 = a_m_s2.abs();
+            self.acceleration_peak_cycle = k;
+        }
+    }
+
+    /// A drive's reference and the acceleration it answered, m/s².
+    #[inline]
+    pub fn commanded(&mut self, reference_m_s2: f64, a_m_s2: f64) {
+        self.reference_peak_m_s2 = self.reference_peak_m_s2.max(reference_m_s2.abs());
+        let e = (reference_m_s2 - a_m_s2).abs();
+        self.tracking_error_max_m_s2 = self.tracking_error_max_m_s2.max(e);
+    }
+
+    /// With `peak_ratio` filled in.
+    pub fn with_ratio(self) -> Self {
+        Self {
+            peak_ratio: (self.reference_peak_m_s2 > 0.0)
+                .then(|| self.acceleration_peak_m_s2 / self.reference_peak_m_s2),
+            ..self
+        }
+    }
+
+    /// One line: the measured peak beside the commanded one (`rate_hz` for the time).
+    pub fn render(&self, rate_hz: f64) -> String {
+        let at_s = self.acceleration_peak_cycle as f64 / rate_hz;
+        let ratio = self.with_ratio().peak_ratio.map_or_else(
+            || "nothing commanded".to_owned(),
+            |r| {
+                format!(
+                    "{r:.2}x the commanded peak {:.3} m/s2",
+                    self.reference_peak_m_s2
+                )
+            },
+        );
+        format!(
+            "max |a| {:.3} m/s2 at {at_s:.3} s, {ratio}; max |a_r - a| {:.3} m/s2",
+            self.acceleration_peak_m_s2, self.tracking_error_max_m_s2
+        )
+    }
+}
 
 /// The guard of one run.
 #[derive(Debug, Clone)]
@@ -21,6 +88,7 @@ pub struct Guard {
     trip: Option<Trip>,
     /// A stop from outside: ramp like a trip, but not a trip.
     stopping: bool,
+    whole_run: WholeRun,
 }
 
 impl Guard {
@@ -35,12 +103,14 @@ impl Guard {
             stale_cycles: stale,
             trip: None,
             stopping: false,
+            whole_run: WholeRun::default(),
         }
     }
 
     /// The measurements of cycle `k` (checked before the controller sees them).
     #[inline]
     pub fn measured(&mut self, k: u64, m: &Measurements) {
+        self.whole_run.measured(k, m.acceleration_m_s2);
         if self.trip.is_none()
             && let Some(t) = self.interlocks.check_measurements(k, m)
         {
@@ -58,6 +128,7 @@ impl Guard {
         acceleration_m_s2: f64,
         controller_fault: bool,
     ) -> f64 {
+        self.whole_run.commanded(reference_m_s2, acceleration_m_s2);
         if self.trip.is_none()
             && let Some(t) = self.interlocks.check_drive(
                 k,
@@ -132,11 +203,48 @@ impl Guard {
     pub fn policy(&self) -> &DrivePolicy {
         &self.policy
     }
+
+    /// The whole run so far: peaks from cycle 0.
+    pub fn whole_run(&self) -> WholeRun {
+        self.whole_run.with_ratio()
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_whole_run_keeps_the_peaks_from_cycle_0() {
+        // A reference of 3 m/s² at 50 Hz, sampled at 1 kHz (its peaks on the grid: k = 5 +
+        // 10 n); the table overshoots threefold for the first 50 cycles, then follows.
+        let mut g = Guard::new(
+            &SafetyConfig::default(),
+            DrivePolicy::new(5, 0.01, 1000.0),
+            1000.0,
+        );
+        assert_eq!(g.whole_run().peak_ratio, None, "nothing commanded yet");
+        for k in 0..1000u64 {
+            let r = 3.0 * (std::f64::consts::TAU * 50.0 * k as f64 / 1000.0).sin();
+            let a = if k < 50 { 3.0 * r } else { r };
+            let m = Measurements {
+                acceleration_m_s2: a,
+                ..Measurements::default()
+            };
+            g.measured(k, &m);
+            // Cycle 500's drive missed: measured, not commanded.
+            if k != 500 {
+                g.on_drive(k, 0.0, r, a, false);
+            }
+        }
+        let w = g.whole_run();
+        let close = |x: f64, want: f64| (x - want).abs() < 1e-9;
+        assert!(close(w.acceleration_peak_m_s2, 9.0), "{w:?}");
+        assert_eq!(w.acceleration_peak_cycle, 5, "the first peak");
+        assert!(close(w.reference_peak_m_s2, 3.0), "{w:?}");
+        assert!(close(w.peak_ratio.unwrap(), 3.0), "{w:?}");
+        assert!(close(w.tracking_error_max_m_s2, 6.0), "{w:?}");
+    }
 
     #[test]
     fn after_a_trip_drives_are_ignored_and_the_valve_ramps_to_zero_in_ramp_down_s() {

@@ -26,7 +26,7 @@ pub mod truth;
 pub use drive_policy::DrivePolicy;
 pub use error::ConfigError;
 pub use faults::{FaultChannel, FaultKind, SensorFault};
-pub use guard::Guard;
+pub use guard::{Guard, WholeRun};
 pub use interlock::{DetectorLoss, Interlocks, SafetyConfig, Trip};
 pub use plant::{Fault, ModelKind, Plant, PlantConfig};
 pub use sensors::Measurements;

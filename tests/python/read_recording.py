@@ -20,6 +20,8 @@ def main(path: str, summary_path: str) -> int:
     sensor_cycles = []
     drives = {}
     notch_sequences = []
+    peak_a = (0.0, 0)  # the largest |a| measured, and its cycle
+    peak_r = 0.0  # the largest |a_r| commanded
     meta = {}
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
@@ -30,10 +32,13 @@ def main(path: str, summary_path: str) -> int:
             if channel.topic == "/sensor" and not (msg.flags & 1):
                 sensor_cycles.append(msg.cycle)
                 assert message.log_time == msg.publish_ns, "log time must be the publish time"
+                if abs(msg.acceleration_m_s2) > peak_a[0]:
+                    peak_a = (abs(msg.acceleration_m_s2), msg.cycle)
             elif channel.topic == "/drive" and not (msg.flags & 1):
                 assert math.isfinite(msg.drive), msg
                 assert msg.sensor_publish_ns <= msg.publish_ns, msg
                 drives[msg.cycle] = msg.drive
+                peak_r = max(peak_r, abs(msg.reference_m_s2))
             elif channel.topic == "/truth":
                 assert 1 <= msg.count <= 4 and all(f > 0 for f in msg.natural_hz[: msg.count]), msg
             elif channel.topic == "/notch":
@@ -53,6 +58,14 @@ def main(path: str, summary_path: str) -> int:
         problems.append(f"notch sets {len(notch_sequences)} vs {summary['pipeline']['notch_sets_published']}")
     if notch_sequences != sorted(notch_sequences):
         problems.append("notch sequence numbers out of order")
+    # The summary's whole run, from cycle 0: the same peaks from the recorded samples.
+    w = summary["whole_run"]
+    if (w["acceleration_peak_m_s2"], w["acceleration_peak_cycle"]) != peak_a:
+        problems.append(f"whole-run peak |a| {w['acceleration_peak_m_s2']} at {w['acceleration_peak_cycle']} vs {peak_a}")
+    if w["reference_peak_m_s2"] != peak_r:
+        problems.append(f"whole-run commanded peak {w['reference_peak_m_s2']} vs {peak_r}")
+    if peak_r > 0 and abs(w["peak_ratio"] - peak_a[0] / peak_r) > 1e-12 * peak_a[0] / peak_r:
+        problems.append(f"peak ratio {w['peak_ratio']} vs {peak_a[0] / peak_r}")
     if counts.get("/truth", 0) < 1:
         problems.append("no ground truth on /truth")
     if "shaketable" not in meta or "config" not in meta["shaketable"]:
@@ -67,7 +80,8 @@ def main(path: str, summary_path: str) -> int:
     digest = f"{h:016x}"
     if digest != summary["drive_digest"]:
         problems.append(f"drive digest {digest} vs {summary['drive_digest']}")
-    print(json.dumps({"counts": counts, "digest": digest, "problems": problems}))
+    ratio = peak_a[0] / peak_r if peak_r > 0 else None
+    print(json.dumps({"counts": counts, "digest": digest, "peak_ratio": ratio, "problems": problems}))
     return 1 if problems else 0
 
 

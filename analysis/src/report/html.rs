@@ -57,6 +57,12 @@ pub fn page(c: &Collected, source: &Path, figures: &[PathBuf]) -> String {
             ),
         ));
     }
+    if c.cycles.is_some() {
+        rows.push((
+            "whole run".into(),
+            format!("{} (from cycle 0)", c.whole_run.render(c.rate_hz)),
+        ));
+    }
     let counts = c
         .counts
         .iter()

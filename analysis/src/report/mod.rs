@@ -90,6 +90,8 @@ pub struct Collected {
     pub error_ss: (f64, u64, f64),
     /// Sum of squares, count and peak |a_r| of the reference from [`Self::report_from`].
     pub reference_ss: (f64, u64, f64),
+    /// The whole run from cycle 0: peak |a| (sensor), peak |a_r| and |a_r − a| (drive).
+    pub whole_run: plant_sim::WholeRun,
     /// The last notch set published.
     pub last_notch_set: Option<protocol::NotchSet>,
     /// The file ended with its footer.
@@ -129,6 +131,7 @@ impl Default for Collected {
             cycles: None,
             error_ss: (0.0, 0, 0.0),
             reference_ss: (0.0, 0, 0.0),
+            whole_run: plant_sim::WholeRun::default(),
             last_notch_set: None,
             complete: false,
             damage: None,
@@ -188,6 +191,9 @@ impl Collected {
                     .get_or_insert_with(|| Welch::new(segment))
                     .push(s.acceleration_m_s2);
                 // The stop message of recordings made before session 10 carries a count of 0.
+                if s.flags & protocol::flags::STOP == 0 {
+                    self.whole_run.measured(s.cycle, s.acceleration_m_s2);
+                }
                 if s.flags & protocol::flags::STOP == 0 || s.deadline_misses > 0 {
                     self.misses.push(s.cycle, [s.deadline_misses as f64]);
                 }
@@ -197,6 +203,10 @@ impl Collected {
                 self.seen(d.cycle);
                 self.reference.push(d.cycle, d.reference_m_s2);
                 self.measured.push(d.cycle, d.acceleration_m_s2);
+                if d.flags & protocol::flags::STOP == 0 {
+                    self.whole_run
+                        .commanded(d.reference_m_s2, d.acceleration_m_s2);
+                }
                 self.error.push(d.cycle, d.tracking_error_m_s2);
                 self.drive.push(d.cycle, d.drive);
                 self.excitation.push(d.cycle, d.excitation);

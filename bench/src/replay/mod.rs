@@ -71,6 +71,24 @@ impl Verification {
     }
 }
 
+/// The whole recording's peaks, from its first sample: the largest |a| measured against the
+/// largest |a_r| commanded (what the summary's `whole_run` says of a run).
+fn whole_run(r: &Recording) -> String {
+    let live = |f: u32| f & protocol::flags::STOP == 0;
+    let mut w = plant_sim::WholeRun::default();
+    for s in r.sensors.iter().filter(|s| live(s.flags)) {
+        w.measured(s.cycle, s.acceleration_m_s2);
+    }
+    for d in r.drives.iter().filter(|d| live(d.flags)) {
+        w.commanded(d.reference_m_s2, d.acceleration_m_s2);
+    }
+    let rate_hz = r
+        .meta("config")
+        .and_then(|t| RunConfig::parse(t).ok())
+        .map_or(f64::NAN, |c| c.rate_hz);
+    format!("whole run   {}\n", w.render(rate_hz))
+}
+
 /// Verifies a recording: lockstep by re-simulation, real time by re-running the controller
 /// and detector on their recorded inputs (`inputs_only` forces that on a lockstep one).
 /// `progress(done, total)` is called now and then.
@@ -167,6 +185,7 @@ pub fn info(path: &Path) -> anyhow::Result<String> {
             hz(b)
         );
     }
+    out += &whole_run(&r);
     if r.undecodable + r.foreign > 0 {
         out += &format!(
             "other       {} undecodable (wrong schema), {} on unknown channels\n",

@@ -222,6 +222,7 @@ impl Process for PlantProcess {
             r.longest_miss_run = policy.longest_run();
             r.ramp_down_cycles = policy.ramp_down_cycles();
             r.trip = self.guard.tripped().cloned();
+            r.whole_run = self.guard.whole_run();
         }
         r.resonances_true_hz = self.plant.resonance_peaks_hz(self.truth_derivative);
         r.resonances_natural_hz = self

@@ -44,4 +44,7 @@ pub struct PlantReport {
     pub rt: RtReport,
     /// Set when the run stopped on SIGINT/SIGTERM before its last cycle.
     pub interrupted: bool,
+    /// Peaks over the whole run, from cycle 0 (the guard's).
+    #[serde(default)]
+    pub whole_run: plant_sim::WholeRun,
 }
