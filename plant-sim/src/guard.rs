@@ -34,9 +34,11 @@ pub struct WholeRun {
 
 impl WholeRun {
     /// The acceleration measured at cycle k, m/s².
+    /// A non-finite value is left out (it trips the run; the peaks stay numbers, which
+    /// JSON can carry).
     #[inline]
     pub fn measured(&mut self, k: u64, a_m_s2: f64) {
-        if a_m_s2.abs() > self.acceleration_peak_m_s2 {
+        if a_m_s2.is_finite() && a_m_s2.abs() > self.acceleration_peak_m_s2 {
             self.acceleration_peak_m_s2 = a_m_s2.abs();
             self.acceleration_peak_cycle = k;
         }
@@ -45,9 +47,13 @@ impl WholeRun {
     /// A drive's reference and the acceleration it answered, m/s².
     #[inline]
     pub fn commanded(&mut self, reference_m_s2: f64, a_m_s2: f64) {
-        self.reference_peak_m_s2 = self.reference_peak_m_s2.max(reference_m_s2.abs());
+        if reference_m_s2.is_finite() {
+            self.reference_peak_m_s2 = self.reference_peak_m_s2.max(reference_m_s2.abs());
+        }
         let e = (reference_m_s2 - a_m_s2).abs();
-        self.tracking_error_max_m_s2 = self.tracking_error_max_m_s2.max(e);
+        if e.is_finite() {
+            self.tracking_error_max_m_s2 = self.tracking_error_max_m_s2.max(e);
+        }
     }
 
     /// With `peak_ratio` filled in.
@@ -237,6 +243,13 @@ mod tests {
                 g.on_drive(k, 0.0, r, a, false);
             }
         }
+        // A non-finite sample (it trips the run) is no peak: the figures stay numbers.
+        let inf = Measurements {
+            acceleration_m_s2: f64::INFINITY,
+            ..Measurements::default()
+        };
+        g.measured(1000, &inf);
+        g.on_drive(1000, 0.0, f64::NAN, f64::INFINITY, false);
         let w = g.whole_run();
         let close = |x: f64, want: f64| (x - want).abs() < 1e-9;
         assert!(close(w.acceleration_peak_m_s2, 9.0), "{w:?}");

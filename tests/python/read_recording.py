@@ -32,7 +32,7 @@ def main(path: str, summary_path: str) -> int:
             if channel.topic == "/sensor" and not (msg.flags & 1):
                 sensor_cycles.append(msg.cycle)
                 assert message.log_time == msg.publish_ns, "log time must be the publish time"
-                if abs(msg.acceleration_m_s2) > peak_a[0]:
+                if math.isfinite(msg.acceleration_m_s2) and abs(msg.acceleration_m_s2) > peak_a[0]:
                     peak_a = (abs(msg.acceleration_m_s2), msg.cycle)
             elif channel.topic == "/drive" and not (msg.flags & 1):
                 assert math.isfinite(msg.drive), msg
