@@ -11,7 +11,7 @@ use crate::apc::Apc;
 use crate::excitation::ExcitationSynth;
 use crate::input_filter::{InputFilter, InputFilterConfig, Reference3};
 use crate::notch_cascade::{NotchCascade, Rejection};
-use crate::reference::{Reference, ReferenceKind};
+use crate::reference::{LevelLadder, Reference, ReferenceKind};
 use crate::tvc::{DisplacementBlend, TvcConfig, VelocityBlend, tvc_output};
 
 pub use crate::error::ControllerConfigError;
@@ -218,6 +218,7 @@ impl Controller {
             field: "controller.reference".into(),
             reason,
         })?;
+        let ladder = cfg.reference.ladder()?;
         let apc = match reference.tones() {
             Some(tones) if cfg.apc.enabled => Some((
                 Apc::new(
@@ -226,7 +227,8 @@ impl Controller {
                     reference.start_s(),
                     reference.fade_s(),
                     period_s,
-                ),
+                )
+                .with_ladder(&ladder.unwrap_or_else(LevelLadder::none)),
                 InputFilter::new(&cfg.input_filter, period_s),
             )),
             _ => None,
@@ -293,7 +295,9 @@ impl Controller {
     #[inline]
     pub fn step(&mut self, cycle: u64, fb: &Feedback) -> ControlOutput {
         let t_s = cycle as f64 * self.period_s;
-        let r = self.reference.value(t_s);
+        // A periodic reference under APC starts on its level ladder.
+        let level = self.apc.as_ref().map_or(1.0, |(apc, _)| apc.level(cycle));
+        let r = self.reference.value(t_s) * level;
         let reference = self.input_filter.step(r);
         // What the TVC's feedforward follows: the reference, or APC's corrected command.
         let command = match &mut self.apc {

@@ -38,6 +38,17 @@ pub enum ReferenceKind {
         amplitude_m_s2: f64,
         /// Frequency, Hz.
         f_hz: f64,
+        /// The start's level ladder, dB re the test level, ascending to 0 ([`LevelLadder`]);
+        /// `[]`: straight to the test level.
+        #[serde(default = "default_levels_db")]
+        levels_db: Vec<f64>,
+        /// A level is left for the next once APC's measured error at every tone is within
+        /// this share of the reference.
+        #[serde(default = "default_level_tolerance")]
+        level_tolerance: f64,
+        /// Each step's raised-cosine ramp, s (and the wait after the first update).
+        #[serde(default = "default_level_ramp_s")]
+        level_ramp_s: f64,
     },
     /// Constant-amplitude sweep from `f0_hz` to `f1_hz` over `duration_s`, then silence.
     Sweep {
@@ -57,6 +68,15 @@ pub enum ReferenceKind {
     MultiSine {
         /// The components.
         components: Vec<SineComponent>,
+        /// As a sine's.
+        #[serde(default = "default_levels_db")]
+        levels_db: Vec<f64>,
+        /// As a sine's.
+        #[serde(default = "default_level_tolerance")]
+        level_tolerance: f64,
+        /// As a sine's.
+        #[serde(default = "default_level_ramp_s")]
+        level_ramp_s: f64,
     },
     /// The built-in El Centro 1940 N–S record, scaled: `pga_g` is the peak it is scaled to.
     Elcentro {
@@ -84,11 +104,175 @@ fn one() -> f64 {
     1.0
 }
 
+/// The ladder a periodic reference starts on, dB re the test level: a pre-test level low
+/// enough that a loop amplifying the tone tenfold stays below the test level (−24 dB is
+/// 0.063), then 6 dB steps, as seismic and vibration controllers step a test up.
+pub const DEFAULT_LEVELS_DB: [f64; 4] = [-24.0, -12.0, -6.0, 0.0];
+
+/// The share of the reference APC's error must be within before the next level.
+pub const DEFAULT_LEVEL_TOLERANCE: f64 = 0.05;
+
+fn default_levels_db() -> Vec<f64> {
+    DEFAULT_LEVELS_DB.to_vec()
+}
+
+fn default_level_tolerance() -> f64 {
+    DEFAULT_LEVEL_TOLERANCE
+}
+
+/// A step's ramp, s: four of eq 35's 39 Hz ring times (1/(ζω) = 0.12 s), so that the step
+/// barely rings the mode and the ring of the first update has decayed.
+pub const DEFAULT_LEVEL_RAMP_S: f64 = 0.3;
+
+fn default_level_ramp_s() -> f64 {
+    DEFAULT_LEVEL_RAMP_S
+}
+
 impl Default for ReferenceKind {
     fn default() -> Self {
+        Self::sine(3.0, 40.0)
+    }
+}
+
+impl ReferenceKind {
+    /// A sine of `amplitude_m_s2` at `f_hz` on the default level ladder.
+    pub fn sine(amplitude_m_s2: f64, f_hz: f64) -> Self {
         Self::Sine {
-            amplitude_m_s2: 3.0,
-            f_hz: 40.0,
+            amplitude_m_s2,
+            f_hz,
+            levels_db: default_levels_db(),
+            level_tolerance: DEFAULT_LEVEL_TOLERANCE,
+            level_ramp_s: DEFAULT_LEVEL_RAMP_S,
+        }
+    }
+
+    /// A multi-sine of `components` on the default level ladder.
+    pub fn multi_sine(components: Vec<SineComponent>) -> Self {
+        Self::MultiSine {
+            components,
+            levels_db: default_levels_db(),
+            level_tolerance: DEFAULT_LEVEL_TOLERANCE,
+            level_ramp_s: DEFAULT_LEVEL_RAMP_S,
+        }
+    }
+
+    /// The start's ladder of a periodic reference (None for the others), checked: the
+    /// error names `controller.reference.levels_db` or `.level_tolerance`.
+    pub fn ladder(&self) -> Result<Option<LevelLadder>, crate::ControllerConfigError> {
+        match self {
+            Self::Sine {
+                levels_db,
+                level_tolerance,
+                level_ramp_s,
+                ..
+            }
+            | Self::MultiSine {
+                levels_db,
+                level_tolerance,
+                level_ramp_s,
+                ..
+            } => LevelLadder::new(levels_db, *level_tolerance)
+                .and_then(|l| l.with_ramp_s(*level_ramp_s))
+                .map(Some),
+            _ => Ok(None),
+        }
+    }
+
+    /// The largest |r| the reference asks for, m/s² (a multi-sine: the sum of its
+    /// amplitudes; a time history: its largest sample), before the input filter; None for
+    /// a `file` reference whose samples are not loaded.
+    pub fn peak_m_s2(&self, history: Option<&crate::history::History>) -> Option<f64> {
+        Some(match self {
+            Self::None => 0.0,
+            Self::Sine { amplitude_m_s2, .. } | Self::Sweep { amplitude_m_s2, .. } => {
+                amplitude_m_s2.abs()
+            }
+            Self::MultiSine { components, .. } => {
+                components.iter().map(|c| c.amplitude_m_s2.abs()).sum()
+            }
+            Self::Elcentro { pga_g } => pga_g.abs() * G_M_S2,
+            Self::File { scale, .. } => {
+                let h = history?;
+                let peak = h.samples.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                peak * h.unit_m_s2 * scale.abs()
+            }
+        })
+    }
+}
+
+/// How a periodic reference starts (with APC on): at the ladder's first level, where APC
+/// measures the loop's response at each tone and its first update takes the command through
+/// the inverse of that response; each level is left for the next once APC's error is within
+/// `tolerance`, and each step is a linear ramp over one APC block. The table never sees the
+/// test level through an uncorrected loop: a loop that amplifies a tone by 3 (eq 35 at
+/// 40 Hz) shows it at −24 dB, 0.19 of the test level.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LevelLadder {
+    /// The levels, linear re the test level, ascending, the last 1.
+    pub levels: Vec<f64>,
+    /// See [`DEFAULT_LEVEL_TOLERANCE`].
+    pub tolerance: f64,
+    /// See [`DEFAULT_LEVEL_RAMP_S`].
+    pub ramp_s: f64,
+}
+
+impl LevelLadder {
+    /// From dB re the test level: strictly ascending, each ≤ 0 and ≥ −60, the last 0 (or
+    /// none: no ladder, `[1.0]`).
+    pub fn new(levels_db: &[f64], tolerance: f64) -> Result<Self, crate::ControllerConfigError> {
+        let err = |field: String, reason: String| crate::ControllerConfigError { field, reason };
+        let key = "controller.reference.levels_db";
+        if !(tolerance.is_finite() && tolerance > 0.0 && tolerance <= 1.0) {
+            return Err(err(
+                "controller.reference.level_tolerance".into(),
+                format!("{tolerance} must be within (0, 1]"),
+            ));
+        }
+        for (i, db) in levels_db.iter().enumerate() {
+            if !(db.is_finite() && (-60.0..=0.0).contains(db)) {
+                return Err(err(
+                    format!("{key}[{i}]"),
+                    format!("{db} must be within [-60, 0] dB"),
+                ));
+            }
+            if i > 0 && *db <= levels_db[i - 1] {
+                return Err(err(
+                    format!("{key}[{i}]"),
+                    format!("{db} must be above the level before it"),
+                ));
+            }
+        }
+        if let Some(last) = levels_db.last()
+            && *last != 0.0
+        {
+            return Err(err(
+                key.into(),
+                format!("the last level is the test's, 0 dB (it is {last})"),
+            ));
+        }
+        let levels = match levels_db {
+            [] => vec![1.0],
+            l => l.iter().map(|db| 10f64.powf(db / 20.0)).collect(),
+        };
+        Ok(Self {
+            levels,
+            tolerance,
+            ramp_s: DEFAULT_LEVEL_RAMP_S,
+        })
+    }
+
+    /// With each step's ramp `ramp_s` long (within [0, 60] s).
+    pub fn with_ramp_s(self, ramp_s: f64) -> Result<Self, crate::ControllerConfigError> {
+        protocol::field::in_range("controller.reference.level_ramp_s", ramp_s, 0.0, 60.0)?;
+        Ok(Self { ramp_s, ..self })
+    }
+
+    /// The test level at once (no ladder).
+    pub fn none() -> Self {
+        Self {
+            levels: vec![1.0],
+            tolerance: 1.0,
+            ramp_s: 0.0,
         }
     }
 }
@@ -156,6 +340,7 @@ impl Reference {
             ReferenceKind::Sine {
                 amplitude_m_s2,
                 f_hz,
+                ..
             } => Shape::Sine {
                 a: *amplitude_m_s2,
                 w: core::f64::consts::TAU * f_hz,
@@ -178,7 +363,7 @@ impl Reference {
                     log: *log,
                 }
             }
-            ReferenceKind::MultiSine { components } => Shape::Multi(components.clone()),
+            ReferenceKind::MultiSine { components, .. } => Shape::Multi(components.clone()),
             ReferenceKind::Elcentro { pga_g } => {
                 let raw = parse_time_history(ELCENTRO_G)?;
                 let peak = raw.iter().fold(0.0f64, |m, v| m.max(v.abs()));

@@ -129,8 +129,8 @@ pub fn experiment(
     c.controller.reference = if tracking_hz.is_empty() {
         ReferenceKind::None
     } else {
-        ReferenceKind::MultiSine {
-            components: tracking_hz
+        ReferenceKind::multi_sine(
+            tracking_hz
                 .iter()
                 .enumerate()
                 .map(|(i, f)| SineComponent {
@@ -139,7 +139,7 @@ pub fn experiment(
                     phase_rad: schroeder(i, tracking_hz.len()),
                 })
                 .collect(),
-        }
+        )
     };
     c.controller.reference_start_s = plan.start_s;
     c.controller.reference_fade_s = 0.1;

@@ -68,18 +68,16 @@ pub struct Experiment {
 }
 
 fn sine(f_hz: f64) -> ReferenceKind {
-    ReferenceKind::Sine {
-        amplitude_m_s2: 3.0,
-        f_hz,
-    }
+    ReferenceKind::sine(3.0, f_hz)
 }
 
-/// A sine test of the paper (3 m/s²): identify 2 s, sine faded in over 0.5 s, errors from
-/// 1 s after full amplitude.
+/// A sine test of the paper (3 m/s²): identify 2 s, sine faded in over 0.5 s (with APC, to
+/// the first level of its ladder, which reaches the test level by about 4.6 s), errors from
+/// 5.5 s in every row.
 fn sine_test(name: &str, f_hz: f64, notches: bool, apc: bool) -> RunConfig {
-    let mut c = after_identification(name, sine(f_hz), 2.0, 6.0, notches);
+    let mut c = after_identification(name, sine(f_hz), 2.0, 7.5, notches);
     c.controller.apc.enabled = apc;
-    c.report_after_s = 3.5;
+    c.report_after_s = 5.5;
     c
 }
 

@@ -43,7 +43,7 @@ pub struct RunConfig {
 }
 
 /// The default bench identifies the resonances for this long (reference off, detector
-/// exciting), then fades the reference in over 0.5 s, s.
+/// exciting), then fades the reference in over 0.5 s to its ladder's first level, s.
 pub const DEFAULT_IDENTIFY_S: f64 = 1.5;
 
 impl Default for RunConfig {
@@ -60,8 +60,10 @@ impl Default for RunConfig {
         Self {
             preset: None,
             rate_hz: 10_000.0,
-            duration_s: 5.0,
-            report_after_s: DEFAULT_IDENTIFY_S + 1.5,
+            // The sine reaches its test level at about 4.1 s (the level ladder of
+            // `controller.reference`); the figures are taken from 1 s after.
+            duration_s: 7.0,
+            report_after_s: DEFAULT_IDENTIFY_S + 3.5,
             plant: PlantConfig::default(),
             controller,
             detector,

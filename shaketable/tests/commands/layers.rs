@@ -28,7 +28,7 @@ fn an_apc_table_alone_keeps_the_sine_and_the_run() {
     let mut want = RunConfig::default();
     want.controller.apc.gain = 0.8;
     assert_eq!(cfg, want);
-    assert_eq!(cfg.cycles(), 50_000);
+    assert_eq!(cfg.cycles(), 70_000);
 }
 
 #[test]
@@ -109,6 +109,7 @@ fn arrays_replace_and_a_reference_of_another_kind_replaces() {
     let controller::reference::ReferenceKind::Sine {
         amplitude_m_s2,
         f_hz,
+        ..
     } = cfg.controller.reference
     else {
         panic!("not a sine: {:?}", cfg.controller.reference);

@@ -151,15 +151,13 @@ fn preset(name: &str) -> RunConfig {
     }
 }
 
-/// Max |a_r − a| from 1 s after the sine reaches full amplitude (2.5 s), in `sim`: APC's
-/// updates in that second fit the ring of eq 35's 39 Hz mode (0.12 s) after every new
-/// command instead of waiting it out (2 s were needed when it waited).
+/// Max |a_r − a| from 5.5 s, in `sim`: with APC, about 1 s after the sine's level ladder
+/// reached the test level (APC's updates fit the ring of eq 35's 39 Hz mode, 0.12 s, after
+/// every new command instead of waiting it out). With APC, the whole run's peak |a| is
+/// within 1.10 of the commanded amplitude, from the first cycle.
 fn max_error(name: &str, f_hz: f64, notches: bool, apc: bool) -> f64 {
-    let sine = ReferenceKind::Sine {
-        amplitude_m_s2: 3.0,
-        f_hz,
-    };
-    let mut cfg = after_identification("paper-eq35", sine, 2.0, 6.0, notches);
+    let sine = ReferenceKind::sine(3.0, f_hz);
+    let mut cfg = after_identification("paper-eq35", sine, 2.0, 7.5, notches);
     let base = preset(name);
     cfg.plant = base.plant;
     cfg.controller.tvc = base.controller.tvc;
@@ -169,11 +167,29 @@ fn max_error(name: &str, f_hz: f64, notches: bool, apc: bool) -> f64 {
     };
     cfg.safety = base.safety;
     cfg.controller.apc.enabled = apc;
-    cfg.report_after_s = 3.5;
+    cfg.report_after_s = 5.5;
     let mut sim = Simulation::new(&cfg).unwrap();
     sim.run(cfg.cycles(), |_| {});
     assert_eq!(sim.guard().tripped(), None, "{name} {f_hz} Hz");
-    sim.summary().tracking_error_max_m_s2
+    let s = sim.summary();
+    if apc && notches {
+        let full_s = sim.controller().apc().and_then(|a| a.full_level_cycle());
+        let full_s = full_s.map(|k| k as f64 / cfg.rate_hz);
+        let ratio = s.whole_run.with_ratio().peak_ratio.unwrap();
+        eprintln!(
+            "RESULT {name} {f_hz} Hz: test level at {full_s:?} s, whole-run peak {ratio:.3}x"
+        );
+        assert!(
+            full_s.is_some_and(|t| t <= 5.5),
+            "{name} {f_hz} Hz: {full_s:?}"
+        );
+        // The unstable-without-notches `hydraulic` loop rings before its first notch
+        // (the identification, no reference yet): its start is judged by its own test.
+        if name != "hydraulic" {
+            assert!(ratio <= 1.10, "{name} {f_hz} Hz: {ratio:.3}x");
+        }
+    }
+    s.tracking_error_max_m_s2
 }
 
 #[test]

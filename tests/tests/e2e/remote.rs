@@ -76,10 +76,7 @@ fn a_10_khz_run_recorded_over_zenoh_holds_its_cycles_and_counts_what_is_missing(
         duration_s: 10.0,
         ..RunConfig::default()
     };
-    cfg.controller.reference = controller::reference::ReferenceKind::Sine {
-        amplitude_m_s2: 1.0,
-        f_hz: 40.0,
-    };
+    cfg.controller.reference = controller::reference::ReferenceKind::sine(1.0, 40.0);
     let config = write_config(&dir, &cfg);
     let (net, e) = endpoint();
     let (host, local) = (dir.join("host.mcap"), dir.join("local.mcap"));

@@ -175,10 +175,7 @@ fn a_notch_set_switching_under_a_running_sine_makes_no_step_in_the_drive() {
     // feedforward's advance followed a new set's delay smoothly (the sections themselves:
     // 0.89x with the advance off); now 1.01x.
     let mut cfg = ramp_1_hz_per_s(8.0);
-    cfg.controller.reference = controller::reference::ReferenceKind::Sine {
-        amplitude_m_s2: 3.0,
-        f_hz: 3.0,
-    };
+    cfg.controller.reference = controller::reference::ReferenceKind::sine(3.0, 3.0);
     cfg.controller.reference_start_s = 0.5;
     cfg.controller.reference_fade_s = 0.5;
     let mut sim = Simulation::new(&cfg).unwrap();

@@ -36,6 +36,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ControllerConfigError;
 use crate::prony::steady_state;
+use crate::reference::LevelLadder;
 
 type C = Complex<f64>;
 
@@ -141,6 +142,13 @@ struct ToneState {
     updates: u64,
     predicted: u64,
     skipped: u64,
+    /// The cycle its updates count their blocks from: the first update's, and after a
+    /// ladder's ramp, one block before the ramp's end (the first block measured right after).
+    origin: u64,
+    /// Updates made at the ladder's current level.
+    at_level: u64,
+    /// The last update's measured error over the reference, |E_i| / |D_i|.
+    last_error: f64,
 }
 
 /// The running APC of one periodic reference.
@@ -153,6 +161,84 @@ pub struct Apc {
     /// The last cycle observed.
     last_cycle: Option<u64>,
     tones: Vec<ToneState>,
+    ladder: Ladder,
+}
+
+/// Where the start's level ladder is: the level (linear re the test level) ramps from
+/// `from` to `to` over `ramp_len` cycles from `ramp_start` (a raised cosine).
+#[derive(Debug, Clone)]
+struct Ladder {
+    levels: Vec<f64>,
+    tolerance: f64,
+    /// A step's ramp, and the wait after the first (γ = 1) update, cycles.
+    ramp_cycles: u64,
+    index: usize,
+    from: f64,
+    to: f64,
+    ramp_start: u64,
+    ramp_len: u64,
+    /// The cycle the test level was reached (its ramp's end).
+    full_cycle: Option<u64>,
+}
+
+impl Ladder {
+    fn new(l: &LevelLadder, period_s: f64) -> Self {
+        let first = l.levels.first().copied().unwrap_or(1.0);
+        Self {
+            levels: l.levels.clone(),
+            tolerance: l.tolerance,
+            ramp_cycles: (l.ramp_s / period_s).round() as u64,
+            index: 0,
+            from: first,
+            to: first,
+            ramp_start: 0,
+            ramp_len: 0,
+            full_cycle: (l.levels.len() <= 1).then_some(0),
+        }
+    }
+
+    #[inline]
+    fn level(&self, k: u64) -> f64 {
+        if k >= self.ramp_start + self.ramp_len {
+            self.to
+        } else if k < self.ramp_start {
+            self.from
+        } else {
+            let u = (k - self.ramp_start) as f64 / self.ramp_len as f64;
+            let u = 0.5 * (1.0 - (core::f64::consts::PI * u).cos());
+            self.from + (self.to - self.from) * u
+        }
+    }
+
+    /// Whether cycle `k` is inside a ramp (or the wait after the first update).
+    #[inline]
+    fn ramping(&self, k: u64) -> bool {
+        k >= self.ramp_start && k < self.ramp_start + self.ramp_len
+    }
+
+    /// Steps up from cycle `k`, if there is a level above.
+    fn step(&mut self, k: u64) -> bool {
+        let Some(&next) = self.levels.get(self.index + 1) else {
+            return false;
+        };
+        self.index += 1;
+        self.from = self.to;
+        self.to = next;
+        self.ramp_start = k;
+        self.ramp_len = self.ramp_cycles;
+        if self.index + 1 == self.levels.len() {
+            self.full_cycle = Some(k + self.ramp_len);
+        }
+        true
+    }
+
+    /// Holds the level from cycle `k` as long as a ramp lasts: the ring a large change of
+    /// the command starts decays before anything is measured again.
+    fn wait(&mut self, k: u64) {
+        self.from = self.to;
+        self.ramp_start = k;
+        self.ramp_len = self.ramp_cycles;
+    }
 }
 
 impl Apc {
@@ -187,6 +273,9 @@ impl Apc {
                     updates: 0,
                     predicted: 0,
                     skipped: 0,
+                    origin: active_cycle,
+                    at_level: 0,
+                    last_error: f64::INFINITY,
                 }
             })
             .collect();
@@ -197,7 +286,35 @@ impl Apc {
             active_cycle,
             last_cycle: None,
             tones,
+            ladder: Ladder::new(&LevelLadder::none(), period_s),
         }
+    }
+
+    /// Starts on `ladder` ([`LevelLadder`]): the updates begin at its first level, and the
+    /// first update of each tone corrects by the whole measured error (γ = 1: the command
+    /// through the inverse of the response measured at that level).
+    pub fn with_ladder(self, ladder: &LevelLadder) -> Self {
+        Self {
+            ladder: Ladder::new(ladder, self.period_s),
+            ..self
+        }
+    }
+
+    /// The level at cycle `k`, linear re the test level (1 without a ladder, and once the
+    /// ladder's top is reached): the reference and the command are both scaled by it.
+    #[inline]
+    pub fn level(&self, k: u64) -> f64 {
+        self.ladder.level(k)
+    }
+
+    /// The ladder's level now, dB re the test level.
+    pub fn level_db(&self) -> f64 {
+        20.0 * self.ladder.to.log10()
+    }
+
+    /// The cycle the test level was reached (None: still below it).
+    pub fn full_level_cycle(&self) -> Option<u64> {
+        self.ladder.full_cycle
     }
 
     /// The corrected command at cycle `k` before the fade (`fade` ∈ [0, 1]), m/s².
@@ -218,16 +335,16 @@ impl Apc {
             };
             r += (c * C::from_polar(1.0, s.w * t)).im;
         }
-        fade * r
+        fade * self.ladder.level(k) * r
     }
 
     /// (block within the update: 0 the ramp, the last the measurement; index within the
     /// block) of tone `s` at `k`; None before the updates start.
     fn phase(&self, s: &ToneState, k: u64) -> Option<(u64, u64)> {
-        if k < self.active_cycle {
+        if k < self.active_cycle || k < s.origin {
             return None;
         }
-        let n = k - self.active_cycle;
+        let n = k - s.origin;
         Some(((n / s.block) % s.blocks, n % s.block))
     }
 
@@ -244,15 +361,40 @@ impl Apc {
             return;
         }
         let t = (k - self.start_cycle) as f64 * self.period_s;
-        let n = k - self.active_cycle;
         if gap || !error_m_s2.is_finite() {
             self.disturbed(k);
             if !error_m_s2.is_finite() {
                 return;
             }
         }
+        let ramp_end = self.ladder.ramp_start + self.ladder.ramp_len;
+        if k == ramp_end {
+            // The ramp is over: each tone whose cross-fade it outlasted measures from here
+            // (block 1 of an update), instead of waiting for its old block boundaries.
+            for s in &mut self.tones {
+                if self.ladder.ramp_len > s.block {
+                    s.origin = k - s.block;
+                    s.previous = s.command;
+                    s.clean_from = 0;
+                    s.acc = C::new(0.0, 0.0);
+                }
+            }
+        }
+        let ramping = self.ladder.ramping(k);
+        if ramping {
+            // The level moves (or the ring of the first update decays): nothing up to here
+            // is measured.
+            self.disturbed(k);
+        }
         let cfg = self.cfg;
+        // The error at the test level: the level is constant over every measured block (a
+        // step ramps within the block-0 cross-fade of the tone that made it; the other
+        // tones drop the blocks it spans).
+        let error_m_s2 = error_m_s2 / self.ladder.level(k);
+        let ladder = self.ladder.levels.len() > 1;
+        let (mut updated, mut first) = (false, false);
         for s in &mut self.tones {
+            let n = k - s.origin;
             let (phase, i) = ((n / s.block) % s.blocks, n % s.block);
             if phase > 0 {
                 // The cross-fade is over: a later block 0 whose update never came (its
@@ -271,7 +413,26 @@ impl Apc {
                 s.acc * C::new(0.0, 2.0 / s.block as f64);
             s.acc = C::new(0.0, 0.0);
             if phase + 1 == s.blocks {
-                s.update(&cfg);
+                if ramping {
+                    // An update inside a ramp: none (not a skip for missing cycles).
+                    s.clean_from = 0;
+                } else if s.update(&cfg, ladder) {
+                    updated = true;
+                    first |= ladder && s.updates == 1;
+                }
+            }
+        }
+        if first {
+            self.ladder.wait(k + 1);
+            return;
+        }
+        let converged = self
+            .tones
+            .iter()
+            .all(|s| s.at_level > 0 && s.last_error <= self.ladder.tolerance);
+        if updated && converged && self.ladder.step(k + 1) {
+            for s in &mut self.tones {
+                s.at_level = 0;
             }
         }
     }
@@ -283,9 +444,8 @@ impl Apc {
         if k < self.active_cycle {
             return;
         }
-        let n = k - self.active_cycle;
         for s in &mut self.tones {
-            let phase = (n / s.block) % s.blocks;
+            let phase = (k.saturating_sub(s.origin) / s.block) % s.blocks;
             s.clean_from = (phase + 1).saturating_sub(s.blocks - s.measured);
             s.acc = C::new(0.0, 0.0);
         }
@@ -344,15 +504,16 @@ impl Apc {
 
 impl ToneState {
     /// The update at the end of the measured blocks: E from the fit (or the last block),
-    /// then C ← C + γ E C / (D − E), held within the correction limit.
-    fn update(&mut self, cfg: &ApcConfig) {
+    /// then C ← C + γ E C / (D − E), held within the correction limit; γ = 1 on the first
+    /// update of a ladder's start. True if it updated.
+    fn update(&mut self, cfg: &ApcConfig, ladder: bool) -> bool {
         let clean = core::mem::take(&mut self.clean_from) as usize;
         let e = &self.phasors[clean..self.measured as usize];
         // As many clean blocks as a second-order fit needs, or all of them when fewer are
         // measured: a first-order fit of two rings is biased.
         if e.len() < 5.min(self.measured as usize) {
             self.skipped += 1;
-            return;
+            return false;
         }
         let last = e[e.len() - 1];
         let (err, fitted, gain) = match cfg.predict {
@@ -374,8 +535,13 @@ impl ToneState {
         // input filter's transient) cancels in a_r − a.
         let y = self.desired - err;
         if !(y.norm() > 1e-9 * self.desired.norm() && y.re.is_finite() && y.im.is_finite()) {
-            return;
+            return false;
         }
+        let gain = if ladder && self.updates == 0 {
+            1.0
+        } else {
+            gain
+        };
         let next = self.command + err * self.command / y * gain;
         let limit = cfg.max_correction * self.desired.norm();
         // The next block cross-fades from this command to the new one.
@@ -387,200 +553,11 @@ impl ToneState {
         };
         self.updates += 1;
         self.predicted += u64::from(fitted);
+        self.at_level += 1;
+        self.last_error = err.norm() / self.desired.norm();
+        true
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A loop whose gain and phase at the tone are known in closed form: a first-order lag
-    /// y_k = p y_{k−1} + (1 − p) u_{k−D} (a pole and a D-sample delay), with
-    /// G(e^{jωT}) = (1 − p) e^{−jωDT} / (1 − p e^{−jωT}). APC must find 1/G and make the
-    /// response the reference.
-    #[test]
-    fn converges_on_a_loop_with_a_known_gain_and_phase() {
-        let t = 1e-4;
-        let (p, delay) = (0.98, 30usize);
-        let tone = Tone {
-            f_hz: 40.0,
-            amplitude_m_s2: 3.0,
-            phase_rad: 0.3,
-        };
-        let mut apc = Apc::new(&ApcConfig::default(), &[tone], 0.0, 0.0, t);
-        let w = std::f64::consts::TAU * 40.0;
-        let g =
-            C::from_polar(1.0 - p, -w * delay as f64 * t) / (1.0 - p * C::from_polar(1.0, -w * t));
-        let mut u = vec![0.0; delay + 1];
-        let mut y = 0.0;
-        let mut err_last_s: f64 = 0.0;
-        for k in 0..(5.0 / t) as u64 {
-            u.rotate_right(1);
-            u[0] = apc.command(k, 1.0);
-            y = p * y + (1.0 - p) * u[delay];
-            let tk = k as f64 * t;
-            apc.observe(k, 3.0 * (w * tk + 0.3).sin() - y);
-            if tk > 4.0 {
-                err_last_s = err_last_s.max((y - 3.0 * (w * tk + 0.3).sin()).abs());
-            }
-        }
-        let corr = apc.corrections().next().unwrap();
-        assert!(
-            (corr - g.inv()).norm() < 1e-3 * g.inv().norm(),
-            "{corr} vs {}",
-            g.inv()
-        );
-        assert!(err_last_s < 3e-3, "{err_last_s}");
-    }
-
-    #[test]
-    fn the_command_is_the_reference_before_the_first_update_and_never_steps() {
-        let t = 1e-4;
-        let tone = Tone {
-            f_hz: 10.0,
-            amplitude_m_s2: 1.0,
-            phase_rad: 0.0,
-        };
-        let mut apc = Apc::new(&ApcConfig::default(), &[tone], 0.5, 0.0, t);
-        assert_eq!(apc.command(100, 1.0), 0.0);
-        let k = 5000 + 500;
-        let want = (std::f64::consts::TAU * 10.0 * 0.05).sin();
-        assert!((apc.command(k, 1.0) - want).abs() < 1e-12);
-        // A response at half the amplitude: the command grows, continuously.
-        let mut last = apc.command(0, 1.0);
-        let mut worst: f64 = 0.0;
-        for k in 0..40_000u64 {
-            let c = apc.command(k, 1.0);
-            let r = (std::f64::consts::TAU * 10.0 * (k as f64 * t - 0.5)).sin();
-            apc.observe(k, r - 0.5 * c);
-            worst = worst.max((c - last).abs());
-            last = c;
-        }
-        // A 10 Hz sine of amplitude up to 2 moves at most 2·ω·T per sample.
-        assert!(
-            worst < 2.0 * std::f64::consts::TAU * 10.0 * t * 1.05,
-            "{worst}"
-        );
-        let corr = apc.corrections().next().unwrap();
-        assert!((corr.norm() - 2.0).abs() < 0.01, "{corr}");
-    }
-
-    /// A mode 1 Hz below the tone (39 Hz, ζ = 0.035, 1/(ζω) = 0.12 s: eq 35's first mode),
-    /// as a digital resonator of unit DC gain, y_k = 2r cos θ y_{k−1} − r² y_{k−2} + b₀ u_k,
-    /// whose response at the tone is the closed form
-    /// G = b₀ / (1 − 2r cos θ e^{−jωT} + r² e^{−2jωT}). Returns the largest error over the
-    /// second after `after_updates_s` of updates and the final correction against 1/G.
-    fn beside_a_mode(cfg: &ApcConfig, after_updates_s: f64) -> (f64, f64) {
-        beside_a_mode_skipping(cfg, after_updates_s, |_| false).0
-    }
-
-    /// As `beside_a_mode`, but the controller skips the cycles `skip` names: the plant
-    /// holds the last drive, and APC sees neither the command nor the error of those
-    /// cycles. Also returns the updates skipped and the largest step of the command.
-    fn beside_a_mode_skipping(
-        cfg: &ApcConfig,
-        after_updates_s: f64,
-        mut skip: impl FnMut(u64) -> bool,
-    ) -> ((f64, f64), u64, f64) {
-        let t = 1.0 / 2000.0;
-        let (f_mode, zeta) = (39.0, 0.035);
-        let wn = std::f64::consts::TAU * f_mode;
-        let r = (-zeta * wn * t).exp();
-        let th = wn * (1.0 - zeta * zeta).sqrt() * t;
-        let b0 = 1.0 - 2.0 * r * th.cos() + r * r;
-        let w = std::f64::consts::TAU * 40.0;
-        let zi = C::from_polar(1.0, -w * t);
-        // The error at k sees the response to the drives before k: one cycle of delay.
-        let g = b0 * zi / (1.0 - 2.0 * r * th.cos() * zi + r * r * zi * zi);
-        let tone = Tone {
-            f_hz: 40.0,
-            amplitude_m_s2: 3.0,
-            phase_rad: 0.0,
-        };
-        let mut apc = Apc::new(cfg, &[tone], 0.0, 0.0, t);
-        let (mut y1, mut y2, mut u) = (0.0, 0.0, 0.0);
-        let (mut worst, mut step): (f64, f64) = (0.0, 0.0);
-        let end = after_updates_s + 1.0;
-        for k in 0..(end / t) as u64 {
-            let tk = k as f64 * t;
-            // The error seen at k is that of the response to the drives before k.
-            let e = 3.0 * (w * tk).sin() - y1;
-            if !skip(k) {
-                let next = apc.command(k, 1.0);
-                step = step.max((next - u).abs());
-                u = next;
-                apc.observe(k, e);
-            }
-            if tk >= after_updates_s {
-                worst = worst.max(e.abs());
-            }
-            let y = 2.0 * r * th.cos() * y1 - r * r * y2 + b0 * u;
-            (y2, y1) = (y1, y);
-        }
-        let corr = apc.corrections().next().unwrap();
-        let rel = (corr - g.inv()).norm() / g.inv().norm();
-        ((worst, rel), apc.skipped_updates(), step)
-    }
-
-    #[test]
-    fn the_ring_of_a_mode_beside_the_tone_is_fitted_not_waited_out() {
-        let fitted = ApcConfig::default();
-        let waited = ApcConfig {
-            predict: false,
-            settle_s: 0.2,
-            block_s: 0.05,
-            ..fitted
-        };
-        let (fit_1s, fit_corr) = beside_a_mode(&fitted, 1.0);
-        let (wait_1s, _) = beside_a_mode(&waited, 1.0);
-        let (_, wait_corr) = beside_a_mode(&waited, 4.0);
-        eprintln!(
-            "1 s of updates beside a 39 Hz mode: max error {fit_1s:.4} (fitted) vs {wait_1s:.4} m/s2 (waited)"
-        );
-        // The paper's 0.1 m/s² on a 3 m/s² tone where |G| = 11.3 and ∠G = −119° at 40 Hz.
-        assert!(fit_1s < 0.1, "{fit_1s}");
-        assert!(fit_1s < 0.5 * wait_1s, "{fit_1s} vs {wait_1s}");
-        // Both end at the closed form's 1/G.
-        assert!(
-            fit_corr < 1e-3 && wait_corr < 1e-2,
-            "{fit_corr} {wait_corr}"
-        );
-    }
-
-    #[test]
-    fn skipped_cycles_skip_the_update_they_fall_in_and_never_step_the_command() {
-        // 0.2 % of cycles start a run of 0–6 more skipped cycles (a late controller; the plant holds
-        // the drive), as `tests/late_controller.rs` does to the whole process set.
-        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
-        let mut left = 0u64;
-        let skip = move |_k: u64| {
-            if left > 0 {
-                left -= 1;
-                return true;
-            }
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            if x.is_multiple_of(500) {
-                left = x % 7;
-                return true;
-            }
-            false
-        };
-        let cfg = ApcConfig::default();
-        let ((worst, rel), skipped, step) = beside_a_mode_skipping(&cfg, 3.0, skip);
-        eprintln!(
-            "skipping: max error {worst:.4} m/s2 after 3 s, correction off 1/G by {rel:.2e}, {skipped} updates skipped, largest command step {step:.3}"
-        );
-        assert!(skipped > 0);
-        // The held drives ring the mode (a held 40 Hz drive is a step of up to ωT·|C|):
-        // the error left is theirs, not a wrong correction's.
-        assert!(rel < 0.01, "{rel}");
-        // A 40 Hz command of amplitude |C| ≤ 3 (the reference, before APC has corrected it
-        // to 3/|G|) moves at most ωT·|C| per cycle; across a skip of up to 7 cycles, 8
-        // times that: the command follows its sine through a skip and never jumps.
-        let wt = std::f64::consts::TAU * 40.0 / 2000.0;
-        assert!(step < 8.0 * wt * 3.0 * 1.05, "{step}");
-        assert!(worst < 0.1, "{worst}");
-    }
-}
+mod tests;
