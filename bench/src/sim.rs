@@ -47,6 +47,11 @@ impl Simulation {
     pub fn new(cfg: &RunConfig) -> anyhow::Result<Self> {
         let plant = Plant::new(&cfg.plant, cfg.rate_hz)?;
         let history = load_history(cfg)?;
+        let peak_m_s2 = cfg
+            .controller
+            .reference
+            .peak_m_s2(history.as_ref())
+            .unwrap_or(0.0);
         let mut controller = Controller::new(&cfg.controller, plant.period_s(), history)?;
         let detector = Detector::new(&cfg.detector, cfg.rate_hz)?;
         controller.propose_excitation(&detector.initial_plan());
@@ -56,7 +61,7 @@ impl Simulation {
             plant,
             controller,
             detector,
-            guard: Guard::new(&cfg.safety, policy, cfg.rate_hz),
+            guard: Guard::new(&cfg.safety, policy, cfg.rate_hz).with_commanded_peak(peak_m_s2),
             cycle: 0,
             digest: DriveDigest::default(),
             errors: ErrorStats::default(),

@@ -75,6 +75,19 @@ impl Default for ControllerConfig {
 }
 
 impl ControllerConfig {
+    /// The test's commanded peak |r|, m/s², from the reference's definition (a `file`
+    /// reference's record is read): what the valve's overshoot limit is a margin over.
+    pub fn commanded_peak_m_s2(&self) -> Result<f64, ControllerConfigError> {
+        let err = |reason: String| ControllerConfigError {
+            field: "controller.reference".into(),
+            reason,
+        };
+        let history = crate::reference::load_history(&self.reference).map_err(err)?;
+        self.reference
+            .peak_m_s2(history.as_ref())
+            .ok_or_else(|| err("its record was not loaded".into()))
+    }
+
     /// Checks every numeric field.
     pub fn validate(&self) -> Result<(), ControllerConfigError> {
         let f = &self.input_filter;

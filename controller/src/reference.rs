@@ -4,6 +4,10 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::apc::ladder::{
+    DEFAULT_LEVEL_RAMP_S, DEFAULT_LEVEL_TOLERANCE, DEFAULT_LEVELS_DB, LevelLadder,
+};
+
 /// Standard gravity, m/s² (the El Centro record is in g).
 pub use crate::history::G_M_S2;
 
@@ -104,14 +108,6 @@ fn one() -> f64 {
     1.0
 }
 
-/// The ladder a periodic reference starts on, dB re the test level: a pre-test level low
-/// enough that a loop amplifying the tone tenfold stays below the test level (−24 dB is
-/// 0.063), then 6 dB steps, as seismic and vibration controllers step a test up.
-pub const DEFAULT_LEVELS_DB: [f64; 4] = [-24.0, -12.0, -6.0, 0.0];
-
-/// The share of the reference APC's error must be within before the next level.
-pub const DEFAULT_LEVEL_TOLERANCE: f64 = 0.05;
-
 fn default_levels_db() -> Vec<f64> {
     DEFAULT_LEVELS_DB.to_vec()
 }
@@ -119,10 +115,6 @@ fn default_levels_db() -> Vec<f64> {
 fn default_level_tolerance() -> f64 {
     DEFAULT_LEVEL_TOLERANCE
 }
-
-/// A step's ramp, s: four of eq 35's 39 Hz ring times (1/(ζω) = 0.12 s), so that the step
-/// barely rings the mode and the ring of the first update has decayed.
-pub const DEFAULT_LEVEL_RAMP_S: f64 = 0.3;
 
 fn default_level_ramp_s() -> f64 {
     DEFAULT_LEVEL_RAMP_S
@@ -158,7 +150,7 @@ impl ReferenceKind {
 
     /// The start's ladder of a periodic reference (None for the others), checked: the
     /// error names `controller.reference.levels_db` or `.level_tolerance`.
-    pub fn ladder(&self) -> Result<Option<LevelLadder>, crate::ControllerConfigError> {
+    pub fn ladder(&self) -> Result<Option<LevelLadder>, crate::error::ControllerConfigError> {
         match self {
             Self::Sine {
                 levels_db,
@@ -197,83 +189,6 @@ impl ReferenceKind {
                 peak * h.unit_m_s2 * scale.abs()
             }
         })
-    }
-}
-
-/// How a periodic reference starts (with APC on): at the ladder's first level, where APC
-/// measures the loop's response at each tone and its first update takes the command through
-/// the inverse of that response; each level is left for the next once APC's error is within
-/// `tolerance`, and each step is a linear ramp over one APC block. The table never sees the
-/// test level through an uncorrected loop: a loop that amplifies a tone by 3 (eq 35 at
-/// 40 Hz) shows it at −24 dB, 0.19 of the test level.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LevelLadder {
-    /// The levels, linear re the test level, ascending, the last 1.
-    pub levels: Vec<f64>,
-    /// See [`DEFAULT_LEVEL_TOLERANCE`].
-    pub tolerance: f64,
-    /// See [`DEFAULT_LEVEL_RAMP_S`].
-    pub ramp_s: f64,
-}
-
-impl LevelLadder {
-    /// From dB re the test level: strictly ascending, each ≤ 0 and ≥ −60, the last 0 (or
-    /// none: no ladder, `[1.0]`).
-    pub fn new(levels_db: &[f64], tolerance: f64) -> Result<Self, crate::ControllerConfigError> {
-        let err = |field: String, reason: String| crate::ControllerConfigError { field, reason };
-        let key = "controller.reference.levels_db";
-        if !(tolerance.is_finite() && tolerance > 0.0 && tolerance <= 1.0) {
-            return Err(err(
-                "controller.reference.level_tolerance".into(),
-                format!("{tolerance} must be within (0, 1]"),
-            ));
-        }
-        for (i, db) in levels_db.iter().enumerate() {
-            if !(db.is_finite() && (-60.0..=0.0).contains(db)) {
-                return Err(err(
-                    format!("{key}[{i}]"),
-                    format!("{db} must be within [-60, 0] dB"),
-                ));
-            }
-            if i > 0 && *db <= levels_db[i - 1] {
-                return Err(err(
-                    format!("{key}[{i}]"),
-                    format!("{db} must be above the level before it"),
-                ));
-            }
-        }
-        if let Some(last) = levels_db.last()
-            && *last != 0.0
-        {
-            return Err(err(
-                key.into(),
-                format!("the last level is the test's, 0 dB (it is {last})"),
-            ));
-        }
-        let levels = match levels_db {
-            [] => vec![1.0],
-            l => l.iter().map(|db| 10f64.powf(db / 20.0)).collect(),
-        };
-        Ok(Self {
-            levels,
-            tolerance,
-            ramp_s: DEFAULT_LEVEL_RAMP_S,
-        })
-    }
-
-    /// With each step's ramp `ramp_s` long (within [0, 60] s).
-    pub fn with_ramp_s(self, ramp_s: f64) -> Result<Self, crate::ControllerConfigError> {
-        protocol::field::in_range("controller.reference.level_ramp_s", ramp_s, 0.0, 60.0)?;
-        Ok(Self { ramp_s, ..self })
-    }
-
-    /// The test level at once (no ladder).
-    pub fn none() -> Self {
-        Self {
-            levels: vec![1.0],
-            tolerance: 1.0,
-            ramp_s: 0.0,
-        }
     }
 }
 

@@ -113,6 +113,12 @@ impl Guard {
         }
     }
 
+    /// With the test's commanded peak, m/s² ([`Interlocks::with_commanded_peak`]).
+    pub fn with_commanded_peak(mut self, peak_m_s2: f64) -> Self {
+        self.interlocks = self.interlocks.with_commanded_peak(peak_m_s2);
+        self
+    }
+
     /// The measurements of cycle `k` (checked before the controller sees them).
     #[inline]
     pub fn measured(&mut self, k: u64, m: &Measurements) {

@@ -54,6 +54,14 @@ pub struct SafetyConfig {
     pub drive_stale_s: f64,
     /// The detector died: continue with the last good notch set, or stop.
     pub on_detector_loss: DetectorLoss,
+    /// Overshoot: |ẍ_p| above the test's commanded peak (the reference's own, from its
+    /// definition) by more than this share trips `overshoot_m_s2` (≤ 0 turns it off).
+    pub overshoot_margin: f64,
+    /// Overshoot: so many cycles above the limit within `overshoot_window_s` trip (one
+    /// sample over is a glitch, not a table past its command).
+    pub overshoot_cycles: u32,
+    /// Overshoot: the window the cycles above are counted in, s.
+    pub overshoot_window_s: f64,
 }
 
 impl Default for SafetyConfig {
@@ -75,6 +83,9 @@ impl Default for SafetyConfig {
             frozen_sensor_s: 0.05,
             drive_stale_s: 0.1,
             on_detector_loss: DetectorLoss::Stop,
+            overshoot_margin: 0.25,
+            overshoot_cycles: 3,
+            overshoot_window_s: 0.05,
         }
     }
 }
@@ -103,10 +114,18 @@ impl SafetyConfig {
             ("safety.error_limit_m_s2", self.error_limit_m_s2),
             ("safety.error_hold_s", self.error_hold_s),
             ("safety.frozen_sensor_s", self.frozen_sensor_s),
+            ("safety.overshoot_margin", self.overshoot_margin),
         ] {
             protocol::field::require(k, v, !v.is_nan(), "a number (<= 0 turns the check off)")?;
         }
         protocol::field::positive("safety.error_window_s", self.error_window_s)?;
+        protocol::field::positive("safety.overshoot_window_s", self.overshoot_window_s)?;
+        protocol::field::in_range(
+            "safety.overshoot_cycles",
+            f64::from(self.overshoot_cycles),
+            1.0,
+            1e6,
+        )?;
         Ok(())
     }
 }
@@ -125,6 +144,12 @@ pub struct Interlocks {
     last_acceleration_bits: u64,
     frozen_cycles: u64,
     frozen_limit_cycles: u64,
+    /// (1 + `overshoot_margin`) × the commanded peak, m/s² (0: off).
+    overshoot_limit_m_s2: f64,
+    overshoot_window_cycles: u64,
+    /// The cycle of the first overshoot in the current window, and the count in it.
+    overshoot_since: u64,
+    overshoot_count: u32,
 }
 
 fn over(value: f64, limit: f64) -> bool {
@@ -144,7 +169,29 @@ impl Interlocks {
             last_acceleration_bits: u64::MAX,
             frozen_cycles: 0,
             frozen_limit_cycles: cycles(cfg.frozen_sensor_s),
+            overshoot_limit_m_s2: 0.0,
+            overshoot_window_cycles: cycles(cfg.overshoot_window_s),
+            overshoot_since: 0,
+            overshoot_count: 0,
         }
+    }
+
+    /// With the test's commanded peak |a_r|, m/s² (the reference's definition: a sine's
+    /// amplitude, a record's largest sample): the overshoot limit is (1 + margin) times it.
+    /// 0 (nothing commanded) or a margin ≤ 0 leaves the check off.
+    pub fn with_commanded_peak(mut self, peak_m_s2: f64) -> Self {
+        let m = self.cfg.overshoot_margin;
+        self.overshoot_limit_m_s2 = if m > 0.0 && peak_m_s2.is_finite() && peak_m_s2 > 0.0 {
+            (1.0 + m) * peak_m_s2
+        } else {
+            0.0
+        };
+        self
+    }
+
+    /// The overshoot limit, m/s² (0: off).
+    pub fn overshoot_limit_m_s2(&self) -> f64 {
+        self.overshoot_limit_m_s2
     }
 
     /// The configuration.
@@ -188,6 +235,18 @@ impl Interlocks {
             } else {
                 self.frozen_cycles = 0;
                 self.last_acceleration_bits = bits;
+            }
+        }
+        let limit = self.overshoot_limit_m_s2;
+        if limit > 0.0 && m.acceleration_m_s2.abs() > limit {
+            if self.overshoot_count == 0 || k >= self.overshoot_since + self.overshoot_window_cycles
+            {
+                self.overshoot_since = k;
+                self.overshoot_count = 0;
+            }
+            self.overshoot_count += 1;
+            if self.overshoot_count >= c.overshoot_cycles {
+                return trip("overshoot_m_s2", m.acceleration_m_s2, limit);
             }
         }
         None
@@ -391,5 +450,49 @@ mod tests {
             assert_eq!(i.check_measurements(k, &m), None);
             assert_eq!(i.check_drive(k, 0.1, 1e6, 0.0, false), None);
         }
+    }
+
+    /// A 40 Hz sine of `ratio` × a 3 m/s² command at 10 kHz for 0.5 s, plus one sample of
+    /// `spike` × at cycle 100: the first trip.
+    fn sine_at(ratio: f64, spike: f64, cfg: &SafetyConfig, peak: f64) -> Option<Trip> {
+        let mut i = Interlocks::new(cfg, 10_000.0).with_commanded_peak(peak);
+        (0..5_000u64).find_map(|k| {
+            let a = if k == 100 {
+                spike * 3.0
+            } else {
+                ratio * 3.0 * (std::f64::consts::TAU * 40.0 * k as f64 / 1e4).sin()
+            };
+            let m = Measurements {
+                acceleration_m_s2: a,
+                ..quiet()
+            };
+            i.check_measurements(k, &m)
+        })
+    }
+
+    #[test]
+    fn a_table_past_its_command_by_the_margin_trips_overshoot() {
+        let cfg = SafetyConfig::default();
+        let t = sine_at(1.3, 0.0, &cfg, 3.0).expect("1.3x trips");
+        assert_eq!(t.signal, "overshoot_m_s2");
+        assert!((t.limit - 3.75).abs() < 1e-12, "{}", t.limit);
+        assert!(t.value.abs() > 3.75, "{}", t.value);
+        // Within the first two half periods above the limit (12.5 ms at 40 Hz).
+        assert!(t.cycle < 200, "{}", t.cycle);
+        // Within the margin, and a single sample over it, are no overshoot.
+        assert_eq!(sine_at(1.2, 0.0, &cfg, 3.0), None);
+        assert_eq!(sine_at(1.0, 2.0, &cfg, 3.0), None);
+        // Off: nothing commanded, or no margin.
+        assert_eq!(sine_at(1.3, 0.0, &cfg, 0.0), None);
+        let off = SafetyConfig {
+            overshoot_margin: 0.0,
+            ..SafetyConfig::default()
+        };
+        assert_eq!(sine_at(1.3, 0.0, &off, 3.0), None);
+        let bad = SafetyConfig {
+            overshoot_cycles: 0,
+            ..SafetyConfig::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "safety.overshoot_cycles");
     }
 }

@@ -11,7 +11,9 @@ use shaketable::config::RunConfig;
 use shaketable::sim::Simulation;
 
 pub use figures::{assert_figure, assert_figure_with, error_stats};
-pub use shaketable::reproduce::experiments::{after_identification, identification};
+pub use shaketable::reproduce::experiments::{
+    after_identification, identification, overshoot_trip_where_laddered,
+};
 
 /// Runs `cfg` and returns the simulation and the (reference, measured) accelerations.
 pub fn run_recording(cfg: &RunConfig) -> (Simulation, Vec<f64>, Vec<f64>) {

@@ -75,6 +75,9 @@ pub fn write_config(dir: &Path, cfg: &RunConfig) -> PathBuf {
 /// the plant trips `drive_stale`.
 pub fn polite(cfg: &mut RunConfig) {
     cfg.pipeline.max_consecutive_misses = cfg.pipeline.max_consecutive_misses.max(2_000);
+    // Under the suite's load held drives ring the mode past the overshoot interlock's
+    // 1.25 x; the tests that take this are about something else.
+    cfg.safety.overshoot_margin = 0.0;
     for p in [
         &mut cfg.pipeline.plant,
         &mut cfg.pipeline.controller,

@@ -34,7 +34,21 @@ pub fn after_identification(
     c.detector.excite_until_s = identify_s;
     c.duration_s = duration_s;
     c.report_after_s = identify_s + 2.0;
+    overshoot_trip_where_laddered(&mut c);
     c
+}
+
+/// The paper's runs have no overshoot interlock, and its baselines (no notches, no APC, a
+/// sweep across the modes, a record played once) go past their command by what they show:
+/// the valve's `overshoot_m_s2` trip stays on only where the start is this controller's level
+/// ladder (a sine or multi-sine under APC), and is off (`safety.overshoot_margin = 0`) in
+/// the others. Each row's whole-run peak says how far past its command it went.
+pub fn overshoot_trip_where_laddered(c: &mut RunConfig) {
+    let laddered =
+        c.controller.apc.enabled && matches!(c.controller.reference.ladder(), Ok(Some(_)));
+    if !laddered {
+        c.safety.overshoot_margin = 0.0;
+    }
 }
 
 /// What a row is computed from.
@@ -72,12 +86,15 @@ fn sine(f_hz: f64) -> ReferenceKind {
 }
 
 /// A sine test of the paper (3 m/s²): identify 2 s, sine faded in over 0.5 s (with APC, to
-/// the first level of its ladder, which reaches the test level by about 4.6 s), errors from
-/// 5.5 s in every row.
+/// the first level of its ladder, which reaches the test level by about 4.9 s; a 3 Hz
+/// sine, whose APC blocks are half periods of 0.17 s, by about 5.9 s), errors from 1 s
+/// after that in every row of the frequency.
 fn sine_test(name: &str, f_hz: f64, notches: bool, apc: bool) -> RunConfig {
-    let mut c = after_identification(name, sine(f_hz), 2.0, 7.5, notches);
+    let report_s = if f_hz < 10.0 { 7.0 } else { 6.0 };
+    let mut c = after_identification(name, sine(f_hz), 2.0, report_s + 2.0, notches);
     c.controller.apc.enabled = apc;
-    c.report_after_s = 5.5;
+    c.report_after_s = report_s;
+    overshoot_trip_where_laddered(&mut c);
     c
 }
 
@@ -120,7 +137,7 @@ pub fn all(quick: bool) -> Vec<Experiment> {
                 name,
                 figure,
                 what: format!(
-                    "`{preset}`, identify 3 s, log sweep 10 → 120 Hz at 0.5 m/s² over {sweep_s} s, notches {}",
+                    "`{preset}`, identify 3 s, log sweep 10 → 120 Hz at 0.5 m/s² over {sweep_s} s, notches {}, overshoot trip off",
                     if notches { "on" } else { "off" }
                 ),
                 cfg,
@@ -150,7 +167,11 @@ pub fn all(quick: bool) -> Vec<Experiment> {
             what: format!(
                 "`{preset}`, {f} Hz 3 m/s² sine after 2 s of identification, notches {}, APC {}",
                 if notches { "on" } else { "off" },
-                if apc { "on" } else { "off" }
+                if apc {
+                    "on (the level ladder)"
+                } else {
+                    "off (straight to the test level; overshoot trip off)"
+                }
             ),
             cfg: sine_test(preset, f, notches, apc),
             measure: Measure::TrackingError,
@@ -176,7 +197,7 @@ pub fn all(quick: bool) -> Vec<Experiment> {
             name: name.to_owned(),
             figure: "Fig. 15",
             what: format!(
-                "`{preset}`, El Centro 1940 N–S at 0.3 g, first {record_s} s, played once, notches {}",
+                "`{preset}`, El Centro 1940 N–S at 0.3 g, first {record_s} s, played once, notches {}, overshoot trip off",
                 if notches { "on" } else { "off" }
             ),
             cfg,

@@ -36,7 +36,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ControllerConfigError;
 use crate::prony::steady_state;
-use crate::reference::LevelLadder;
+use ladder::{Ladder, LevelLadder};
+
+pub mod ladder;
 
 type C = Complex<f64>;
 
@@ -162,83 +164,6 @@ pub struct Apc {
     last_cycle: Option<u64>,
     tones: Vec<ToneState>,
     ladder: Ladder,
-}
-
-/// Where the start's level ladder is: the level (linear re the test level) ramps from
-/// `from` to `to` over `ramp_len` cycles from `ramp_start` (a raised cosine).
-#[derive(Debug, Clone)]
-struct Ladder {
-    levels: Vec<f64>,
-    tolerance: f64,
-    /// A step's ramp, and the wait after the first (γ = 1) update, cycles.
-    ramp_cycles: u64,
-    index: usize,
-    from: f64,
-    to: f64,
-    ramp_start: u64,
-    ramp_len: u64,
-    /// The cycle the test level was reached (its ramp's end).
-    full_cycle: Option<u64>,
-}
-
-impl Ladder {
-    fn new(l: &LevelLadder, period_s: f64) -> Self {
-        let first = l.levels.first().copied().unwrap_or(1.0);
-        Self {
-            levels: l.levels.clone(),
-            tolerance: l.tolerance,
-            ramp_cycles: (l.ramp_s / period_s).round() as u64,
-            index: 0,
-            from: first,
-            to: first,
-            ramp_start: 0,
-            ramp_len: 0,
-            full_cycle: (l.levels.len() <= 1).then_some(0),
-        }
-    }
-
-    #[inline]
-    fn level(&self, k: u64) -> f64 {
-        if k >= self.ramp_start + self.ramp_len {
-            self.to
-        } else if k < self.ramp_start {
-            self.from
-        } else {
-            let u = (k - self.ramp_start) as f64 / self.ramp_len as f64;
-            let u = 0.5 * (1.0 - (core::f64::consts::PI * u).cos());
-            self.from + (self.to - self.from) * u
-        }
-    }
-
-    /// Whether cycle `k` is inside a ramp (or the wait after the first update).
-    #[inline]
-    fn ramping(&self, k: u64) -> bool {
-        k >= self.ramp_start && k < self.ramp_start + self.ramp_len
-    }
-
-    /// Steps up from cycle `k`, if there is a level above.
-    fn step(&mut self, k: u64) -> bool {
-        let Some(&next) = self.levels.get(self.index + 1) else {
-            return false;
-        };
-        self.index += 1;
-        self.from = self.to;
-        self.to = next;
-        self.ramp_start = k;
-        self.ramp_len = self.ramp_cycles;
-        if self.index + 1 == self.levels.len() {
-            self.full_cycle = Some(k + self.ramp_len);
-        }
-        true
-    }
-
-    /// Holds the level from cycle `k` as long as a ramp lasts: the ring a large change of
-    /// the command starts decays before anything is measured again.
-    fn wait(&mut self, k: u64) {
-        self.from = self.to;
-        self.ramp_start = k;
-        self.ramp_len = self.ramp_cycles;
-    }
 }
 
 impl Apc {

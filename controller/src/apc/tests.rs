@@ -1,5 +1,5 @@
+use super::ladder::{DEFAULT_LEVELS_DB, LevelLadder};
 use super::*;
-use crate::reference::LevelLadder;
 
 /// A loop whose gain and phase at the tone are known in closed form: a first-order lag
 /// y_k = p y_{k−1} + (1 − p) u_{k−D} (a pole and a D-sample delay), with
@@ -237,7 +237,7 @@ fn a_ladder_start_never_shows_the_test_level_through_the_uncorrected_loop() {
     let (straight, full_straight, _, _) = ladder_start(&[]);
     assert_eq!(full_straight, Some(0));
     assert!(straight > 10.0 * 3.0, "{straight}");
-    let (peak, full, rel, last_s) = ladder_start(&crate::reference::DEFAULT_LEVELS_DB);
+    let (peak, full, rel, last_s) = ladder_start(&DEFAULT_LEVELS_DB);
     eprintln!(
         "ladder start beside a 39 Hz mode: peak {peak:.3} m/s2 (straight: {straight:.2}), \
          test level at {:?} s, correction off 1/G by {rel:.1e}, last-second error {last_s:.4}",

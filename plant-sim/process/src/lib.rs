@@ -120,6 +120,9 @@ impl Process for PlantProcess {
         let pl = &run.pipeline;
         let safety: SafetyConfig = run.section("safety")?;
         safety.validate()?;
+        // The overshoot interlock's commanded peak, from the test's own definition.
+        let ctl: controller::ControllerConfig = run.section("controller")?;
+        let peak_m_s2 = ctl.commanded_peak_m_s2()?;
         let policy = DrivePolicy::new(pl.max_consecutive_misses, pl.ramp_down_s, rate_hz);
         Ok(Self {
             plant,
@@ -129,7 +132,7 @@ impl Process for PlantProcess {
             k: 0,
             truth_every: (rate_hz / 10.0).round().max(1.0) as u64,
             truth_derivative: args.truth_derivative,
-            guard: Guard::new(&safety, policy, rate_hz),
+            guard: Guard::new(&safety, policy, rate_hz).with_commanded_peak(peak_m_s2),
             max_misses: pl.max_consecutive_misses,
             lead: RecorderLead::new(RecorderLead::DEFAULT_LEAD),
             remote_lead: (pl.mode == Mode::Lockstep && remote_paced(run)?)

@@ -151,13 +151,15 @@ fn preset(name: &str) -> RunConfig {
     }
 }
 
-/// Max |a_r − a| from 5.5 s, in `sim`: with APC, about 1 s after the sine's level ladder
+/// Max |a_r − a| from 6 s (a 3 Hz sine: 7 s), in `sim`: with APC, 1 s after the sine's level ladder
 /// reached the test level (APC's updates fit the ring of eq 35's 39 Hz mode, 0.12 s, after
 /// every new command instead of waiting it out). With APC, the whole run's peak |a| is
 /// within 1.10 of the commanded amplitude, from the first cycle.
 fn max_error(name: &str, f_hz: f64, notches: bool, apc: bool) -> f64 {
     let sine = ReferenceKind::sine(3.0, f_hz);
-    let mut cfg = after_identification("paper-eq35", sine, 2.0, 7.5, notches);
+    // A 3 Hz tone's APC blocks are whole half periods (0.17 s): its ladder takes longer.
+    let report_s = if f_hz < 10.0 { 7.0 } else { 6.0 };
+    let mut cfg = after_identification("paper-eq35", sine, 2.0, report_s + 2.0, notches);
     let base = preset(name);
     cfg.plant = base.plant;
     cfg.controller.tvc = base.controller.tvc;
@@ -167,7 +169,8 @@ fn max_error(name: &str, f_hz: f64, notches: bool, apc: bool) -> f64 {
     };
     cfg.safety = base.safety;
     cfg.controller.apc.enabled = apc;
-    cfg.report_after_s = 5.5;
+    cfg.report_after_s = report_s;
+    shaketable_tests::overshoot_trip_where_laddered(&mut cfg);
     let mut sim = Simulation::new(&cfg).unwrap();
     sim.run(cfg.cycles(), |_| {});
     assert_eq!(sim.guard().tripped(), None, "{name} {f_hz} Hz");
@@ -180,7 +183,7 @@ fn max_error(name: &str, f_hz: f64, notches: bool, apc: bool) -> f64 {
             "RESULT {name} {f_hz} Hz: test level at {full_s:?} s, whole-run peak {ratio:.3}x"
         );
         assert!(
-            full_s.is_some_and(|t| t <= 5.5),
+            full_s.is_some_and(|t| t <= report_s - 1.0),
             "{name} {f_hz} Hz: {full_s:?}"
         );
         // The unstable-without-notches `hydraulic` loop rings before its first notch

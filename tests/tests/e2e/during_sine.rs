@@ -33,6 +33,10 @@ fn run(schedule: Vec<DriftEvent>, duration_s: f64, probe: bool, worst_from_s: f6
         ..RunConfig::default()
     };
     cfg.detector.reference_probe = probe;
+    // What is measured is the detector following; a mode stepping 3 Hz under a running
+    // sine moves the table past its command (the error's peak is in the RESULT line), which
+    // the valve's overshoot interlock would trip on.
+    cfg.safety.overshoot_margin = 0.0;
     let at_s = schedule.first().map_or(duration_s, |e| e.at_s);
     cfg.plant.schedule = schedule;
     let mut sim = Simulation::new(&cfg).unwrap();
@@ -80,10 +84,10 @@ fn step_at(at_s: f64, to_hz: f64) -> Vec<DriftEvent> {
 #[test]
 fn the_default_bench_follows_a_3_hz_step_during_its_sine() {
     let _machine = shaketable_tests::procs::shared();
-    // The sine is at full amplitude from 2 s and APC has converged by 3 s; the step comes
-    // at three phases of APC's update cycle.
+    // The sine reaches its test level by 4.1 s (its level ladder) and APC has converged by
+    // 5 s; the step comes at three phases of APC's update cycle.
     for to in [36.0, 42.0] {
-        for at in [3.3, 4.0, 5.13] {
+        for at in [5.3, 6.0, 7.13] {
             let with = run(step_at(at, to), at + 3.0, true, at + 2.5);
             let without = run(step_at(at, to), at + 3.0, false, at + 2.5);
             eprintln!(
@@ -133,13 +137,13 @@ fn the_default_bench_follows_a_drift_across_its_sine() {
         vec![DriftEvent {
             param: DriftParam::PoleFrequency,
             index: 0,
-            at_s: 4.0,
+            at_s: 6.0,
             to: 45.0,
             ramp_s: 10.0,
         }]
     };
-    let with = run(drift(), 16.0, true, 4.5);
-    let without = run(drift(), 16.0, false, 4.5);
+    let with = run(drift(), 18.0, true, 6.5);
+    let without = run(drift(), 18.0, false, 6.5);
     eprintln!(
         "RESULT drift 39 -> 45 Hz over 10 s under the 40 Hz sine: notch worst {:.2} Hz, final {:.2} (truth {:.2}); error max {:.2} m/s2 (without the probe: notch worst {:.2} Hz, error max {:.2})",
         with.worst_notch_hz,
@@ -160,7 +164,7 @@ fn the_default_bench_follows_a_drift_across_its_sine() {
 fn the_probe_leaves_a_steady_plant_and_a_record_alone() {
     let _machine = shaketable_tests::procs::shared();
     // The default bench as it is: the notch stays where identification left it.
-    let steady = run(Vec::new(), 6.0, true, 2.0);
+    let steady = run(Vec::new(), 8.0, true, 2.0);
     assert!(
         steady.followed,
         "the probe never locked onto the default sine"

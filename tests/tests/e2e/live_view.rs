@@ -33,6 +33,9 @@ fn shared_cores_config() -> RunConfig {
         rate_hz: 2_000.0,
         ..RunConfig::default()
     };
+    // Real time under the suite's load: held drives ring the mode past the overshoot
+    // interlock's 1.25 x; these tests are about the live view.
+    cfg.safety.overshoot_margin = 0.0;
     cfg.pipeline.deadline_fraction = 1.0;
     polite(&mut cfg);
     cfg.pipeline.max_consecutive_misses = 1_000_000;
@@ -235,10 +238,13 @@ fn the_live_view_served_on_the_host_over_zenoh_decodes_the_same() {
 fn run_live_draws_a_line_from_the_tap_and_no_live_none() {
     let _machine = shaketable_tests::procs::shared();
     let dir = scratch("live_line");
-    let cfg = RunConfig {
+    let mut cfg = RunConfig {
         duration_s: 1.0,
         ..RunConfig::default()
     };
+    // Real time under the suite's load: held drives ring the mode past the overshoot
+    // interlock's 1.25 x; these tests are about the live view.
+    cfg.safety.overshoot_margin = 0.0;
     let config = write_config(&dir, &cfg);
     let json = dir.join("summary.json");
     let (c, j) = (config.to_str().unwrap(), json.to_str().unwrap());

@@ -452,9 +452,12 @@ fn an_unstable_loop_trips_named_and_lockstep_equals_sim() {
     let sim = summary(&sim_json);
     assert_eq!(sim.trip, s.trip);
     assert_eq!(sim.drive_digest, s.drive_digest);
-    // With the acceleration limit off, the error detector is what trips.
+    // With the acceleration limit and the overshoot trip (the first here: the loop grows
+    // past 1.25 x the sine's 3 m/s² before the sine starts) off, the error detector is
+    // what trips.
     let mut cfg2 = cfg.clone();
     cfg2.safety.acceleration_limit_m_s2 = 0.0;
+    cfg2.safety.overshoot_margin = 0.0;
     let c2 = dir.join("c2.toml");
     std::fs::write(&c2, cfg2.to_toml()).unwrap();
     let j2 = dir.join("s2.json");

@@ -25,6 +25,7 @@ const FIGURES: [&str; 7] = [
 fn record(dir: &Path, name: &str) -> (PathBuf, PathBuf) {
     let mut cfg = RunConfig {
         duration_s: 4.0,
+        report_after_s: 3.0,
         ..RunConfig::default()
     };
     cfg.pipeline.mode = Mode::Lockstep;
