@@ -80,6 +80,48 @@ fn beside_a_mode(cfg: &ApcConfig, after_updates_s: f64) -> (f64, f64) {
     beside_a_mode_skipping(cfg, after_updates_s, |_| false).0
 }
 
+/// A 39 Hz mode (ζ = 0.035) at 2 kHz as a digital resonator of unit DC gain,
+/// y_k = 2r cos θ y_{k−1} − r² y_{k−2} + b₀ u_k, beside a 40 Hz 3 m/s² tone; `g` is its
+/// closed-form response at the tone, G = b₀ z⁻¹ / (1 − 2r cos θ z⁻¹ + r² z⁻²) (the error
+/// at k sees the response to the drives before k: one cycle of delay).
+struct Resonator {
+    t: f64,
+    r: f64,
+    th: f64,
+    b0: f64,
+    w: f64,
+    g: C,
+    tone: Tone,
+}
+
+impl Resonator {
+    fn new() -> Self {
+        let t = 1.0 / 2000.0;
+        let (f_mode, zeta) = (39.0, 0.035);
+        let wn = std::f64::consts::TAU * f_mode;
+        let r = (-zeta * wn * t).exp();
+        let th = wn * (1.0 - zeta * zeta).sqrt() * t;
+        let b0 = 1.0 - 2.0 * r * th.cos() + r * r;
+        let w = std::f64::consts::TAU * 40.0;
+        let zi = C::from_polar(1.0, -w * t);
+        let g = b0 * zi / (1.0 - 2.0 * r * th.cos() * zi + r * r * zi * zi);
+        let tone = Tone {
+            f_hz: 40.0,
+            amplitude_m_s2: 3.0,
+            phase_rad: 0.0,
+        };
+        Self {
+            t,
+            r,
+            th,
+            b0,
+            w,
+            g,
+            tone,
+        }
+    }
+}
+
 /// As `beside_a_mode`, but the controller skips the cycles `skip` names: the plant
 /// holds the last drive, and APC sees neither the command nor the error of those
 /// cycles. Also returns the updates skipped and the largest step of the command.
@@ -88,21 +130,15 @@ fn beside_a_mode_skipping(
     after_updates_s: f64,
     mut skip: impl FnMut(u64) -> bool,
 ) -> ((f64, f64), u64, f64) {
-    let t = 1.0 / 2000.0;
-    let (f_mode, zeta) = (39.0, 0.035);
-    let wn = std::f64::consts::TAU * f_mode;
-    let r = (-zeta * wn * t).exp();
-    let th = wn * (1.0 - zeta * zeta).sqrt() * t;
-    let b0 = 1.0 - 2.0 * r * th.cos() + r * r;
-    let w = std::f64::consts::TAU * 40.0;
-    let zi = C::from_polar(1.0, -w * t);
-    // The error at k sees the response to the drives before k: one cycle of delay.
-    let g = b0 * zi / (1.0 - 2.0 * r * th.cos() * zi + r * r * zi * zi);
-    let tone = Tone {
-        f_hz: 40.0,
-        amplitude_m_s2: 3.0,
-        phase_rad: 0.0,
-    };
+    let Resonator {
+        t,
+        r,
+        th,
+        b0,
+        w,
+        g,
+        tone,
+    } = Resonator::new();
     let mut apc = Apc::new(cfg, &[tone], 0.0, 0.0, t);
     let (mut y1, mut y2, mut u) = (0.0, 0.0, 0.0);
     let (mut worst, mut step): (f64, f64) = (0.0, 0.0);
@@ -195,20 +231,15 @@ fn skipped_cycles_skip_the_update_they_fall_in_and_never_step_the_command() {
 /// test level was reached, the final correction against the closed form's 1/G, and the
 /// largest error over the last second.
 fn ladder_start(levels_db: &[f64]) -> (f64, Option<u64>, f64, f64) {
-    let t = 1.0 / 2000.0;
-    let (f_mode, zeta) = (39.0, 0.035);
-    let wn = std::f64::consts::TAU * f_mode;
-    let r = (-zeta * wn * t).exp();
-    let th = wn * (1.0 - zeta * zeta).sqrt() * t;
-    let b0 = 1.0 - 2.0 * r * th.cos() + r * r;
-    let w = std::f64::consts::TAU * 40.0;
-    let zi = C::from_polar(1.0, -w * t);
-    let g = b0 * zi / (1.0 - 2.0 * r * th.cos() * zi + r * r * zi * zi);
-    let tone = Tone {
-        f_hz: 40.0,
-        amplitude_m_s2: 3.0,
-        phase_rad: 0.0,
-    };
+    let Resonator {
+        t,
+        r,
+        th,
+        b0,
+        w,
+        g,
+        tone,
+    } = Resonator::new();
     let ladder = LevelLadder::new(levels_db, 0.05).unwrap();
     let mut apc = Apc::new(&ApcConfig::default(), &[tone], 0.0, 0.0, t).with_ladder(&ladder);
     let (mut y1, mut y2) = (0.0, 0.0);
