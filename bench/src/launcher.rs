@@ -272,6 +272,7 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
         trip: plant.trip.clone(),
         report_after_s: cfg.report_after_s,
         whole_run: plant.whole_run,
+        sine_control: ctl.sine_control,
         pipeline: Some(PipelineSummary {
             run_id: launch.run_id.clone(),
             interrupted: plant.interrupted,

@@ -61,7 +61,11 @@ impl Simulation {
             plant,
             controller,
             detector,
-            guard: Guard::new(&cfg.safety, policy, cfg.rate_hz).with_commanded_peak(peak_m_s2),
+            guard: Guard::new(&cfg.safety, policy, cfg.rate_hz)
+                .with_commanded_peak(peak_m_s2)
+                .with_overshoot_from(
+                    (cfg.controller.reference_start_s * cfg.rate_hz).round() as u64
+                ),
             cycle: 0,
             digest: DriveDigest::default(),
             errors: ErrorStats::default(),
@@ -109,7 +113,7 @@ impl Simulation {
             out.drive,
             out.reference.a_m_s2,
             m.acceleration_m_s2,
-            out.safe_stop,
+            out.flags(),
         );
         let det = self.detector.step(
             k,
@@ -183,6 +187,7 @@ impl Simulation {
             trip: self.guard.tripped().cloned(),
             report_after_s: self.cfg.report_after_s,
             whole_run: self.guard.whole_run(),
+            sine_control: self.controller.sine_control().map(|s| s.report()),
             pipeline: None,
         }
     }

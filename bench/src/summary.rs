@@ -54,6 +54,10 @@ pub struct Summary {
     /// |a_r| commanded, their ratio `peak_ratio`, the largest |a_r − a|.
     #[serde(default)]
     pub whole_run: plant_sim::WholeRun,
+    /// Closed-loop sine control of a sweep: the measured amplitude over the command, where
+    /// it was out of tolerance or drive-limited, the abort (absent without a controlled sweep).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sine_control: Option<controller::sine_control::SineControlReport>,
     /// What only a multi-process run has (absent for `sim`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pipeline: Option<PipelineSummary>,
@@ -111,6 +115,9 @@ impl Summary {
     /// A readable multi-line report.
     pub fn render(&self) -> String {
         let mut text = self.render_common();
+        if let Some(sc) = &self.sine_control {
+            text.push_str(&format!("\nsine control {}", render_sine_control(sc)));
+        }
         match &self.trip {
             Some(t) => text.push_str(&format!("\nTRIP        {t}")),
             None => text.push_str("\ntrip        none"),
@@ -166,6 +173,37 @@ impl Summary {
             self.cycles as f64 / self.loop_s.max(1e-9),
         )
     }
+}
+
+/// One line on a controlled sweep: the measured amplitude's extremes over the command, the
+/// time and band out of tolerance, the drive-limited band, the abort.
+pub fn render_sine_control(sc: &controller::sine_control::SineControlReport) -> String {
+    let band = |b: &controller::sine_control::Band| {
+        format!("{:.2} s ({:.1}-{:.1} Hz)", b.s, b.from_hz, b.to_hz)
+    };
+    let mut line = format!(
+        "measured / commanded {:+.1} % .. {:+.1} %",
+        100.0 * sc.max_under,
+        100.0 * sc.max_over
+    );
+    line.push_str(&if sc.out_of_tolerance.s > 0.0 {
+        format!(" | out of tolerance {}", band(&sc.out_of_tolerance))
+    } else {
+        " | within tolerance".to_owned()
+    });
+    if sc.drive_limited.s > 0.0 {
+        line.push_str(&format!(
+            " | DRIVE-LIMITED {} (down to {:+.1} %)",
+            band(&sc.drive_limited),
+            100.0 * sc.max_under_limited
+        ));
+    }
+    if let (Some(k), Some((f, ratio))) = (sc.abort_cycle, sc.abort_at) {
+        line.push_str(&format!(
+            " | ABORT at cycle {k}, {f:.1} Hz, {ratio:.2}x the command"
+        ));
+    }
+    line
 }
 
 pub use runtime::stats::{DriveDigest, ErrorStats};

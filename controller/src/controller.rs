@@ -12,6 +12,7 @@ use crate::excitation::ExcitationSynth;
 use crate::input_filter::{InputFilter, InputFilterConfig, Reference3};
 use crate::notch_cascade::{NotchCascade, Rejection};
 use crate::reference::{LevelLadder, Reference, ReferenceKind};
+use crate::sine_control::SineControl;
 use crate::tvc::{DisplacementBlend, TvcConfig, VelocityBlend, tvc_output};
 
 pub use crate::error::ControllerConfigError;
@@ -32,6 +33,8 @@ pub struct ControllerConfig {
     pub input_filter: InputFilterConfig,
     /// Amplitude-phase control of a periodic reference (on by default).
     pub apc: crate::apc::ApcConfig,
+    /// Closed-loop sine control of a sweep's amplitude (on by default).
+    pub sine_control: crate::sine_control::SineControlConfig,
     /// Eqs 2–3.
     pub tvc: TvcConfig,
     /// Apply the detector's notch sets (false: the loop without adaptive notches).
@@ -62,6 +65,7 @@ impl Default for ControllerConfig {
             reference_fade_s: 0.1,
             input_filter: InputFilterConfig::default(),
             apc: crate::apc::ApcConfig::default(),
+            sine_control: crate::sine_control::SineControlConfig::default(),
             tvc: TvcConfig::default(),
             notches_enabled: true,
             notch_min_pole_decay_per_s: 10.0,
@@ -190,6 +194,23 @@ pub struct ControlOutput {
     pub tvc: f64,
     /// True while the controller is in its safe state (drive 0).
     pub safe_stop: bool,
+    /// Sine control measured the sweep's amplitude outside its abort band (latched).
+    pub sine_abort: bool,
+}
+
+impl ControlOutput {
+    /// The drive message's [`protocol::flags`] this output sets: `SAFE_STOP`, `SINE_ABORT`.
+    #[inline]
+    pub fn flags(&self) -> u32 {
+        let mut f = 0;
+        if self.safe_stop {
+            f |= protocol::flags::SAFE_STOP;
+        }
+        if self.sine_abort {
+            f |= protocol::flags::SINE_ABORT;
+        }
+        f
+    }
 }
 
 /// Time constant with which the feedforward's advance follows a new notch set's delay, s.
@@ -204,6 +225,8 @@ pub struct Controller {
     input_filter: InputFilter,
     /// APC of a periodic reference, and the input filter its command goes through.
     apc: Option<(Apc, InputFilter)>,
+    /// Sine control of a sweep, and the input filter its command goes through.
+    sine: Option<(SineControl, InputFilter)>,
     velocity: VelocityBlend,
     displacement: DisplacementBlend,
     notches: NotchCascade,
@@ -221,6 +244,7 @@ impl Controller {
         cfg.validate()?;
         cfg.valve_injection.validate(1.0 / period_s)?;
         cfg.apc.validate()?;
+        cfg.sine_control.validate()?;
         let reference = Reference::new(
             &cfg.reference,
             cfg.reference_start_s,
@@ -246,10 +270,18 @@ impl Controller {
             )),
             _ => None,
         };
+        let sine = match reference.sweep_lowest_hz() {
+            Some(f_min) if cfg.sine_control.enabled => Some((
+                SineControl::new(&cfg.sine_control, f_min, 1.0 / period_s),
+                InputFilter::new(&cfg.input_filter, period_s),
+            )),
+            _ => None,
+        };
         Ok(Self {
             period_s,
             reference,
             apc,
+            sine,
             input_filter: InputFilter::new(&cfg.input_filter, period_s),
             velocity: VelocityBlend::new(cfg.tvc.velocity_crossover_hz, period_s),
             displacement: DisplacementBlend::new(cfg.tvc.displacement_crossover_hz, period_s),
@@ -265,6 +297,11 @@ impl Controller {
     /// APC of a periodic reference, when on.
     pub fn apc(&self) -> Option<&Apc> {
         self.apc.as_ref().map(|(a, _)| a)
+    }
+
+    /// Sine control of a sweep, when on.
+    pub fn sine_control(&self) -> Option<&SineControl> {
+        self.sine.as_ref().map(|(s, _)| s)
     }
 
     /// The reference generator (for its duration and sweep frequency).
@@ -313,9 +350,13 @@ impl Controller {
         let r = self.reference.value(t_s) * level;
         let reference = self.input_filter.step(r);
         // What the TVC's feedforward follows: the reference, or APC's corrected command.
-        let command = match &mut self.apc {
-            Some((apc, filter)) => filter.step(apc.command(cycle, self.reference.fade(t_s))),
-            None => reference,
+        let command = match (&mut self.apc, &mut self.sine) {
+            (Some((apc, filter)), _) => filter.step(apc.command(cycle, self.reference.fade(t_s))),
+            (None, Some((sine, filter))) => {
+                let point = self.reference.sweep_point(t_s);
+                filter.step(sine.command(point))
+            }
+            (None, None) => reference,
         };
         let bad = !fb.displacement_m.is_finite()
             || !fb.acceleration_m_s2.is_finite()
@@ -323,12 +364,16 @@ impl Controller {
         if bad {
             self.safe_stop = true;
         }
-        if self.notches.begin_cycle(cycle)
-            && let Some((apc, _)) = &mut self.apc
-        {
+        if self.notches.begin_cycle(cycle) {
             let (notches, period_s) = (&self.notches, self.period_s);
-            apc.notches_switched(cycle, |f| notches.switch_ratio(f, period_s));
+            if let Some((apc, _)) = &mut self.apc {
+                apc.notches_switched(cycle, |f| notches.switch_ratio(f, period_s));
+            }
+            if let Some((sine, _)) = &mut self.sine {
+                sine.notches_switched(|f| notches.switch_ratio(f, period_s));
+            }
         }
+        let sine_abort = self.sine.as_ref().is_some_and(|(s, _)| s.aborted());
         let excitation = self.excitation.next(cycle)
             + self.cfg.valve_injection.value(cycle as f64 * self.period_s);
         let tracking_error_m_s2 = reference.a_m_s2 - fb.acceleration_m_s2;
@@ -338,6 +383,7 @@ impl Controller {
                 r_m_s2: r,
                 tracking_error_m_s2,
                 safe_stop: true,
+                sine_abort,
                 ..ControlOutput::default()
             };
         }
@@ -353,6 +399,9 @@ impl Controller {
         if let Some((apc, _)) = &mut self.apc {
             apc.observe(cycle, tracking_error_m_s2);
         }
+        if let Some((sine, _)) = &mut self.sine {
+            sine.observe(cycle, reference.a_m_s2, tracking_error_m_s2);
+        }
         let tvc = tvc_output(
             &self.cfg.tvc,
             &command,
@@ -362,7 +411,11 @@ impl Controller {
             fb.acceleration_m_s2,
         );
         let limit = self.cfg.drive_limit;
-        let drive = (self.notches.process(tvc) + excitation).clamp(-limit, limit);
+        let unclipped = self.notches.process(tvc) + excitation;
+        let drive = unclipped.clamp(-limit, limit);
+        if let Some((sine, _)) = &mut self.sine {
+            sine.drive_clipped(unclipped.abs() >= limit);
+        }
         ControlOutput {
             drive,
             reference,
@@ -371,6 +424,7 @@ impl Controller {
             excitation,
             tvc,
             safe_stop: false,
+            sine_abort,
         }
     }
 }

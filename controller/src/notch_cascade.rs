@@ -182,16 +182,13 @@ impl NotchCascade {
     /// The cascade's response N(e^{jωT}) at `f_hz` before the last switch over the one
     /// after it: what a tone of the drive keeps of itself if its command is scaled by it.
     pub fn switch_ratio(&self, f_hz: f64, period_s: f64) -> nalgebra::Complex<f64> {
-        let response = |set: &NotchSet| {
-            set.sections[..set.count as usize].iter().fold(
-                nalgebra::Complex::new(1.0, 0.0),
-                |acc, c| {
-                    let (mag, phase) = dsp::biquad::response(c, f_hz, period_s);
-                    acc * nalgebra::Complex::from_polar(mag, phase)
-                },
-            )
-        };
-        response(&self.previous) / response(&self.active)
+        set_response(&self.previous, f_hz, period_s) / set_response(&self.active, f_hz, period_s)
+    }
+
+    /// The response N(e^{jωT}) of the set in use at `f_hz`.
+    #[inline]
+    pub fn response(&self, f_hz: f64, period_s: f64) -> nalgebra::Complex<f64> {
+        set_response(&self.active, f_hz, period_s)
     }
 
     /// The sections in use.
@@ -240,4 +237,15 @@ impl NotchCascade {
         }
         y
     }
+}
+
+/// The product of a set's section responses at `f_hz`.
+#[inline]
+fn set_response(set: &NotchSet, f_hz: f64, period_s: f64) -> nalgebra::Complex<f64> {
+    set.sections[..set.count as usize]
+        .iter()
+        .fold(nalgebra::Complex::new(1.0, 0.0), |acc, c| {
+            let (mag, phase) = dsp::biquad::response(c, f_hz, period_s);
+            acc * nalgebra::Complex::from_polar(mag, phase)
+        })
 }

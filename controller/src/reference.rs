@@ -212,6 +212,37 @@ pub fn parse_time_history(text: &str) -> Result<Vec<f64>, String> {
     crate::history::parse_column(text)
 }
 
+/// Where the sweep is at one cycle: its phase, its frequency and its amplitude (through
+/// the fade), for the command and the tracking filter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepPoint {
+    /// φ(t), rad (r = `amplitude_m_s2` sin φ).
+    pub phase_rad: f64,
+    /// dφ/dt / 2π, Hz.
+    pub f_hz: f64,
+    /// A(t), m/s².
+    pub amplitude_m_s2: f64,
+    /// Time from the sweep's start, s.
+    pub elapsed_s: f64,
+}
+
+/// A sweep's phase φ(t), rad, and frequency φ'(t) / 2π, Hz, `t_s` from its start: linear,
+/// φ = 2π (f0 t + (f1 − f0) t² / 2T); logarithmic, φ = 2π f0 (e^{κt} − 1) / κ with
+/// κ = ln(f1 / f0) / T.
+#[inline]
+fn sweep_phase(f0: f64, f1: f64, dur: f64, log: bool, t_s: f64) -> (f64, f64) {
+    use core::f64::consts::TAU;
+    if log {
+        let k = (f1 / f0).ln() / dur;
+        let e = (k * t_s).exp();
+        (TAU * f0 * (e - 1.0) / k, f0 * e)
+    } else {
+        let slope = (f1 - f0) / dur;
+        let phase = TAU * (f0 * t_s + 0.5 * (f1 - f0) / dur * t_s * t_s);
+        (phase, f0 + slope * t_s)
+    }
+}
+
 /// A ready-to-run reference (samples already loaded, scaled to m/s²).
 #[derive(Debug, Clone)]
 pub struct Reference {
@@ -391,11 +422,42 @@ impl Reference {
             return None;
         };
         let t = (t_s - self.start_s).clamp(0.0, dur);
-        Some(if log {
-            f0 * (f1 / f0).powf(t / dur)
-        } else {
-            f0 + (f1 - f0) * t / dur
+        Some(sweep_phase(f0, f1, dur, log, t).1)
+    }
+
+    /// A sweep's phase, frequency and faded amplitude at `t_s` (r = A sin φ, equal to
+    /// [`Self::value`]); None before its start, after its end and for the other shapes.
+    #[inline]
+    pub fn sweep_point(&self, t_s: f64) -> Option<SweepPoint> {
+        let Shape::Sweep {
+            a,
+            f0,
+            f1,
+            dur,
+            log,
+        } = self.shape
+        else {
+            return None;
+        };
+        let t = t_s - self.start_s;
+        if !(0.0..=dur).contains(&t) {
+            return None;
+        }
+        let (phase_rad, f_hz) = sweep_phase(f0, f1, dur, log, t);
+        Some(SweepPoint {
+            phase_rad,
+            f_hz,
+            amplitude_m_s2: a * self.fade(t_s),
+            elapsed_s: t,
         })
+    }
+
+    /// The lowest frequency of a sweep, Hz (None for the other shapes).
+    pub fn sweep_lowest_hz(&self) -> Option<f64> {
+        match self.shape {
+            Shape::Sweep { f0, f1, .. } => Some(f0.min(f1)),
+            _ => None,
+        }
     }
 
     /// r(t), m/s².
@@ -417,11 +479,8 @@ impl Reference {
             } => {
                 if t > *dur {
                     0.0
-                } else if *log {
-                    let k = (f1 / f0).ln() / dur;
-                    a * (core::f64::consts::TAU * f0 * ((k * t).exp() - 1.0) / k).sin()
                 } else {
-                    a * (core::f64::consts::TAU * (f0 * t + 0.5 * (f1 - f0) / dur * t * t)).sin()
+                    a * sweep_phase(*f0, *f1, *dur, *log, t).0.sin()
                 }
             }
             Shape::Multi(c) => c

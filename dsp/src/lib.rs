@@ -4,10 +4,12 @@
 //! - [`biquad`]: one biquad section in direct form I (state apart from coefficients), its
 //!   frequency response and DC group delay;
 //! - [`design`]: the notch of eq 22 from Ω_c, of eq 34 from the detector's λ*, eq 33, and
-//!   the band-pass the detector measures its tones through.
+//!   the band-pass the detector measures its tones through;
+//! - [`fit`]: the least-squares phasor of a sine at known phases (judging a sweep).
 //!
 //! The coefficient type itself, [`protocol::BiquadCoeffs`], is a protocol message field
 //! (the detector publishes it), so it lives in `protocol`.
 
 pub mod biquad;
 pub mod design;
+pub mod fit;

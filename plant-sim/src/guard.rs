@@ -119,6 +119,12 @@ impl Guard {
         self
     }
 
+    /// The overshoot check from cycle `k` ([`Interlocks::with_overshoot_from`]).
+    pub fn with_overshoot_from(mut self, k: u64) -> Self {
+        self.interlocks = self.interlocks.with_overshoot_from(k);
+        self
+    }
+
     /// The measurements of cycle `k` (checked before the controller sees them).
     #[inline]
     pub fn measured(&mut self, k: u64, m: &Measurements) {
@@ -138,7 +144,7 @@ impl Guard {
         drive: f64,
         reference_m_s2: f64,
         acceleration_m_s2: f64,
-        controller_fault: bool,
+        controller_flags: u32,
     ) -> f64 {
         self.whole_run.commanded(reference_m_s2, acceleration_m_s2);
         if self.trip.is_none()
@@ -147,7 +153,7 @@ impl Guard {
                 drive,
                 reference_m_s2,
                 acceleration_m_s2,
-                controller_fault,
+                controller_flags,
             )
         {
             self.trip(t);
@@ -246,7 +252,7 @@ mod tests {
             g.measured(k, &m);
             // Cycle 500's drive missed: measured, not commanded.
             if k != 500 {
-                g.on_drive(k, 0.0, r, a, false);
+                g.on_drive(k, 0.0, r, a, 0);
             }
         }
         // A non-finite sample (it trips the run) is no peak: the figures stay numbers.
@@ -255,7 +261,7 @@ mod tests {
             ..Measurements::default()
         };
         g.measured(1000, &inf);
-        g.on_drive(1000, 0.0, f64::NAN, f64::INFINITY, false);
+        g.on_drive(1000, 0.0, f64::NAN, f64::INFINITY, 0);
         let w = g.whole_run();
         let close = |x: f64, want: f64| (x - want).abs() < 1e-9;
         assert!(close(w.acceleration_peak_m_s2, 9.0), "{w:?}");
@@ -273,15 +279,15 @@ mod tests {
             DrivePolicy::new(5, 0.01, 1000.0),
             1000.0,
         );
-        assert_eq!(g.on_drive(0, 0.5, 0.0, 0.0, false), 0.5);
+        assert_eq!(g.on_drive(0, 0.5, 0.0, 0.0, 0), 0.5);
         // The controller commands more than the drive limit: trip, then ramp.
-        let first = g.on_drive(1, 1.5, 0.0, 0.0, false);
+        let first = g.on_drive(1, 1.5, 0.0, 0.0, 0);
         assert_eq!(g.tripped().unwrap().signal, "drive");
         let want = 0.5 * (0.5 + 0.5 * (std::f64::consts::PI / 10.0).cos());
         assert!((first - want).abs() < 1e-12, "{first}");
         let mut n = 1;
         while !g.finished() {
-            g.on_drive(1 + n, 0.9, 0.0, 0.0, false);
+            g.on_drive(1 + n, 0.9, 0.0, 0.0, 0);
             n += 1;
             assert!(n < 20);
         }
@@ -299,7 +305,7 @@ mod tests {
             ..SafetyConfig::default()
         };
         let mut g = Guard::new(&safety, DrivePolicy::new(3, 0.01, 1000.0), 1000.0);
-        g.on_drive(0, 0.2, 0.0, 0.0, false);
+        g.on_drive(0, 0.2, 0.0, 0.0, 0);
         for k in 1..=3 {
             assert_eq!(g.on_miss(k, 3), 0.2, "held");
             assert!(g.tripped().is_none());
@@ -311,7 +317,7 @@ mod tests {
             ("drive_stale", 4.0, 4.0, 4)
         );
         // A drive that comes back now does not reopen the valve.
-        let a = g.on_drive(5, 0.9, 0.0, 0.0, false);
+        let a = g.on_drive(5, 0.9, 0.0, 0.0, 0);
         assert!((0.0..0.2).contains(&a));
     }
 
@@ -322,9 +328,9 @@ mod tests {
             DrivePolicy::new(3, 0.01, 1000.0),
             1000.0,
         );
-        g.on_drive(0, -0.15, 0.0, 0.0, false);
+        g.on_drive(0, -0.15, 0.0, 0.0, 0);
         g.stop();
-        let first = g.on_drive(1, 0.5, 0.0, 0.0, false);
+        let first = g.on_drive(1, 0.5, 0.0, 0.0, 0);
         assert!((-0.15..-0.14).contains(&first), "{first}");
         for _ in 0..8 {
             assert!(g.ramp() < 0.0);
@@ -340,7 +346,7 @@ mod tests {
             DrivePolicy::new(3, 0.0, 1000.0),
             1000.0,
         );
-        g.on_drive(0, 0.3, 0.0, 0.0, false);
+        g.on_drive(0, 0.3, 0.0, 0.0, 0);
         let m = Measurements {
             acceleration_m_s2: f64::NAN,
             ..Measurements::default()
@@ -348,7 +354,7 @@ mod tests {
         g.measured(1, &m);
         assert_eq!(g.tripped().unwrap().signal, "acceleration_m_s2");
         // ramp_down_s 0: at zero at once.
-        assert_eq!(g.on_drive(1, 0.3, 0.0, 0.0, false), 0.0);
+        assert_eq!(g.on_drive(1, 0.3, 0.0, 0.0, 0), 0.0);
         assert!(g.finished());
     }
 }

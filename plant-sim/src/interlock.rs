@@ -10,7 +10,7 @@
 //!   mean square over `error_window_s`) above `error_limit_m_s2` for longer than
 //!   `error_hold_s` — the signature of an unstable loop, whose error oscillates;
 //! - a frozen sensor: the acceleration bit for bit unchanged for `frozen_sensor_s`;
-//! - a controller that reports its own safe stop.
+//! - a controller that reports its own safe stop, or a sweep outside its abort band.
 
 use serde::{Deserialize, Serialize};
 
@@ -147,6 +147,8 @@ pub struct Interlocks {
     /// (1 + `overshoot_margin`) × the commanded peak, m/s² (0: off).
     overshoot_limit_m_s2: f64,
     overshoot_window_cycles: u64,
+    /// The first cycle the overshoot check runs (the reference's start).
+    overshoot_from: u64,
     /// The cycle of the first overshoot in the current window, and the count in it.
     overshoot_since: u64,
     overshoot_count: u32,
@@ -171,6 +173,7 @@ impl Interlocks {
             frozen_limit_cycles: cycles(cfg.frozen_sensor_s),
             overshoot_limit_m_s2: 0.0,
             overshoot_window_cycles: cycles(cfg.overshoot_window_s),
+            overshoot_from: 0,
             overshoot_since: 0,
             overshoot_count: 0,
         }
@@ -186,6 +189,15 @@ impl Interlocks {
         } else {
             0.0
         };
+        self
+    }
+
+    /// The overshoot check runs from cycle `k` on, the reference's start: before it the
+    /// motion is the detector's identification, which the reference's peak does not
+    /// describe (a 0.5 m/s² sweep after an identification that moves the table by more);
+    /// the acceleration limit and the error detector guard it.
+    pub fn with_overshoot_from(mut self, k: u64) -> Self {
+        self.overshoot_from = k;
         self
     }
 
@@ -238,7 +250,7 @@ impl Interlocks {
             }
         }
         let limit = self.overshoot_limit_m_s2;
-        if limit > 0.0 && m.acceleration_m_s2.abs() > limit {
+        if limit > 0.0 && k >= self.overshoot_from && m.acceleration_m_s2.abs() > limit {
             if self.overshoot_count == 0 || k >= self.overshoot_since + self.overshoot_window_cycles
             {
                 self.overshoot_since = k;
@@ -253,7 +265,8 @@ impl Interlocks {
     }
 
     /// Drive(k) as commanded, with the reference it answers and the acceleration measured
-    /// at kT; `controller_fault` when the controller reports its safe stop.
+    /// at kT, and the drive's [`protocol::flags`]: `controller_fault` when the controller
+    /// reports its safe stop, `sine_abort` when its sine control left the abort band.
     #[inline]
     pub fn check_drive(
         &mut self,
@@ -261,12 +274,15 @@ impl Interlocks {
         drive: f64,
         reference_m_s2: f64,
         acceleration_m_s2: f64,
-        controller_fault: bool,
+        controller_flags: u32,
     ) -> Option<Trip> {
         let trip = |signal: &str, value: f64, limit: f64| Some(Trip::new(signal, value, limit, k));
         let c = &self.cfg;
-        if controller_fault {
+        if controller_flags & protocol::flags::SAFE_STOP != 0 {
             return trip("controller_fault", drive, 0.0);
+        }
+        if controller_flags & protocol::flags::SINE_ABORT != 0 {
+            return trip("sine_abort", drive, 0.0);
         }
         if !drive.is_finite() || over(drive, c.drive_limit) {
             return trip("drive", drive, c.drive_limit);
@@ -372,17 +388,22 @@ mod tests {
             i.check_measurements(9, &inf).unwrap().signal,
             "velocity_m_s"
         );
+        assert_eq!(i.check_drive(3, 1.5, 0.0, 0.0, 0).unwrap().signal, "drive");
         assert_eq!(
-            i.check_drive(3, 1.5, 0.0, 0.0, false).unwrap().signal,
+            i.check_drive(3, f64::NAN, 0.0, 0.0, 0).unwrap().signal,
             "drive"
         );
         assert_eq!(
-            i.check_drive(3, f64::NAN, 0.0, 0.0, false).unwrap().signal,
-            "drive"
-        );
-        assert_eq!(
-            i.check_drive(3, 0.1, 0.0, 0.0, true).unwrap().signal,
+            i.check_drive(3, 0.1, 0.0, 0.0, protocol::flags::SAFE_STOP)
+                .unwrap()
+                .signal,
             "controller_fault"
+        );
+        assert_eq!(
+            i.check_drive(3, 0.1, 0.0, 0.0, protocol::flags::SINE_ABORT)
+                .unwrap()
+                .signal,
+            "sine_abort"
         );
     }
 
@@ -395,7 +416,7 @@ mod tests {
         let mut i = Interlocks::new(&cfg, rate);
         for k in 0..5000u64 {
             let e = 32.0 * (std::f64::consts::TAU * 40.0 * k as f64 / rate).sin();
-            assert_eq!(i.check_drive(k, 0.1, e, 0.0, false), None, "cycle {k}");
+            assert_eq!(i.check_drive(k, 0.1, e, 0.0, 0), None, "cycle {k}");
         }
         // Amplitude 60 (RMS 42.4) from cycle 0: the EWMA crosses 30 RMS after
         // -ln(1 - (30/42.4)^2)·τ ≈ 0.69·0.1 s = 69 ms, then the hold of 0.2 s.
@@ -403,7 +424,7 @@ mod tests {
         let tripped = (0..5000u64)
             .find_map(|k| {
                 let e = 60.0 * (std::f64::consts::TAU * 40.0 * k as f64 / rate).sin();
-                i.check_drive(k, 0.1, e, 0.0, false)
+                i.check_drive(k, 0.1, e, 0.0, 0)
             })
             .expect("trips");
         assert_eq!(tripped.signal, "tracking_error_rms_m_s2");
@@ -448,7 +469,7 @@ mod tests {
         };
         for k in 0..500 {
             assert_eq!(i.check_measurements(k, &m), None);
-            assert_eq!(i.check_drive(k, 0.1, 1e6, 0.0, false), None);
+            assert_eq!(i.check_drive(k, 0.1, 1e6, 0.0, 0), None);
         }
     }
 
@@ -494,5 +515,24 @@ mod tests {
             ..SafetyConfig::default()
         };
         assert_eq!(bad.validate().unwrap_err().field, "safety.overshoot_cycles");
+    }
+
+    #[test]
+    fn the_overshoot_check_starts_with_the_reference() {
+        // 1.3x from cycle 0, the reference starting at cycle 3000: the trip comes after it.
+        let mut i = Interlocks::new(&SafetyConfig::default(), 10_000.0)
+            .with_commanded_peak(3.0)
+            .with_overshoot_from(3000);
+        let t = (0..5_000u64)
+            .find_map(|k| {
+                let a = 1.3 * 3.0 * (std::f64::consts::TAU * 40.0 * k as f64 / 1e4).sin();
+                let m = Measurements {
+                    acceleration_m_s2: a,
+                    ..quiet()
+                };
+                i.check_measurements(k, &m)
+            })
+            .expect("trips once armed");
+        assert!((3000..3200).contains(&t.cycle), "{}", t.cycle);
     }
 }

@@ -19,6 +19,9 @@ pub mod flags {
     pub const RAMP_DOWN: u32 = 8;
     /// The plant latched a fault (non-finite or out-of-range drive).
     pub const FAULT: u32 = 16;
+    /// The controller's sine control measured a sweep's amplitude outside its abort band
+    /// (latched; the valve's interlocks trip `sine_abort`).
+    pub const SINE_ABORT: u32 = 32;
 }
 
 /// Sensor(k): the transducers at t = kT, plant → controller, detector, recorder.

@@ -41,3 +41,45 @@ pub fn transfer_magnitude(r: &[f64], a: &[f64], from: usize, f_hz: f64, period_s
     }
     ((ar * ar + ai * ai) / (rr * rr + ri * ri)).sqrt()
 }
+
+/// A log sweep's measured amplitude over its command along the run, judged from the
+/// recording independently of the controller's tracking filter: consecutive windows of two
+/// periods, each fitted by least squares at the sweep's phase (computed here from its
+/// definition, φ = 2π f0 (e^{κt} − 1) / κ); `(t_s, f_hz, |a| / amplitude, max |a| / amplitude)`
+/// per window, from `from_s` after the sweep's start to its end or the recording's.
+pub fn log_sweep_ratios(cfg: &RunConfig, a: &[f64], from_s: f64) -> Vec<(f64, f64, f64, f64)> {
+    let controller::reference::ReferenceKind::Sweep {
+        amplitude_m_s2,
+        f0_hz,
+        f1_hz,
+        duration_s,
+        log: true,
+    } = cfg.controller.reference
+    else {
+        panic!("not a log sweep: {:?}", cfg.controller.reference);
+    };
+    let fs = cfg.rate_hz;
+    let start = cfg.controller.reference_start_s;
+    let kappa = (f1_hz / f0_hz).ln() / duration_s;
+    let phase = |k: usize| {
+        let t = k as f64 / fs - start;
+        std::f64::consts::TAU * f0_hz * ((kappa * t).exp() - 1.0) / kappa
+    };
+    let end = (((start + duration_s) * fs) as usize).min(a.len());
+    let mut out = Vec::new();
+    let mut k = ((start + from_s) * fs) as usize;
+    while k < end {
+        let t = k as f64 / fs - start;
+        let f = f0_hz * (kappa * t).exp();
+        let n = (2.0 * fs / f).ceil() as usize;
+        if k + n > end {
+            break;
+        }
+        let phases: Vec<f64> = (k..k + n).map(phase).collect();
+        let (re, im) = dsp::fit::sine_phasor(&a[k..k + n], &phases).expect("a fit");
+        let peak = a[k..k + n].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        out.push((t, f, re.hypot(im) / amplitude_m_s2, peak / amplitude_m_s2));
+        k += n;
+    }
+    out
+}

@@ -41,12 +41,14 @@ pub fn after_identification(
 /// The paper's runs have no overshoot interlock, and its baselines (no notches, no APC, a
 /// sweep across the modes, a record played once) go past their command by what they show:
 /// the valve's `overshoot_m_s2` trip stays on only where the start is this controller's level
-/// ladder (a sine or multi-sine under APC), and is off (`safety.overshoot_margin = 0`) in
-/// the others. Each row's whole-run peak says how far past its command it went.
+/// ladder (a sine or multi-sine under APC) or a sweep is under its sine control, and is off
+/// (`safety.overshoot_margin = 0`) in the others. Each row's whole-run peak says how far past its command it went.
 pub fn overshoot_trip_where_laddered(c: &mut RunConfig) {
     let laddered =
         c.controller.apc.enabled && matches!(c.controller.reference.ladder(), Ok(Some(_)));
-    if !laddered {
+    let controlled_sweep = c.controller.sine_control.enabled
+        && matches!(c.controller.reference, ReferenceKind::Sweep { .. });
+    if !laddered && !controlled_sweep {
         c.safety.overshoot_margin = 0.0;
     }
 }
@@ -132,12 +134,16 @@ pub fn all(quick: bool) -> Vec<Experiment> {
             let tag = if notches { "notches" } else { "no-notches" };
             let name = format!("sweep-{preset}-{tag}");
             let mut cfg = after_identification(preset, sweep.clone(), 3.0, 3.5 + sweep_s, notches);
+            // The paper's figures are the loop's own response along the sweep: no sine
+            // control (it would hold |a/a_r| at 1), so no overshoot trip either.
+            cfg.controller.sine_control.enabled = false;
+            overshoot_trip_where_laddered(&mut cfg);
             cfg.report_after_s = 3.0;
             out.push(Experiment {
                 name,
                 figure,
                 what: format!(
-                    "`{preset}`, identify 3 s, log sweep 10 → 120 Hz at 0.5 m/s² over {sweep_s} s, notches {}, overshoot trip off",
+                    "`{preset}`, identify 3 s, log sweep 10 → 120 Hz at 0.5 m/s² over {sweep_s} s, notches {}, sine control and overshoot trip off",
                     if notches { "on" } else { "off" }
                 ),
                 cfg,

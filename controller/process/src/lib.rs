@@ -128,7 +128,7 @@ impl Process for ControllerProcess {
             publish_ns: monotonic_ns(),
             sensor_publish_ns: s.publish_ns,
             receive_ns,
-            flags: if out.safe_stop { flags::SAFE_STOP } else { 0 },
+            flags: out.flags(),
             notch_sequence: self.ctl.notches().active().sequence as u32,
             drive: out.drive,
             reference_m_s2: out.reference.a_m_s2,
@@ -171,9 +171,15 @@ impl Process for ControllerProcess {
                     predicted: a.predicted_updates(),
                     skipped: a.skipped_updates(),
                 }),
+            sine_control: self.ctl.sine_control().map(|s| s.report()),
             rt,
             ..self.report
         };
+        if let Some(sc) = &report.sine_control
+            && (sc.drive_limited.s > 0.0 || sc.abort_cycle.is_some())
+        {
+            tracing::warn!(report = ?sc, "controller: the sweep was drive-limited or aborted");
+        }
         if report.notch_sets_rejected > 0 {
             tracing::warn!(
                 rejected = report.notch_sets_rejected,

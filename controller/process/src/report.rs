@@ -32,6 +32,9 @@ pub struct ControllerReport {
     /// state, and how many skipped for a disturbed measurement (summed over the tones).
     #[serde(default)]
     pub apc: ApcReport,
+    /// Closed-loop sine control of a sweep, when it ran.
+    #[serde(default)]
+    pub sine_control: Option<controller::sine_control::SineControlReport>,
     /// Real-time setup.
     pub rt: RtReport,
 }

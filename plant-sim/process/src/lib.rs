@@ -132,7 +132,9 @@ impl Process for PlantProcess {
             k: 0,
             truth_every: (rate_hz / 10.0).round().max(1.0) as u64,
             truth_derivative: args.truth_derivative,
-            guard: Guard::new(&safety, policy, rate_hz).with_commanded_peak(peak_m_s2),
+            guard: Guard::new(&safety, policy, rate_hz)
+                .with_commanded_peak(peak_m_s2)
+                .with_overshoot_from((ctl.reference_start_s * rate_hz).round() as u64),
             max_misses: pl.max_consecutive_misses,
             lead: RecorderLead::new(RecorderLead::DEFAULT_LEAD),
             remote_lead: (pl.mode == Mode::Lockstep && remote_paced(run)?)
@@ -300,9 +302,8 @@ impl PlantProcess {
     /// Drive(k) through the guard: what the valve gets.
     #[inline]
     fn apply(&mut self, k: u64, d: &Drive, s: &Sensor) -> f64 {
-        let fault = d.flags & flags::SAFE_STOP != 0;
         self.guard
-            .on_drive(k, d.drive, d.reference_m_s2, s.acceleration_m_s2, fault)
+            .on_drive(k, d.drive, d.reference_m_s2, s.acceleration_m_s2, d.flags)
     }
 
     /// The sensor's flags from the guard's state: held, ramping, tripped.

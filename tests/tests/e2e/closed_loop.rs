@@ -93,7 +93,10 @@ fn sweep_peaks(name: &str) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let mut result = Vec::new();
     let mut truth = Vec::new();
     for notches in [false, true] {
-        let cfg = after_identification(name, sweep.clone(), 3.0, 23.5, notches);
+        let mut cfg = after_identification(name, sweep.clone(), 3.0, 23.5, notches);
+        // The loop's own |a/a_r| (paper Figs. 8-9): sine control would hold it at 1.
+        cfg.controller.sine_control.enabled = false;
+        shaketable_tests::overshoot_trip_where_laddered(&mut cfg);
         let (sim, r, a) = run_recording(&cfg);
         truth = sim.plant().resonance_peaks_hz(cfg.truth_derivative());
         let from = (3.0 * cfg.rate_hz) as usize;

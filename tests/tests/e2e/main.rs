@@ -22,3 +22,4 @@ mod report;
 mod reproduce;
 mod retracking;
 mod soak;
+mod sweep_control;

@@ -1,0 +1,136 @@
+//! Closed-loop sine control along a sweep (issue #29 item 3): the table's motion follows a
+//! 0.5 m/s² log sweep 10 → 120 Hz at 2 octaves a minute across the modes, judged from the
+//! recording by a least-squares fit at the sweep's phase (not by the controller's own
+//! tracking filter), and the whole sweep never past its command by more than the overshoot
+//! interlock allows; where the loop changes faster than any measurement can follow (the
+//! centre of a notch on a lightly damped mode), the run ends in a named trip.
+
+use controller::reference::ReferenceKind;
+use shaketable::config::RunConfig;
+use shaketable::sim::Simulation;
+use shaketable_tests::{after_identification, log_sweep_ratios};
+
+/// The preset, identified 3 s, then the sweep at `octaves_per_min`, notches on.
+fn sweep(preset: &str, octaves_per_min: f64, sine_control: bool) -> RunConfig {
+    let duration_s = (120.0f64 / 10.0).log2() / octaves_per_min * 60.0;
+    let reference = ReferenceKind::Sweep {
+        amplitude_m_s2: 0.5,
+        f0_hz: 10.0,
+        f1_hz: 120.0,
+        duration_s,
+        log: true,
+    };
+    let mut cfg = after_identification(preset, reference, 3.0, 3.5 + duration_s, true);
+    cfg.controller.sine_control.enabled = sine_control;
+    shaketable_tests::overshoot_trip_where_laddered(&mut cfg);
+    cfg
+}
+
+/// Runs `cfg` to its end or its trip: the measured accelerations and the summary.
+fn run(cfg: &RunConfig) -> (Vec<f64>, shaketable::summary::Summary) {
+    let mut sim = Simulation::new(cfg).unwrap();
+    let mut a = Vec::with_capacity(cfg.cycles() as usize);
+    for _ in 0..cfg.cycles() {
+        a.push(sim.step().measurements.acceleration_m_s2);
+        if sim.guard().finished() {
+            break;
+        }
+    }
+    (a, sim.summary())
+}
+
+/// Worst |ratio − 1| of the windows from 0.5 s after the start up to `to_hz`.
+fn worst_up_to(ratios: &[(f64, f64, f64, f64)], to_hz: f64) -> (f64, f64) {
+    ratios
+        .iter()
+        .filter(|w| w.1 <= to_hz)
+        .fold((0.0, 0.0), |m, w| {
+            if (w.2 - 1.0).abs() > m.0 {
+                ((w.2 - 1.0).abs(), w.1)
+            } else {
+                m
+            }
+        })
+}
+
+/// `preset` swept under sine control: within ±10 % from 0.5 s up to `held_to_hz`; every
+/// window's peak within the overshoot limit's 1.25 (plus the few cycles it counts); a trip,
+/// if any, the overshoot interlock's or sine control's abort. Uncontrolled (the same
+/// sweep, sine control and the overshoot trip off), the same band goes far past ±10 %.
+fn holds(preset: &str, held_to_hz: f64, uncontrolled_at_least: f64) {
+    let cfg = sweep(preset, 2.0, true);
+    let (a, s) = run(&cfg);
+    let ratios = log_sweep_ratios(&cfg, &a, 0.5);
+    let (worst, at_hz) = worst_up_to(&ratios, held_to_hz);
+    let reached_hz = ratios.last().map_or(0.0, |w| w.1);
+    let peak = ratios.iter().fold(0.0f64, |m, w| m.max(w.3));
+    eprintln!(
+        "RESULT {preset} sweep 2 oct/min under sine control: worst {:.1} % (at {at_hz:.1} Hz) up to {held_to_hz} Hz; \
+         reached {reached_hz:.1} Hz, peak {peak:.3}x; trip {:?}; {}",
+        100.0 * worst,
+        s.trip.as_ref().map(|t| &t.signal),
+        s.sine_control
+            .as_ref()
+            .map(shaketable::summary::render_sine_control)
+            .unwrap_or_default()
+    );
+    assert!(
+        reached_hz > held_to_hz,
+        "{preset}: stopped at {reached_hz} Hz"
+    );
+    assert!(worst <= 0.10, "{preset}: {worst} at {at_hz} Hz");
+    assert!(peak <= 1.35, "{preset}: peak {peak}");
+    if let Some(t) = &s.trip {
+        assert!(
+            ["overshoot_m_s2", "sine_abort"].contains(&t.signal.as_str()),
+            "{t}"
+        );
+    }
+    let sc = s.sine_control.expect("sine control ran");
+    assert!(sc.active && sc.max_over <= 0.35, "{sc:?}");
+
+    let mut off = sweep(preset, 2.0, false);
+    off.safety.overshoot_margin = 0.0;
+    let (a, s) = run(&off);
+    assert_eq!(s.trip, None);
+    let (uncontrolled, at) = worst_up_to(&log_sweep_ratios(&off, &a, 0.5), held_to_hz);
+    eprintln!(
+        "RESULT {preset} sweep 2 oct/min without sine control: worst {:.1} % (at {at:.1} Hz) up to {held_to_hz} Hz",
+        100.0 * uncontrolled
+    );
+    assert!(uncontrolled >= uncontrolled_at_least, "{uncontrolled}");
+}
+
+#[test]
+fn a_sweep_on_eq35_follows_its_command_up_to_the_notch_on_its_39_hz_mode() {
+    let _machine = shaketable_tests::procs::shared();
+    // Measured: within 1 % to 37 Hz (the loop alone: +300 % on the notch's side lobe at
+    // 36 Hz); through the notch's centre (38.5-39.9 Hz) the loop's response changes 13x
+    // within 1 Hz and the overshoot interlock trips.
+    holds("paper-eq35", 37.0, 1.0);
+}
+
+#[test]
+fn a_sweep_on_the_hydraulic_table_follows_its_command_up_to_its_notch() {
+    let _machine = shaketable_tests::procs::shared();
+    holds("hydraulic-gentle", 75.0, 0.5);
+}
+
+#[test]
+fn sine_control_is_off_for_other_references_and_named_in_the_summary() {
+    let _machine = shaketable_tests::procs::shared();
+    // The default bench (a sine under APC) has no sine control, and its summary says none.
+    let cfg = RunConfig {
+        duration_s: 0.5,
+        ..RunConfig::default()
+    };
+    let (_, s) = run(&cfg);
+    assert_eq!(s.sine_control, None);
+    assert!(!s.render().contains("sine control"));
+    // A sweep's summary has its line.
+    let mut cfg = sweep("paper-eq35", 10.0, true);
+    cfg.duration_s = 5.0;
+    let (_, s) = run(&cfg);
+    let text = s.render();
+    assert!(text.contains("sine control measured / commanded"), "{text}");
+}
