@@ -273,6 +273,7 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
         report_after_s: cfg.report_after_s,
         whole_run: plant.whole_run,
         sine_control: ctl.sine_control,
+        level_ladder: ctl.level_ladder,
         pipeline: Some(PipelineSummary {
             run_id: launch.run_id.clone(),
             interrupted: plant.interrupted,

@@ -53,8 +53,13 @@ impl Simulation {
             .peak_m_s2(history.as_ref())
             .unwrap_or(0.0);
         let mut controller = Controller::new(&cfg.controller, plant.period_s(), history)?;
-        let detector = Detector::new(&cfg.detector, cfg.rate_hz)?;
+        let mut detector = Detector::new(&cfg.detector, cfg.rate_hz)?;
         controller.propose_excitation(&detector.initial_plan());
+        if let Some(set) = detector.initial_notches() {
+            controller
+                .propose_notches(&set)
+                .map_err(|e| anyhow::anyhow!("the detector's initial notch set: {e:?}"))?;
+        }
         let p = &cfg.pipeline;
         let policy = DrivePolicy::new(p.max_consecutive_misses, p.ramp_down_s, cfg.rate_hz);
         Ok(Self {
@@ -188,6 +193,7 @@ impl Simulation {
             report_after_s: self.cfg.report_after_s,
             whole_run: self.guard.whole_run(),
             sine_control: self.controller.sine_control().map(|s| s.report()),
+            level_ladder: self.controller.apc().and_then(|a| a.ladder_report()),
             pipeline: None,
         }
     }

@@ -58,6 +58,9 @@ pub struct Summary {
     /// it was out of tolerance or drive-limited, the abort (absent without a controlled sweep).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sine_control: Option<controller::sine_control::SineControlReport>,
+    /// A periodic reference's level ladder under APC: where it got to (absent without one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub level_ladder: Option<controller::apc::ladder::LadderReport>,
     /// What only a multi-process run has (absent for `sim`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pipeline: Option<PipelineSummary>,
@@ -115,6 +118,9 @@ impl Summary {
     /// A readable multi-line report.
     pub fn render(&self) -> String {
         let mut text = self.render_common();
+        if let Some(l) = &self.level_ladder {
+            text.push_str(&format!("\nladder      {}", l.render()));
+        }
         if let Some(sc) = &self.sine_control {
             text.push_str(&format!("\nsine control {}", render_sine_control(sc)));
         }

@@ -58,6 +58,9 @@ pub struct DetectorConfig {
     pub min_publish_interval_s: f64,
     /// Blocks before the first set is published (the first estimate needs one block).
     pub warmup_blocks: u64,
+    /// Publish a set at the modes' expected frequencies for cycle 0, before any estimate
+    /// (a loop that only the notch makes stable is then stable from its first cycle).
+    pub initial_notches: bool,
     /// Stop exciting after this time, s (0: excite for the whole run).
     pub excite_until_s: f64,
     /// Once the tones stop (`excite_until_s`), follow the mode nearest a steady sine
@@ -103,6 +106,7 @@ impl Default for DetectorConfig {
             publish_threshold_hz: 0.05,
             min_publish_interval_s: 0.05,
             warmup_blocks: 1,
+            initial_notches: false,
             excite_until_s: 0.0,
             reference_probe: true,
             faults: Vec::new(),

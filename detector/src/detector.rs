@@ -233,6 +233,17 @@ impl Detector {
         self.plan(0)
     }
 
+    /// With `initial_notches`, the set to start with (cycle 0): a notch at each mode's
+    /// expected frequency, sequence 1; the first estimate's set follows as usual. Call once,
+    /// before cycle 0 (None without the option or without modes).
+    pub fn initial_notches(&mut self) -> Option<NotchSet> {
+        if !self.cfg.initial_notches || self.section_count() == 0 {
+            return None;
+        }
+        self.sequence += 1;
+        Some(self.notch_set(0))
+    }
+
     /// Tracker in section s plays components 2s and 2s + 1; scout k, 2·[`MAX_NOTCHES`] + 2k
     /// and the next (a resting one at amplitude 0). A slot keeps its component's running
     /// phase across plans, so the tones of the others do not jump when one comes or goes.

@@ -163,3 +163,38 @@ fn sincos_anf_estimates_a_single_sine_to_0_1_percent() {
     let f = anf.estimate_hz();
     assert!((f / f0 - 1.0).abs() < 1e-3, "{f} Hz");
 }
+
+/// `initial_notches`: a set for cycle 0 at each mode's expected frequency, the design of
+/// eq 34 there (closed form: |N| = notch_depth at the centre), sequence 1; the first
+/// estimate's set follows with sequence 2. Off (the default): nothing.
+#[test]
+fn the_initial_set_notches_the_expected_modes_from_cycle_0() {
+    use detector::{Detector, DetectorConfig, DetectorInput};
+    let cfg = DetectorConfig {
+        initial_notches: true,
+        ..DetectorConfig::default()
+    };
+    let rate_hz = 10_000.0;
+    let mut det = Detector::new(&cfg, rate_hz).unwrap();
+    let set = det.initial_notches().expect("a set");
+    assert_eq!((set.effective_cycle, set.sequence, set.count), (0, 1, 2));
+    for (i, mode) in cfg.modes.iter().enumerate() {
+        assert_eq!(set.centre_hz[i], mode.expected_hz);
+        let (mag, _) = response(&set.sections[i], mode.expected_hz, 1.0 / rate_hz);
+        assert!((mag - cfg.notch.notch_depth).abs() < 1e-6, "{mag}");
+    }
+    let next = (0..20_000u64)
+        .find_map(|k| {
+            let t = k as f64 / rate_hz;
+            let x = DetectorInput {
+                acceleration_m_s2: 0.1 * (TAU * 39.0 * t).sin(),
+                reference_m_s2: 0.0,
+                drive: 0.01 * (TAU * 39.0 * t).sin(),
+            };
+            det.step(k, &x).notch_set
+        })
+        .expect("the first estimate's set");
+    assert_eq!(next.sequence, 2);
+    let mut off = Detector::new(&DetectorConfig::default(), rate_hz).unwrap();
+    assert!(off.initial_notches().is_none());
+}

@@ -6,9 +6,18 @@ use plant_sim::schedule::{DriftEvent, DriftParam};
 
 use shaketable_bench::config::RunConfig;
 
+/// The preset `name` as the paper's method starts: the detector's first notch comes from
+/// its first estimate (`detector.initial_notches`, a set at the expected modes before
+/// cycle 0, is ours and off here).
+fn paper_start(name: &str) -> RunConfig {
+    let mut c = RunConfig::preset(name).expect("a built-in preset");
+    c.detector.initial_notches = false;
+    c
+}
+
 /// The preset `name` with the reference switched off (identification only), `duration_s` long.
 pub fn identification(name: &str, duration_s: f64) -> RunConfig {
-    let mut c = RunConfig::preset(name).expect("a built-in preset");
+    let mut c = paper_start(name);
     c.controller.reference = ReferenceKind::None;
     c.controller.reference_start_s = 0.0;
     c.detector.excite_until_s = 0.0;
@@ -26,7 +35,7 @@ pub fn after_identification(
     duration_s: f64,
     notches: bool,
 ) -> RunConfig {
-    let mut c = RunConfig::preset(name).expect("a built-in preset");
+    let mut c = paper_start(name);
     c.controller.reference = reference;
     c.controller.reference_start_s = identify_s;
     c.controller.reference_fade_s = 0.5;

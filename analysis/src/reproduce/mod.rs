@@ -109,7 +109,8 @@ pub fn reproduce(
         outcomes.push(run_one(e, out)?);
     }
     progress(list.len(), total, "margins");
-    let hydraulic = shaketable_bench::config::RunConfig::preset("hydraulic")?;
+    let mut hydraulic = shaketable_bench::config::RunConfig::preset("hydraulic")?;
+    hydraulic.detector.initial_notches = false; // as the paper's method starts
     let (margins, curves) = crate::margins::report(&hydraulic, true)?;
     crate::margins::plot::png(&margins, &curves, &out.join("margins.png"))?;
     // Fig. 8, the amplitude-phase characteristic of eq 35, without and with the notches.

@@ -110,6 +110,10 @@ impl RunConfig {
         c.preset = Some(Preset::Hydraulic);
         c.controller.tvc = TvcConfig::for_hydraulic();
         c.detector.notch.xi = 0.25;
+        // Its first notch at the expected 80 Hz from cycle 0: without it the loop grows for
+        // the first block (0.1 s), to 3.32 m/s² before the first estimate's set (1.11x the
+        // bench's sine); with it the whole run stays within 1.00x.
+        c.detector.initial_notches = true;
         c
     }
 

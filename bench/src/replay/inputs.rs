@@ -303,7 +303,7 @@ fn detector(
 ) -> anyhow::Result<()> {
     let mut det = Detector::new(&cfg.detector, cfg.rate_hz)?;
     let (mut inputs, mut gaps) = (Inputs::default(), 0);
-    let mut sets = Vec::new();
+    let mut sets: Vec<NotchSet> = det.initial_notches().into_iter().collect();
     let mut plans = vec![det.initial_plan()];
     for tap in taps {
         let Some((k, x, _)) = inputs.take(tap, &mut gaps).input else {

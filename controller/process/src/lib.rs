@@ -172,9 +172,15 @@ impl Process for ControllerProcess {
                     skipped: a.skipped_updates(),
                 }),
             sine_control: self.ctl.sine_control().map(|s| s.report()),
+            level_ladder: self.ctl.apc().and_then(|a| a.ladder_report()),
             rt,
             ..self.report
         };
+        if let Some(l) = &report.level_ladder
+            && l.test_level_at_s.is_none()
+        {
+            tracing::warn!("controller: the level ladder {}", l.render());
+        }
         if let Some(sc) = &report.sine_control
             && (sc.drive_limited.s > 0.0 || sc.abort_cycle.is_some())
         {

@@ -35,6 +35,9 @@ pub struct ControllerReport {
     /// Closed-loop sine control of a sweep, when it ran.
     #[serde(default)]
     pub sine_control: Option<controller::sine_control::SineControlReport>,
+    /// The start's level ladder under APC, where it got to.
+    #[serde(default)]
+    pub level_ladder: Option<controller::apc::ladder::LadderReport>,
     /// Real-time setup.
     pub rt: RtReport,
 }

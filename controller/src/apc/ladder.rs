@@ -171,3 +171,27 @@ impl Ladder {
         self.ramp_len = self.ramp_cycles;
     }
 }
+
+/// Where a run's level ladder got to: for the summary (a ladder held below the test level
+/// is a test not run at its level, and says so).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LadderReport {
+    /// The level at the end, dB re the test level (0: the test level).
+    pub final_level_db: f64,
+    /// When the test level was reached, s (None: never).
+    pub test_level_at_s: Option<f64>,
+}
+
+impl LadderReport {
+    /// One line for the summary.
+    pub fn render(&self) -> String {
+        match self.test_level_at_s {
+            Some(t) => format!("test level reached at {t:.2} s"),
+            None => format!(
+                "HELD at {:.1} dB: the test level was never reached (APC's error stayed above \
+                 controller.reference.level_tolerance)",
+                self.final_level_db
+            ),
+        }
+    }
+}

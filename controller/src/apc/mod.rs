@@ -242,6 +242,14 @@ impl Apc {
         self.ladder.full_cycle
     }
 
+    /// Where the ladder got to (None without one: straight to the test level).
+    pub fn ladder_report(&self) -> Option<ladder::LadderReport> {
+        (self.ladder.levels.len() > 1).then(|| ladder::LadderReport {
+            final_level_db: self.level_db(),
+            test_level_at_s: self.full_level_cycle().map(|k| k as f64 * self.period_s),
+        })
+    }
+
     /// The corrected command at cycle `k` before the fade (`fade` ∈ [0, 1]), m/s².
     #[inline]
     pub fn command(&self, k: u64, fade: f64) -> f64 {

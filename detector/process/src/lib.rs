@@ -55,8 +55,17 @@ impl Process for DetectorProcess {
         })
     }
 
-    /// The initial plan, and the first status (the plant starts cycle 0 on it).
+    /// The initial plan (and set, with `initial_notches`), and the first status (the plant
+    /// starts cycle 0 on it).
     fn start(&mut self, _: &Waiter) -> anyhow::Result<()> {
+        if let Some(set) = self.det.initial_notches() {
+            self.notch.send(NotchCommand {
+                publish_ns: monotonic_ns(),
+                set,
+                ..NotchCommand::default()
+            })?;
+            self.report.notch_sets_published += 1;
+        }
         let plan = self.det.initial_plan();
         self.excitation.send(ExcitationCommand {
             publish_ns: monotonic_ns(),

@@ -189,11 +189,9 @@ fn max_error(name: &str, f_hz: f64, notches: bool, apc: bool) -> f64 {
             full_s.is_some_and(|t| t <= report_s - 1.0),
             "{name} {f_hz} Hz: {full_s:?}"
         );
-        // The unstable-without-notches `hydraulic` loop rings before its first notch
-        // (the identification, no reference yet): its start is judged by its own test.
-        if name != "hydraulic" {
-            assert!(ratio <= 1.10, "{name} {f_hz} Hz: {ratio:.3}x");
-        }
+        // `hydraulic`, unstable without its notch, has it from cycle 0
+        // (`detector.initial_notches`): its first 0.1 s no longer ring to 1.11x.
+        assert!(ratio <= 1.10, "{name} {f_hz} Hz: {ratio:.3}x");
     }
     s.tracking_error_max_m_s2
 }

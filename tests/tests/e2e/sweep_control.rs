@@ -113,11 +113,14 @@ fn a_sweep_on_eq35_follows_its_command_up_to_the_notch_on_its_39_hz_mode() {
 #[test]
 fn a_sweep_on_the_hydraulic_table_follows_its_command_up_to_its_notch() {
     let _machine = shaketable_tests::procs::shared();
-    holds("hydraulic-gentle", 75.0, 0.5);
+    // Measured: within 2.4 % (gentle tuning) and 1.5 % (bandwidth tuning) to 75 / 70 Hz;
+    // the notch on the 84 Hz oil-column mode trips the overshoot interlock near 80 Hz.
+    holds("hydraulic-gentle", 75.0, 1.0);
+    holds("hydraulic", 70.0, 1.0);
 }
 
 #[test]
-fn sine_control_is_off_for_other_references_and_named_in_the_summary() {
+fn the_summary_names_the_ladder_and_sine_control_where_they_ran() {
     let _machine = shaketable_tests::procs::shared();
     // The default bench (a sine under APC) has no sine control, and its summary says none.
     let cfg = RunConfig {
@@ -127,6 +130,23 @@ fn sine_control_is_off_for_other_references_and_named_in_the_summary() {
     let (_, s) = run(&cfg);
     assert_eq!(s.sine_control, None);
     assert!(!s.render().contains("sine control"));
+    // Half a second is the ladder's first level: the summary says the test level was
+    // never reached; the whole bench reaches it and says when.
+    let ladder = s.level_ladder.expect("a ladder");
+    assert!((ladder.final_level_db + 24.0).abs() < 1e-9, "{ladder:?}");
+    assert_eq!(ladder.test_level_at_s, None);
+    assert!(
+        s.render().contains("ladder      HELD at -24.0 dB"),
+        "{}",
+        s.render()
+    );
+    let (_, s) = run(&RunConfig::default());
+    let at = s
+        .level_ladder
+        .and_then(|l| l.test_level_at_s)
+        .expect("reached");
+    assert!((3.0..5.0).contains(&at), "{at}");
+    assert!(s.render().contains("ladder      test level reached at"));
     // A sweep's summary has its line.
     let mut cfg = sweep("paper-eq35", 10.0, true);
     cfg.duration_s = 5.0;
