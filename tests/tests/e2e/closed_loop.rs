@@ -62,9 +62,10 @@ fn eq35_estimates_settle_within_half_a_hertz_in_one_second() {
 fn hydraulic_estimate_settles_within_half_a_hertz() {
     let _machine = shaketable_tests::procs::shared();
     // The hydraulic model's one resonance (the 84.1 Hz velocity-response peak), started at
-    // 80 Hz. Measured: within 0.5 Hz from 0.60 s with the gentle loop, from 0.75 s inside
-    // the bandwidth tuning's loop, which the notch must first make stable (issue #14's
-    // bound; 0.90 / 1.05 s while eq 30's powers led from cold, `detector.cold_start`).
+    // 80 Hz. Measured: within 0.5 Hz from 0.60 s with the gentle loop, from 0.30 s inside
+    // the bandwidth tuning's loop, which its initial notch makes stable from cycle 0 (0.75 s
+    // before `detector.initial_notches`; issue #14's bound; 0.90 / 1.05 s while eq 30's
+    // powers led from cold, `detector.cold_start`).
     for (preset, bound_s) in [("hydraulic-gentle", 0.75), ("hydraulic", 0.75)] {
         let (h, truth) = estimate_history(preset, 4.0);
         assert_eq!(truth.len(), 1, "{truth:?}");
