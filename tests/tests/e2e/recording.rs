@@ -282,7 +282,10 @@ fn damaged_files_give_their_readable_prefix_or_a_clear_error_never_a_panic() {
 
 #[test]
 fn a_realtime_recording_republished_drives_a_live_controller_and_detector() {
-    let _machine = shared();
+    // Real time twice (the recording, then the live controller answering the republished
+    // samples, whose misses are judged): the machine to itself. Shared, it failed beside
+    // the sweep tests' long simulations (>= 400 of 4 000 unanswered).
+    let _machine = exclusive();
     let dir = scratch("republish");
     let mut cfg = shaketable_tests::identification("paper-eq35", 2.0);
     cfg.rate_hz = 2_000.0;
