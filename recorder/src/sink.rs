@@ -77,17 +77,11 @@ pub fn write_loop(
             Err(RecvTimeoutError::Disconnected) => break,
         };
         match item {
-            Some(Item::Sensor(s)) => w.write(s.publish_ns, &s)?,
-            Some(Item::Drive(d)) => w.write(d.publish_ns, &d)?,
-            Some(Item::Notch(c)) => w.write(c.publish_ns, &c)?,
-            Some(Item::Excitation(c)) => w.write(c.publish_ns, &*c)?,
-            Some(Item::Status(s)) => w.write(s.publish_ns, &s)?,
-            Some(Item::Truth(t)) => w.write(t.publish_ns, &t)?,
-            Some(Item::Event(e)) => w.write(e.publish_ns, &e)?,
             Some(Item::End(c)) => {
                 closing = c;
                 break;
             }
+            Some(item) => w.write_item(&item)?,
             None => {}
         }
         w.flush_if_due(now_ns())?;
@@ -95,4 +89,20 @@ pub fn write_loop(
     let n = w.messages().iter().sum();
     w.finish("recorder", &closing)?;
     Ok(n)
+}
+
+impl RecordingWriter {
+    /// Writes one item's message ([`Item::End`] writes nothing: see [`Self::finish`]).
+    pub fn write_item(&mut self, item: &Item) -> Result<(), WriteError> {
+        match item {
+            Item::Sensor(s) => self.write(s.publish_ns, s),
+            Item::Drive(d) => self.write(d.publish_ns, d),
+            Item::Notch(c) => self.write(c.publish_ns, c),
+            Item::Excitation(c) => self.write(c.publish_ns, &**c),
+            Item::Status(s) => self.write(s.publish_ns, s),
+            Item::Truth(t) => self.write(t.publish_ns, t),
+            Item::Event(e) => self.write(e.publish_ns, e),
+            Item::End(_) => Ok(()),
+        }
+    }
 }

@@ -15,6 +15,8 @@ use crate::schema::{cdr, schema};
 pub const FLUSH_NS: u64 = 1_000_000_000;
 /// Uncompressed bytes after which a chunk ends even before its flush.
 pub const CHUNK_BYTES: u64 = 16 << 20;
+/// The zstd level of the chunks.
+pub const ZSTD_LEVEL: u32 = 1;
 
 /// What can go wrong writing a recording.
 #[derive(Debug, thiserror::Error)]
@@ -82,6 +84,9 @@ impl RecordingWriter {
             // Compress in the writer thread itself (pinned by the recorder): no zstd worker
             // threads that could land on the loop's cores.
             .compression_threads(0)
+            // zstd level 1 (the fastest), not the default 3: ~1.4x the file, half the
+            // compressor's time, which a lockstep recording is bound by (#28).
+            .compression_level(ZSTD_LEVEL)
             .create(BufWriter::with_capacity(1 << 20, file))?;
         let mut channels = [0; Topic::RECORDED.len()];
         for (i, t) in Topic::RECORDED.iter().enumerate() {

@@ -47,6 +47,10 @@ pub enum WaitStrategy {
     Park,
 }
 
+/// The lockstep processes' default SCHED_FIFO priority: the lowest, below every real-time
+/// thread (the plant's 80, the kernel's own).
+pub const LOCKSTEP_FIFO_PRIORITY: u8 = 1;
+
 /// Real-time setup and wait strategy of one process.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -61,6 +65,12 @@ pub struct ProcessConfig {
     pub cpu: Option<usize>,
     /// SCHED_FIFO priority 1..=99 in real-time mode; 0: the normal scheduler.
     pub fifo_priority: u8,
+    /// SCHED_FIFO priority 1..=99 in lockstep mode; 0: the normal scheduler. Only with a
+    /// `lockstep_wait` that sleeps (`park` or `event`): a FIFO waiter that never sleeps
+    /// would starve every other program on its core. Lockstep's hand-offs then preempt a
+    /// busy program at once instead of waiting out its time slice, and its waits give the
+    /// core back within `park_yield_us` (#28).
+    pub lockstep_fifo_priority: u8,
     /// Lock all pages in memory (`mlockall`) in real-time mode.
     pub mlockall: bool,
     /// With `park`: how long the process polls before it yields, µs (0 by default: a
@@ -120,12 +130,21 @@ impl ProcessConfig {
     fn with(wait: WaitStrategy, cpu: Option<usize>, fifo_priority: u8) -> Self {
         Self {
             wait,
-            lockstep_wait: WaitStrategy::Yield,
+            lockstep_wait: WaitStrategy::Park,
             cpu,
             fifo_priority,
+            lockstep_fifo_priority: LOCKSTEP_FIFO_PRIORITY,
             mlockall: true,
             park_spin_us: 0.0,
-            park_yield_us: 500.0,
+            park_yield_us: 50.0,
+        }
+    }
+
+    /// The SCHED_FIFO priority for `mode` (0: the normal scheduler).
+    pub fn fifo_for(&self, mode: Mode) -> u8 {
+        match mode {
+            Mode::Realtime => self.fifo_priority,
+            Mode::Lockstep => self.lockstep_fifo_priority,
         }
     }
 
@@ -201,8 +220,10 @@ impl Default for PipelineConfig {
             controller: ProcessConfig::with(WaitStrategy::Spin, Some(1), 0),
             detector: ProcessConfig::with(WaitStrategy::Event, Some(0), 0),
             recorder: ProcessConfig::with(WaitStrategy::Event, Some(0), 0),
+            // The monitor serves clients from threads of its own: it never takes priority.
             monitor: ProcessConfig {
                 mlockall: false,
+                lockstep_fifo_priority: 0,
                 ..ProcessConfig::with(WaitStrategy::Event, Some(0), 0)
             },
         }
@@ -235,12 +256,20 @@ impl PipelineConfig {
             ("recorder", &self.recorder),
             ("monitor", &self.monitor),
         ] {
-            let v = p.fifo_priority as f64;
+            for (key, prio) in [
+                ("fifo_priority", p.fifo_priority),
+                ("lockstep_fifo_priority", p.lockstep_fifo_priority),
+            ] {
+                let v = prio as f64;
+                check(&format!("{role}.{key}"), v, prio <= 99, "0..=99")?;
+            }
+            let sleeps = matches!(p.lockstep_wait, WaitStrategy::Park | WaitStrategy::Event);
             check(
-                &format!("{role}.fifo_priority"),
-                v,
-                p.fifo_priority <= 99,
-                "0..=99",
+                &format!("{role}.lockstep_fifo_priority"),
+                p.lockstep_fifo_priority as f64,
+                p.lockstep_fifo_priority == 0 || sleeps,
+                "0 unless lockstep_wait is \"park\" or \"event\" (a SCHED_FIFO process \
+                 that spins or yields starves every other program on its core)",
             )?;
             for (key, v) in [
                 ("park_spin_us", p.park_spin_us),
@@ -332,6 +361,36 @@ mod tests {
                 .to_string()
                 .contains("deadline_fraction")
         );
+    }
+
+    #[test]
+    fn lockstep_runs_at_fifo_1_and_parks_and_a_fifo_spinner_is_refused_by_name() {
+        let d = PipelineConfig::default();
+        for role in ["plant", "controller", "detector", "recorder"] {
+            let p = match role {
+                "plant" => &d.plant,
+                "controller" => &d.controller,
+                "detector" => &d.detector,
+                _ => &d.recorder,
+            };
+            assert_eq!(p.fifo_for(Mode::Lockstep), LOCKSTEP_FIFO_PRIORITY, "{role}");
+            assert_eq!(p.wait_for(Mode::Lockstep), WaitStrategy::Park, "{role}");
+        }
+        assert_eq!(d.monitor.fifo_for(Mode::Lockstep), 0);
+        assert_eq!(d.plant.fifo_for(Mode::Realtime), 80);
+        d.validate().unwrap();
+        for wait in [WaitStrategy::Spin, WaitStrategy::Yield] {
+            let mut bad = d.clone();
+            bad.detector.lockstep_wait = wait;
+            let e = bad.validate().unwrap_err().to_string();
+            assert!(e.contains("detector.lockstep_fifo_priority"), "{e}");
+            bad.detector.lockstep_fifo_priority = 0;
+            bad.validate().unwrap();
+        }
+        let mut bad = d.clone();
+        bad.recorder.lockstep_fifo_priority = 100;
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.contains("recorder.lockstep_fifo_priority"), "{e}");
     }
 
     #[test]

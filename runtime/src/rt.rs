@@ -18,7 +18,7 @@ pub struct RtReport {
     pub refused: Vec<String>,
 }
 
-/// Applies `cfg` (priority and mlockall only in real-time mode).
+/// Applies `cfg`: the CPU, the SCHED_FIFO priority of `mode`, and `mlockall` in real time.
 pub fn apply(role: &str, cfg: &ProcessConfig, mode: Mode) -> RtReport {
     let mut r = RtReport::default();
     if let Some(cpu) = cfg.cpu {
@@ -32,18 +32,18 @@ pub fn apply(role: &str, cfg: &ProcessConfig, mode: Mode) -> RtReport {
             )),
         }
     }
-    if mode == Mode::Realtime && cfg.fifo_priority > 0 {
+    let fifo = cfg.fifo_for(mode);
+    if fifo > 0 {
         let p = libc::sched_param {
-            sched_priority: cfg.fifo_priority as i32,
+            sched_priority: fifo as i32,
         };
         // SAFETY: plain syscall on the calling thread with a valid sched_param.
         let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &p) };
         if rc == 0 {
-            r.fifo_priority = Some(cfg.fifo_priority);
+            r.fifo_priority = Some(fifo);
         } else {
             r.refused.push(format!(
-                "SCHED_FIFO priority {} refused: {}",
-                cfg.fifo_priority,
+                "SCHED_FIFO priority {fifo} refused: {}",
                 std::io::Error::last_os_error()
             ));
         }

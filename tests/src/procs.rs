@@ -87,6 +87,7 @@ pub fn polite(cfg: &mut RunConfig) {
     ] {
         p.cpu = None;
         p.fifo_priority = 0;
+        p.lockstep_fifo_priority = 0;
         p.mlockall = false;
         p.wait = runtime::WaitStrategy::Event;
     }

@@ -2,34 +2,35 @@
 //!
 //! The loop's cycles come from the plant's tap (one [`CycleRecord`] per cycle, after the
 //! drive is in) and are written as the `/sensor` and `/drive` channels, so the file is the
-//! same whatever carried them. Receiving (this thread) and writing (its own thread, zstd
-//! inline), both pinned to the recorder's CPU — by default the plant's CPU 0, which leaves
-//! CPU 1 to the spinning controller alone — are joined by a bounded crossbeam channel. In
-//! real time nothing waits on the recorder: a full iceoryx2 buffer drops its oldest sample
-//! and a full channel drops the message, both counted as gaps (in the file and the report).
-//! In lockstep the plant waits for the recorder's progress, so the recording is complete.
+//! same whatever carried them. In real time, receiving (this thread) and writing (its own
+//! thread, zstd inline), both pinned to the recorder's CPU — by default the plant's CPU 0,
+//! which leaves CPU 1 to the spinning controller alone — are joined by a bounded crossbeam
+//! channel, and nothing waits on the recorder: a full iceoryx2 buffer drops its oldest
+//! sample and a full channel drops the message, both counted as gaps (in the file and the
+//! report). In lockstep the plant waits for the recorder's progress, so the recording is
+//! complete, and this thread writes the file itself ([`sink`]).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::thread::JoinHandle;
 
-use crossbeam::channel::{Sender, TrySendError, bounded};
 use protocol::services::{Role, Topic};
 use protocol::{
     CycleRecord, DetectorStatus, Event, ExcitationCommand, NotchCommand, PlantTruth,
     RecorderStatus, contents, flags,
 };
 use recorder::StreamCount;
-use recorder::sink::{Item, write_loop};
-use recorder::writer::{RecordingWriter, topic_index};
+use recorder::sink::Item;
+use recorder::writer::topic_index;
 pub use report::RecorderReport;
 use runtime::clock::monotonic_ns;
 use runtime::ports::{Bus, In, Out};
 use runtime::process::{Flow, Process, RunContext};
 
 pub mod report;
-use runtime::rt::{self, RtReport};
+mod sink;
+use runtime::rt::RtReport;
 use runtime::wait::{Waited, Waiter};
+use sink::Sink;
 
 /// The recorder's own arguments.
 #[derive(Debug, Clone, clap::Args)]
@@ -44,8 +45,6 @@ const DETECTOR_DRAIN_NS: u64 = 1_000_000_000;
 /// After a stop request, the plant's stop (the end of its ramp to zero) is awaited this long.
 const STOP_DRAIN_NS: u64 = 2_000_000_000;
 
-type Writer = JoinHandle<anyhow::Result<(u64, RtReport)>>;
-
 /// The recorder process.
 #[derive(Debug)]
 pub struct RecorderProcess {
@@ -57,9 +56,7 @@ pub struct RecorderProcess {
     events: In<Event>,
     /// Progress for the plant's back-pressure (lockstep only).
     progress: Option<Out<RecorderStatus>>,
-    lockstep: bool,
-    tx: Option<Sender<Item>>,
-    writer: Option<Writer>,
+    sink: Sink,
     counts: [StreamCount; Topic::RECORDED.len()],
     dropped: u64,
     /// The most drive-holding tap records the plant reported sending.
@@ -79,19 +76,7 @@ impl Process for RecorderProcess {
     const PARK_BATCH: u32 = 64;
 
     fn open(run: &RunContext, args: RecorderArgs, bus: &Bus) -> anyhow::Result<Self> {
-        let (tx, writer) = match &args.out {
-            Some(path) => {
-                let w = RecordingWriter::create(path, &metadata(run))?;
-                let (tx, rx) = bounded::<Item>(1 << 16);
-                let (mode, setup) = (run.mode(), run.pipeline.process(Role::Recorder).clone());
-                let h = std::thread::spawn(move || {
-                    let got = rt::apply("recorder-writer", &setup, mode);
-                    Ok((write_loop(w, rx, monotonic_ns)?, got))
-                });
-                (Some(tx), Some(h))
-            }
-            None => (None, None),
-        };
+        let sink = Sink::open(args.out.as_deref(), run)?;
         Ok(Self {
             tap: bus.subscriber()?,
             status: bus.subscriber()?,
@@ -103,9 +88,7 @@ impl Process for RecorderProcess {
                 Some(_) => Some(bus.publisher()?),
                 None => None,
             },
-            lockstep: run.mode() == runtime::Mode::Lockstep,
-            tx,
-            writer,
+            sink,
             counts: [StreamCount::default(); Topic::RECORDED.len()],
             dropped: 0,
             drives_tapped: 0,
@@ -123,6 +106,7 @@ impl Process for RecorderProcess {
                 (any || self.done() || self.stop_seen_ns.is_some()).then_some(()),
             )
         })?;
+        self.sink.idle()?;
         let sensors = self.counts[topic_index(Topic::Sensor)].messages;
         let done = self.done();
         if let Some(progress) = &self.progress
@@ -162,9 +146,7 @@ impl Process for RecorderProcess {
         let absent = self.counts[topic_index(Topic::Drive)].gaps;
         closing.insert("drive.absent_cycles".to_owned(), absent.to_string());
         closing.insert("dropped_full_queue".to_owned(), self.dropped.to_string());
-        if let Some(tx) = self.tx.take() {
-            let _ = tx.send(Item::End(closing));
-        }
+        let written = std::mem::replace(&mut self.sink, Sink::Off).finish(closing);
         let mut report = RecorderReport {
             messages: names
                 .iter()
@@ -177,14 +159,12 @@ impl Process for RecorderProcess {
             rt,
             ..RecorderReport::default()
         };
-        match self.writer.take().map(|h| h.join()) {
-            Some(Ok(Ok((written, got)))) => {
-                report.written = written;
-                report.writer_rt = got;
+        match written {
+            Ok(w) => {
+                report.written = w.messages;
+                report.writer_rt = w.writer_rt;
             }
-            Some(Ok(Err(e))) => tracing::error!("recorder: the writer failed: {e:#}"),
-            Some(Err(_)) => tracing::error!("recorder: the writer thread panicked"),
-            None => {}
+            Err(e) => tracing::error!("recorder: {e:#}"),
         }
         tracing::info!(?report.messages, ?report.gaps, "recorder: done");
         report
@@ -258,16 +238,10 @@ impl RecorderProcess {
         Ok(any)
     }
 
-    /// To the writer thread: blocking in lockstep (nothing is lost), dropped and counted in
-    /// real time when its queue is full (nothing waits).
+    /// To the sink: written here in lockstep (nothing is lost), dropped and counted in
+    /// real time when the writer thread's queue is full (nothing waits).
     fn forward(&mut self, item: Item) -> anyhow::Result<()> {
-        let Some(tx) = &self.tx else {
-            return Ok(());
-        };
-        if self.lockstep {
-            tx.send(item)
-                .map_err(|_| anyhow::anyhow!("the writer thread stopped"))?;
-        } else if let Err(TrySendError::Full(_)) = tx.try_send(item) {
+        if !self.sink.forward(item)? {
             self.dropped += 1;
         }
         Ok(())

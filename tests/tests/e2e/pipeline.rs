@@ -43,12 +43,37 @@ fn lockstep_100k_cycles_equal_the_reference_simulation_bit_for_bit() {
     );
     assert_ok(&out);
     let sim = summary(&sim_json);
+    // The second run at lockstep's own SCHED_FIFO 1 (`polite` takes it away from the
+    // first, which shares the machine like every test): the same drives, bit for bit.
+    let mut at_fifo = cfg.clone();
+    for p in [
+        &mut at_fifo.pipeline.plant,
+        &mut at_fifo.pipeline.controller,
+        &mut at_fifo.pipeline.detector,
+    ] {
+        p.lockstep_fifo_priority = runtime::config::LOCKSTEP_FIFO_PRIORITY;
+    }
+    let fifo_dir = dir.join("fifo");
+    std::fs::create_dir_all(&fifo_dir).unwrap();
+    let configs = [config.clone(), write_config(&fifo_dir, &at_fifo)];
     let mut digests = Vec::new();
-    for i in 0..2 {
+    for (i, config) in configs.iter().enumerate() {
         let test = format!("lockstep{i}");
-        let out = run(&dir, &test, &config, &[]);
+        let out = run(&dir, &test, config, &[]);
         assert_ok(&out);
         let s = summary(&dir.join(format!("{test}.json")));
+        for (role, rt) in &s.pipeline.as_ref().expect("a process-set summary").rt {
+            let want = (i == 1 && role != "monitor").then_some(1);
+            // Root (CI, this VM) gets it; elsewhere the refusal is named.
+            let refused = rt
+                .refused
+                .iter()
+                .any(|r| r.contains("SCHED_FIFO priority 1"));
+            assert!(
+                rt.fifo_priority == want || (want.is_some() && refused),
+                "run {i}, {role}: {rt:?}"
+            );
+        }
         assert_eq!(s.mode, "lockstep");
         assert_eq!(s.cycles, 100_000);
         assert_eq!(s.resonances_estimated_hz, sim.resonances_estimated_hz);
