@@ -47,8 +47,11 @@ pub enum WaitStrategy {
     Park,
 }
 
-/// The lockstep processes' default SCHED_FIFO priority: the lowest, below every real-time
-/// thread (the plant's 80, the kernel's own).
+/// The SCHED_FIFO priority a lockstep run opts into (`lockstep_fifo_priority = 1` with
+/// `lockstep_wait = "park"`): the lowest, below every real-time thread (the plant's 80,
+/// the kernel's own). Not the default: at FIFO the set saturates both cores while it runs,
+/// and a normal-priority monitor pinned beside it was starved through its start-up wait
+/// and missed a short run entirely (#28).
 pub const LOCKSTEP_FIFO_PRIORITY: u8 = 1;
 
 /// Real-time setup and wait strategy of one process.
@@ -130,13 +133,13 @@ impl ProcessConfig {
     fn with(wait: WaitStrategy, cpu: Option<usize>, fifo_priority: u8) -> Self {
         Self {
             wait,
-            lockstep_wait: WaitStrategy::Park,
+            lockstep_wait: WaitStrategy::Yield,
             cpu,
             fifo_priority,
-            lockstep_fifo_priority: LOCKSTEP_FIFO_PRIORITY,
+            lockstep_fifo_priority: 0,
             mlockall: true,
             park_spin_us: 0.0,
-            park_yield_us: 50.0,
+            park_yield_us: 500.0,
         }
     }
 
@@ -220,10 +223,8 @@ impl Default for PipelineConfig {
             controller: ProcessConfig::with(WaitStrategy::Spin, Some(1), 0),
             detector: ProcessConfig::with(WaitStrategy::Event, Some(0), 0),
             recorder: ProcessConfig::with(WaitStrategy::Event, Some(0), 0),
-            // The monitor serves clients from threads of its own: it never takes priority.
             monitor: ProcessConfig {
                 mlockall: false,
-                lockstep_fifo_priority: 0,
                 ..ProcessConfig::with(WaitStrategy::Event, Some(0), 0)
             },
         }
@@ -364,21 +365,22 @@ mod tests {
     }
 
     #[test]
-    fn lockstep_runs_at_fifo_1_and_parks_and_a_fifo_spinner_is_refused_by_name() {
-        let d = PipelineConfig::default();
-        for role in ["plant", "controller", "detector", "recorder"] {
-            let p = match role {
-                "plant" => &d.plant,
-                "controller" => &d.controller,
-                "detector" => &d.detector,
-                _ => &d.recorder,
-            };
-            assert_eq!(p.fifo_for(Mode::Lockstep), LOCKSTEP_FIFO_PRIORITY, "{role}");
-            assert_eq!(p.wait_for(Mode::Lockstep), WaitStrategy::Park, "{role}");
-        }
-        assert_eq!(d.monitor.fifo_for(Mode::Lockstep), 0);
+    fn lockstep_at_fifo_1_parks_and_a_fifo_spinner_is_refused_by_name() {
+        let mut d = PipelineConfig::default();
+        assert_eq!(d.plant.fifo_for(Mode::Lockstep), 0);
         assert_eq!(d.plant.fifo_for(Mode::Realtime), 80);
         d.validate().unwrap();
+        for p in [
+            &mut d.plant,
+            &mut d.controller,
+            &mut d.detector,
+            &mut d.recorder,
+        ] {
+            p.lockstep_wait = WaitStrategy::Park;
+            p.lockstep_fifo_priority = LOCKSTEP_FIFO_PRIORITY;
+        }
+        d.validate().unwrap();
+        assert_eq!(d.detector.fifo_for(Mode::Lockstep), 1);
         for wait in [WaitStrategy::Spin, WaitStrategy::Yield] {
             let mut bad = d.clone();
             bad.detector.lockstep_wait = wait;

@@ -43,8 +43,8 @@ fn lockstep_100k_cycles_equal_the_reference_simulation_bit_for_bit() {
     );
     assert_ok(&out);
     let sim = summary(&sim_json);
-    // The second run at lockstep's own SCHED_FIFO 1 (`polite` takes it away from the
-    // first, which shares the machine like every test): the same drives, bit for bit.
+    // The second run parks at SCHED_FIFO 1 (lockstep's opt-in for a busy machine): the
+    // same drives, bit for bit.
     let mut at_fifo = cfg.clone();
     for p in [
         &mut at_fifo.pipeline.plant,
@@ -52,6 +52,7 @@ fn lockstep_100k_cycles_equal_the_reference_simulation_bit_for_bit() {
         &mut at_fifo.pipeline.detector,
     ] {
         p.lockstep_fifo_priority = runtime::config::LOCKSTEP_FIFO_PRIORITY;
+        p.lockstep_wait = runtime::WaitStrategy::Park;
     }
     let fifo_dir = dir.join("fifo");
     std::fs::create_dir_all(&fifo_dir).unwrap();
