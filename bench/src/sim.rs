@@ -2,8 +2,9 @@
 //! no IPC. Every multi-process lockstep run must equal it bit for bit.
 //!
 //! Cycle k: the plant samples at kT → the controller computes drive(k) → the detector takes
-//! the cycle's sample and may emit a notch set or excitation plan for cycle k + 1 → the plant
-//! integrates drive(k) over [kT, (k+1)T].
+//! the cycle's sample and may emit a notch set or excitation plan for cycle k + L (L =
+//! `pipeline.lockstep_detector_lead_cycles`, lockstep's) → the plant integrates drive(k)
+//! over [kT, (k+1)T].
 
 use controller::{ControlOutput, Controller, Feedback};
 use detector::{Detector, DetectorInput};
@@ -32,6 +33,8 @@ pub struct Simulation {
     detector: Detector,
     guard: Guard,
     cycle: u64,
+    /// Lockstep's detector lead less one (the process set's, so both are equal).
+    detector_delay_cycles: u64,
     digest: DriveDigest,
     errors: ErrorStats,
     report_from: u64,
@@ -72,6 +75,7 @@ impl Simulation {
                     (cfg.controller.reference_start_s * cfg.rate_hz).round() as u64
                 ),
             cycle: 0,
+            detector_delay_cycles: p.lockstep_detector_delay_cycles(),
             digest: DriveDigest::default(),
             errors: ErrorStats::default(),
             report_from: (cfg.report_after_s * cfg.rate_hz).round() as u64,
@@ -120,14 +124,17 @@ impl Simulation {
             m.acceleration_m_s2,
             out.flags(),
         );
-        let det = self.detector.step(
-            k,
-            &DetectorInput {
-                acceleration_m_s2: m.acceleration_m_s2,
-                reference_m_s2: out.reference.a_m_s2,
-                drive: applied,
-            },
-        );
+        let det = self
+            .detector
+            .step(
+                k,
+                &DetectorInput {
+                    acceleration_m_s2: m.acceleration_m_s2,
+                    reference_m_s2: out.reference.a_m_s2,
+                    drive: applied,
+                },
+            )
+            .delayed(self.detector_delay_cycles);
         if let Some(set) = det.notch_set {
             // A rejected set is counted by the cascade; the loop goes on with the last good one.
             let _ = self.controller.propose_notches(&set);

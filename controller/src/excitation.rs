@@ -10,6 +10,11 @@
 
 use protocol::{ExcitationPlan, MAX_EXCITATION};
 
+use crate::staged::Staged;
+
+/// Plans that may wait at once (a lead of 64 cycles holds at most a few).
+const STAGED_PLANS: usize = 8;
+
 /// The oscillator bank.
 #[derive(Debug, Clone)]
 pub struct ExcitationSynth {
@@ -20,7 +25,7 @@ pub struct ExcitationSynth {
     sin_d: [f64; MAX_EXCITATION],
     c: [f64; MAX_EXCITATION],
     s: [f64; MAX_EXCITATION],
-    pending: Option<ExcitationPlan>,
+    pending: Staged<ExcitationPlan, STAGED_PLANS>,
     /// The cycle the oscillators' phase belongs to (the next one expected).
     next_cycle: u64,
 }
@@ -36,14 +41,15 @@ impl ExcitationSynth {
             sin_d: [0.0; MAX_EXCITATION],
             c: [1.0; MAX_EXCITATION],
             s: [0.0; MAX_EXCITATION],
-            pending: None,
+            pending: Staged::default(),
             next_cycle: 0,
         }
     }
 
-    /// Stages a plan for its effective cycle (latest wins). Non-finite entries are dropped.
+    /// Stages a plan for its effective cycle, behind those already staged; each is applied
+    /// at its own cycle, in order. Non-finite entries are dropped.
     pub fn propose(&mut self, plan: &ExcitationPlan) {
-        self.pending = Some(*plan);
+        self.pending.push(*plan);
     }
 
     fn apply(&mut self, plan: &ExcitationPlan) {
@@ -76,10 +82,7 @@ impl ExcitationSynth {
             self.skip(cycle - self.next_cycle);
         }
         self.next_cycle = cycle.saturating_add(1);
-        if let Some(p) = self.pending
-            && p.effective_cycle <= cycle
-        {
-            self.pending = None;
+        while let Some(p) = self.pending.pop_due(|p| p.effective_cycle <= cycle) {
             self.apply(&p);
         }
         let mut out = 0.0;

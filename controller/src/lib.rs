@@ -28,6 +28,7 @@ pub mod notch_cascade;
 pub mod prony;
 pub mod reference;
 pub mod sine_control;
+pub mod staged;
 pub mod tvc;
 
 pub use controller::{

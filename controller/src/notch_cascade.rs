@@ -10,6 +10,11 @@
 use protocol::{BiquadCoeffs, MAX_NOTCHES, NotchSet};
 
 use crate::biquad::{Df1State, dc_group_delay_samples};
+use crate::staged::Staged;
+
+/// Sets that may wait at once (a lead of 64 cycles holds one or two: the detector
+/// publishes at most every `min_publish_interval_s`).
+const STAGED_SETS: usize = 8;
 
 /// Why a set was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -56,7 +61,7 @@ pub fn notch_centre_cos(c: &BiquadCoeffs) -> Option<f64> {
 #[derive(Debug, Clone)]
 pub struct NotchCascade {
     active: NotchSet,
-    pending: Option<NotchSet>,
+    pending: Staged<NotchSet, STAGED_SETS>,
     state: [Df1State; MAX_NOTCHES],
     pole_margin: f64,
     /// Allowed centres as cos(ω T): from cos(ω_hi T) to cos(ω_lo T).
@@ -81,7 +86,7 @@ impl NotchCascade {
     pub fn new(pole_margin: f64) -> Self {
         Self {
             active: NotchSet::default(),
-            pending: None,
+            pending: Staged::default(),
             state: [Df1State::default(); MAX_NOTCHES],
             pole_margin,
             band_cos: (-1.0, 1.0),
@@ -145,12 +150,12 @@ impl NotchCascade {
         Ok(())
     }
 
-    /// Stages `set` for its effective cycle; an invalid set is rejected and counted now.
-    /// A later proposal replaces a staged one (latest value wins).
+    /// Stages `set` for its effective cycle, behind the sets already staged; an invalid set
+    /// is rejected and counted now.
     pub fn propose(&mut self, set: &NotchSet) -> Result<(), Rejection> {
         match self.validate(set) {
             Ok(()) => {
-                self.pending = Some(*set);
+                self.pending.push(*set);
                 Ok(())
             }
             Err(e) => {
@@ -166,17 +171,17 @@ impl NotchCascade {
         let [mid, out] = &mut self.delay_followed;
         *mid += self.delay_gain * (self.delay_samples - *mid);
         *out += self.delay_gain * (*mid - *out);
-        match self.pending {
-            Some(p) if p.effective_cycle <= cycle => {
-                self.previous = self.active;
-                self.active = p;
-                self.pending = None;
-                self.applied += 1;
-                self.delay_samples = self.sections().iter().map(dc_group_delay_samples).sum();
-                true
-            }
-            _ => false,
+        // Sets due at the same cycle (late ones, in real time): the latest switches in.
+        let mut due = None;
+        while let Some(p) = self.pending.pop_due(|p| p.effective_cycle <= cycle) {
+            due = Some(p);
         }
+        let Some(p) = due else { return false };
+        self.previous = self.active;
+        self.active = p;
+        self.applied += 1;
+        self.delay_samples = self.sections().iter().map(dc_group_delay_samples).sum();
+        true
     }
 
     /// The cascade's response N(e^{jωT}) at `f_hz` before the last switch over the one

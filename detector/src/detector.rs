@@ -18,6 +18,8 @@ use crate::tracker::{CASCADE_XI, SCOUT_TONE_XI, Tracker, TrackerSettings};
 pub use crate::weighting::{InputWeighting, Weighting};
 
 mod follow;
+mod horizon;
+pub use horizon::MAX_SILENT_CYCLES;
 
 /// What the detector reads each cycle.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -37,6 +39,22 @@ pub struct DetectorOutput {
     pub notch_set: Option<NotchSet>,
     /// A new excitation plan to send to the controller.
     pub plan: Option<ExcitationPlan>,
+}
+
+impl DetectorOutput {
+    /// The outputs taking effect `cycles` later than they name: lockstep's detector lead
+    /// (`pipeline.lockstep_detector_lead_cycles` − 1), the same in `sim` and in the
+    /// process set, so both stay bit for bit equal.
+    #[inline]
+    pub fn delayed(mut self, cycles: u64) -> Self {
+        if let Some(s) = self.notch_set.as_mut() {
+            s.effective_cycle += cycles;
+        }
+        if let Some(p) = self.plan.as_mut() {
+            p.effective_cycle += cycles;
+        }
+        self
+    }
 }
 
 /// The detector and its state.

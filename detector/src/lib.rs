@@ -18,4 +18,6 @@ pub mod scout;
 pub mod tracker;
 pub mod weighting;
 
-pub use detector::{Detector, DetectorConfig, DetectorConfigError, DetectorInput, DetectorOutput};
+pub use detector::{
+    Detector, DetectorConfig, DetectorConfigError, DetectorInput, DetectorOutput, MAX_SILENT_CYCLES,
+};

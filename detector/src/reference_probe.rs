@@ -120,6 +120,11 @@ impl ReferenceProbe {
         }
     }
 
+    /// How many more [`Self::step`]s until one returns true (at least 1).
+    pub fn steps_to_hop_end(&self) -> u64 {
+        self.hop_len.saturating_sub(self.n).max(1)
+    }
+
     /// The sine's frequency it is locked to, Hz (None: no steady sine).
     pub fn locked_hz(&self) -> Option<f64> {
         self.locked_hz.is_finite().then_some(self.locked_hz)

@@ -3,7 +3,7 @@
 //! they are: notch coefficient sets and excitation plans (detector → controller, also used by
 //! the libraries directly) and the pipeline's messages in [`messages`].
 //!
-//! The protocol version is part of every type name (`shaketable/v2/Sensor`): a binary built
+//! The protocol version is part of every type name (`shaketable/v3/Sensor`): a binary built
 //! against another version opens the same service with another type name, and iceoryx2
 //! refuses the connection (`IncompatibleTypes`).
 
@@ -19,7 +19,7 @@ pub use messages::*;
 pub use trip::Trip;
 
 /// The protocol version, part of every message's type name.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// Most notch sections in the cascade (and most tracked resonances).
 pub const MAX_NOTCHES: usize = 4;
@@ -33,7 +33,7 @@ pub const MAX_EXCITATION: usize = 64;
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/BiquadCoeffs")
+    type_name("shaketable/v3/BiquadCoeffs")
 )]
 pub struct BiquadCoeffs {
     /// α₂ (b0), the z² numerator coefficient of eq 21.
@@ -91,7 +91,7 @@ impl BiquadCoeffs {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/NotchSet")
+    type_name("shaketable/v3/NotchSet")
 )]
 pub struct NotchSet {
     /// Cycle k from which the set applies.
@@ -126,7 +126,7 @@ impl NotchSet {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/ExcitationComponent")
+    type_name("shaketable/v3/ExcitationComponent")
 )]
 pub struct ExcitationComponent {
     /// Frequency ω/2π, Hz.
@@ -145,7 +145,7 @@ pub struct ExcitationComponent {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/ExcitationPlan")
+    type_name("shaketable/v3/ExcitationPlan")
 )]
 pub struct ExcitationPlan {
     /// Cycle k from which the plan applies.

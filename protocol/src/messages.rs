@@ -30,7 +30,7 @@ pub mod flags {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/Sensor")
+    type_name("shaketable/v3/Sensor")
 )]
 pub struct Sensor {
     /// Cycle index k.
@@ -72,7 +72,7 @@ pub struct Sensor {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/Drive")
+    type_name("shaketable/v3/Drive")
 )]
 pub struct Drive {
     /// Cycle index k (the Sensor(k) it answers).
@@ -111,7 +111,7 @@ pub struct Drive {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/NotchCommand")
+    type_name("shaketable/v3/NotchCommand")
 )]
 pub struct NotchCommand {
     /// Detector cycle that produced it.
@@ -130,7 +130,7 @@ pub struct NotchCommand {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/ExcitationCommand")
+    type_name("shaketable/v3/ExcitationCommand")
 )]
 pub struct ExcitationCommand {
     /// Detector cycle that produced it.
@@ -150,7 +150,7 @@ pub struct ExcitationCommand {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/DetectorStatus")
+    type_name("shaketable/v3/DetectorStatus")
 )]
 pub struct DetectorStatus {
     /// Cycles processed: every cycle below this one is done, its sets and plans published.
@@ -175,6 +175,11 @@ pub struct DetectorStatus {
     pub centre_hz: [f64; MAX_NOTCHES],
     /// Tone amplitude per tracker, drive units.
     pub amplitude: [f64; MAX_NOTCHES],
+    /// Every set and plan that takes effect at or before this cycle (less the lockstep
+    /// lead's delay) is published: `next_cycle` plus the steps from it that cannot publish
+    /// (the detector's silent horizon). Lockstep's controller runs up to here without
+    /// waiting.
+    pub known_through_cycle: u64,
 }
 
 impl Default for NotchSet {
@@ -196,7 +201,7 @@ impl Default for ExcitationPlan {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/RecorderStatus")
+    type_name("shaketable/v3/RecorderStatus")
 )]
 pub struct RecorderStatus {
     /// Sensor samples up to this cycle are in the recorder's hands.
@@ -214,7 +219,7 @@ pub struct RecorderStatus {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/PlantTruth")
+    type_name("shaketable/v3/PlantTruth")
 )]
 pub struct PlantTruth {
     /// The cycle it describes.
@@ -248,7 +253,7 @@ pub mod contents {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/CycleRecord")
+    type_name("shaketable/v3/CycleRecord")
 )]
 pub struct CycleRecord {
     /// Cycle index k.
@@ -313,7 +318,7 @@ pub mod event {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/Event")
+    type_name("shaketable/v3/Event")
 )]
 pub struct Event {
     /// The cycle it happened at.
@@ -384,7 +389,7 @@ pub mod operator {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v2/OperatorCommand")
+    type_name("shaketable/v3/OperatorCommand")
 )]
 pub struct OperatorCommand {
     /// CLOCK_MONOTONIC at publish, ns.

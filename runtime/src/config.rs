@@ -42,8 +42,11 @@ pub enum WaitStrategy {
     /// a futex in shared memory ([`crate::doorbell`]) that the publisher rings only when the
     /// role sleeps: fast hand-offs while the peer answers quickly, no burnt core while it
     /// does not, and no time slices given away to other programs on a busy machine (a yield
-    /// that lost the core skips the yield phase for a while). Opt-in for now: as the
-    /// lockstep default, two real-time tests after it failed in full-suite runs (#28).
+    /// that lost the core skips the yield phase for a while). The lockstep default of the
+    /// recorder, which takes every sample off the loop (with `park_yield_us = 0`: it
+    /// sleeps until a batch is in), and of a detector given a lead; opt-in for the plant and
+    /// the controller: as their lockstep default, two real-time tests after it failed in
+    /// full-suite runs (#28).
     Park,
 }
 
@@ -53,6 +56,23 @@ pub enum WaitStrategy {
 /// and a normal-priority monitor pinned beside it was starved through its start-up wait
 /// and missed a short run entirely (#28).
 pub const LOCKSTEP_FIFO_PRIORITY: u8 = 1;
+
+/// The default `lockstep_detector_lead_cycles`: 1, a set from cycle j takes effect at
+/// j + 1, as the paper's method has it. A lead of [`FAST_DETECTOR_LEAD_CYCLES`] is the
+/// opt-in for throughput.
+pub const LOCKSTEP_DETECTOR_LEAD_CYCLES: u32 = 1;
+
+/// The lead that lets lockstep run at speed (`shaketable throughput` on this 2-core VM,
+/// no recorder / with it: lead 1 96 000–117 000 / 60 000–65 000 cycles/s; lead 64 with the
+/// detector parked, woken every 32 samples, 200 000–238 000 / 98 000–132 000). Not the
+/// default: the 63 cycles (6.3 ms at 10 kHz) by which every set and plan then comes later
+/// change the method's own figures (the default bench's error from 1 s after full
+/// amplitude 0.023 → 0.043 m/s², its whole-run peak 1.006× → 1.041×; a new mode found
+/// 0.22 → 0.46 s after it appears).
+pub const FAST_DETECTOR_LEAD_CYCLES: u32 = 64;
+
+/// The largest lead: a quarter of the detector's tap buffer.
+pub const MAX_DETECTOR_LEAD_CYCLES: u32 = 1024;
 
 /// Real-time setup and wait strategy of one process.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -143,6 +163,15 @@ impl ProcessConfig {
         }
     }
 
+    /// In lockstep: park at once (no yields), woken by a batch of rings.
+    fn batched(self) -> Self {
+        Self {
+            lockstep_wait: WaitStrategy::Park,
+            park_yield_us: 0.0,
+            ..self
+        }
+    }
+
     /// The SCHED_FIFO priority for `mode` (0: the normal scheduler).
     pub fn fifo_for(&self, mode: Mode) -> u8 {
         match mode {
@@ -190,6 +219,17 @@ pub struct PipelineConfig {
     pub connect_timeout_s: f64,
     /// In real-time mode the detector publishes its status every this many cycles.
     pub status_every_cycles: u32,
+    /// In lockstep (and `sim`) a notch set or excitation plan the detector derives from
+    /// cycle k takes effect at cycle k + this (1, the default: the next cycle). The
+    /// controller then waits for the detector only once it is this many cycles behind its
+    /// silent horizon (the cycles from which the detector cannot publish, which it
+    /// announces in its status), and a detector with `lockstep_wait = "park"` sleeps through
+    /// that stretch. The horizon alone gives lockstep its speed at the default of 1, with
+    /// every set on the cycle after the one it comes from; a longer lead makes the
+    /// detector's batches longer where the horizon is short, at the price of sets that come
+    /// that much later. Real time is not affected: there a set takes effect from the cycle
+    /// after the one it comes from, or on arrival.
+    pub lockstep_detector_lead_cycles: u32,
     /// The plant emulator (the loop's clock).
     pub plant: ProcessConfig,
     /// The controller.
@@ -214,6 +254,7 @@ impl Default for PipelineConfig {
             wake_spin_us: 20.0,
             connect_timeout_s: 30.0,
             status_every_cycles: 100,
+            lockstep_detector_lead_cycles: LOCKSTEP_DETECTOR_LEAD_CYCLES,
             // The plant sleeps most of each period: SCHED_FIFO is safe for it.
             plant: ProcessConfig::with(WaitStrategy::Spin, Some(0), 80),
             // The controller spins on its own core at the normal priority: a SCHED_FIFO
@@ -221,8 +262,13 @@ impl Default for PipelineConfig {
             // (sched_rt_runtime_us = 950000) then stops it for 50 ms every second —
             // measured here: 2 677 misses in 50 000 cycles, longest run 384.
             controller: ProcessConfig::with(WaitStrategy::Spin, Some(1), 0),
-            detector: ProcessConfig::with(WaitStrategy::Event, Some(0), 0),
-            recorder: ProcessConfig::with(WaitStrategy::Event, Some(0), 0),
+            // In lockstep it sleeps through its silent horizon (the cycles from which it
+            // cannot publish) and takes that stretch's samples in one go.
+            detector: ProcessConfig::with(WaitStrategy::Event, Some(0), 0).batched(),
+            // Off the loop's critical path in lockstep: it sleeps until a batch of samples
+            // is in, instead of yielding the plant's core back and forth (measured with
+            // `throughput`: 47 000 cycles/s yielding, 63 000–65 000 parked).
+            recorder: ProcessConfig::with(WaitStrategy::Event, Some(0), 0).batched(),
             monitor: ProcessConfig {
                 mlockall: false,
                 ..ProcessConfig::with(WaitStrategy::Event, Some(0), 0)
@@ -250,6 +296,13 @@ impl PipelineConfig {
         check("connect_timeout_s", c, c > 0.0 && c.is_finite(), "> 0")?;
         let s = self.status_every_cycles as f64;
         check("status_every_cycles", s, s >= 1.0, ">= 1")?;
+        let l = self.lockstep_detector_lead_cycles;
+        check(
+            "lockstep_detector_lead_cycles",
+            l as f64,
+            (1..=MAX_DETECTOR_LEAD_CYCLES).contains(&l),
+            "1..=1024 (the detector's tap buffer holds 4096 samples)",
+        )?;
         for (role, p) in [
             ("plant", &self.plant),
             ("controller", &self.controller),
@@ -281,6 +334,20 @@ impl PipelineConfig {
             }
         }
         Ok(())
+    }
+
+    /// How many cycles after the one it comes from a lockstep detector output takes
+    /// effect beyond the next: `lockstep_detector_lead_cycles` − 1.
+    pub fn lockstep_detector_delay_cycles(&self) -> u64 {
+        u64::from(self.lockstep_detector_lead_cycles.max(1) - 1)
+    }
+
+    /// The delay of the detector's outputs in this run's mode (0 in real time).
+    pub fn detector_delay_cycles(&self) -> u64 {
+        match self.mode {
+            Mode::Lockstep => self.lockstep_detector_delay_cycles(),
+            Mode::Realtime => 0,
+        }
     }
 
     /// The process settings of `role`.
@@ -362,6 +429,48 @@ mod tests {
                 .to_string()
                 .contains("deadline_fraction")
         );
+    }
+
+    #[test]
+    fn a_detector_lead_outside_1_to_1024_is_refused_by_name() {
+        let d = PipelineConfig::default();
+        assert_eq!(
+            d.lockstep_detector_lead_cycles,
+            LOCKSTEP_DETECTOR_LEAD_CYCLES
+        );
+        assert_eq!(d.lockstep_detector_delay_cycles(), 0);
+        let fast = PipelineConfig {
+            lockstep_detector_lead_cycles: FAST_DETECTOR_LEAD_CYCLES,
+            ..d.clone()
+        };
+        assert_eq!(fast.lockstep_detector_delay_cycles(), 63);
+        assert_eq!(fast.detector_delay_cycles(), 0, "real time: no delay");
+        let lockstep = PipelineConfig {
+            mode: Mode::Lockstep,
+            ..fast
+        };
+        assert_eq!(lockstep.detector_delay_cycles(), 63);
+        for bad in [0, MAX_DETECTOR_LEAD_CYCLES + 1] {
+            let p = PipelineConfig {
+                lockstep_detector_lead_cycles: bad,
+                ..d.clone()
+            };
+            let e = p.validate().unwrap_err().to_string();
+            assert!(e.contains("pipeline.lockstep_detector_lead_cycles"), "{e}");
+        }
+        for good in [1, MAX_DETECTOR_LEAD_CYCLES] {
+            let p = PipelineConfig {
+                lockstep_detector_lead_cycles: good,
+                ..d.clone()
+            };
+            p.validate().unwrap();
+        }
+        // The recorder sleeps in lockstep until a batch is in, the detector through its
+        // silent horizon.
+        for p in [&d.recorder, &d.detector] {
+            assert_eq!(p.wait_for(Mode::Lockstep), WaitStrategy::Park);
+            assert_eq!(p.park_yield_us, 0.0);
+        }
     }
 
     #[test]

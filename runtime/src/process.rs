@@ -68,9 +68,11 @@ pub trait Process: Sized {
     type Args;
     /// What it writes at exit for the launcher.
     type Report: Serialize;
-    /// With the `park` wait strategy: how many rings wake it from a sleep. A reader that
-    /// takes every sample and is on no one's critical path wakes once per batch.
-    const PARK_BATCH: u32 = 1;
+    /// With the `park` wait strategy: how many rings wake it from a sleep in `run`. A reader
+    /// that takes every sample and is on no one's critical path wakes once per batch.
+    fn park_batch(_run: &RunContext) -> u32 {
+        1
+    }
 
     /// Builds the algorithm from the configuration and opens its ports on `bus`.
     fn open(run: &RunContext, args: Self::Args, bus: &Bus) -> anyhow::Result<Self>;
@@ -129,7 +131,12 @@ pub fn run<P: Process>(child: &ChildArgs, args: P::Args) -> anyhow::Result<()> {
             (me.park_spin_us * 1e3) as u64,
             (me.park_yield_us * 1e3) as u64,
         );
-        waiter = waiter.with_park(wait::Park::new(bell, P::PARK_BATCH, spin_ns, yield_ns));
+        waiter = waiter.with_park(wait::Park::new(
+            bell,
+            P::park_batch(&run),
+            spin_ns,
+            yield_ns,
+        ));
     }
 
     let what = format!("{}: its peers", P::ROLE.as_str());

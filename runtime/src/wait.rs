@@ -72,7 +72,7 @@ pub struct Waiter<'a> {
 #[derive(Debug)]
 pub struct Park {
     bell: Bell,
-    batch: u32,
+    batch: std::cell::Cell<u32>,
     spin_ns: u64,
     yield_ns: u64,
     /// Until when (CLOCK_MONOTONIC, ns) the core is taken to be contended.
@@ -87,7 +87,7 @@ impl Park {
     pub fn new(bell: Bell, batch: u32, spin_ns: u64, yield_ns: u64) -> Self {
         Self {
             bell,
-            batch,
+            batch: std::cell::Cell::new(batch.max(1)),
             spin_ns,
             yield_ns,
             contended_until_ns: std::cell::Cell::new(0),
@@ -139,9 +139,15 @@ impl Park {
         let left = deadline_ns.map_or(MAX_SLEEP_NS, |d| d.saturating_sub(now));
         let got = self
             .bell
-            .sleep(self.batch, left.clamp(1, MAX_SLEEP_NS), poll);
+            .sleep(self.batch.get(), left.clamp(1, MAX_SLEEP_NS), poll);
         *since_ns = 0;
         got
+    }
+
+    /// From now on a sleep lasts until `batch` rings (at least 1): a reader that knows how
+    /// many samples it can take before anyone waits for it sets this as it goes.
+    pub fn set_batch(&self, batch: u32) {
+        self.batch.set(batch.max(1));
     }
 
     /// Whether the core is taken to be contended at `now_ns`.
@@ -176,6 +182,14 @@ impl<'a> Waiter<'a> {
     pub fn with_park(mut self, park: Park) -> Self {
         self.park = Some(park);
         self
+    }
+
+    /// With `park`: how many rings the next sleeps wait for (see [`Park::set_batch`]); no
+    /// effect with another strategy.
+    pub fn set_park_batch(&self, batch: u32) {
+        if let Some(p) = &self.park {
+            p.set_batch(batch);
+        }
     }
 
     /// The strategy.

@@ -98,7 +98,7 @@ pub fn verify(
     })?;
     match detector_inputs(r, &by, lockstep) {
         Err(why) => v.detector_unverified = Some(why),
-        Ok(taps) => detector(r, cfg, &taps, &mut v)?,
+        Ok(taps) => detector(r, cfg, &taps, lockstep, &mut v)?,
     }
     Ok(v)
 }
@@ -299,9 +299,15 @@ fn detector(
     r: &Recording,
     cfg: &RunConfig,
     taps: &[CycleRecord],
+    lockstep: bool,
     v: &mut Verification,
 ) -> anyhow::Result<()> {
     let mut det = Detector::new(&cfg.detector, cfg.rate_hz)?;
+    let delay = if lockstep {
+        cfg.pipeline.lockstep_detector_delay_cycles()
+    } else {
+        0
+    };
     let (mut inputs, mut gaps) = (Inputs::default(), 0);
     let mut sets: Vec<NotchSet> = det.initial_notches().into_iter().collect();
     let mut plans = vec![det.initial_plan()];
@@ -309,7 +315,7 @@ fn detector(
         let Some((k, x, _)) = inputs.take(tap, &mut gaps).input else {
             continue;
         };
-        let out = det.step(k, &x);
+        let out = det.step(k, &x).delayed(delay);
         sets.extend(out.notch_set);
         plans.extend(out.plan);
         v.detector_cycles += 1;

@@ -3,7 +3,10 @@
 //! Waits for Sensor(k), applies every coefficient set and excitation plan the detector has
 //! published (each takes effect at the cycle it names), computes Drive(k) and publishes it.
 //! Real time never waits for the detector; lockstep waits until the detector has finished
-//! cycle k − 1, which makes the run equal `shaketable sim` bit for bit.
+//! cycle k − L (L = `pipeline.lockstep_detector_lead_cycles`; its outputs from a cycle j
+//! take effect at j + L, in `shaketable sim` alike), or until the detector's silent horizon
+//! (the cycles from which it cannot publish, `DetectorStatus::known_through_cycle`) covers
+//! k, which makes the run equal `sim` bit for bit while the detector runs behind.
 
 use controller::{Controller, ControllerConfig, Feedback};
 use protocol::services::Role;
@@ -28,7 +31,12 @@ pub struct ControllerProcess {
     excitation: In<ExcitationCommand>,
     /// The detector's progress (lockstep only).
     status: Option<In<DetectorStatus>>,
-    detector_next_cycle: u64,
+    /// The detector's last word: every set and plan effective through this cycle (less the
+    /// lead's delay) is in the queues (`DetectorStatus::known_through_cycle`).
+    detector_known_through: u64,
+    /// Lockstep's detector lead less one: cycle k waits until the detector has taken cycle
+    /// k − lead (its sets for k are then in).
+    detector_delay_cycles: u64,
     /// Runs of the plant's deadline misses.
     plant_misses: MissRun,
     /// A sensor sample younger than this (half a period) is the newest there is, ns.
@@ -62,7 +70,8 @@ impl Process for ControllerProcess {
                 Some(_) => Some(bus.subscriber()?),
                 None => None,
             },
-            detector_next_cycle: 0,
+            detector_known_through: 0,
+            detector_delay_cycles: run.pipeline.lockstep_detector_delay_cycles(),
             plant_misses: MissRun::default(),
             fresh_ns: (0.5e9 / rate_hz) as u64,
             report_from: (run.common.report_after_s * rate_hz).round() as u64,
@@ -104,13 +113,16 @@ impl Process for ControllerProcess {
         }
         let k = s.cycle;
         if let Some(status) = &self.status {
-            // Everything the detector derived from cycles before k is in the queues.
-            let next = &mut self.detector_next_cycle;
+            // Everything that takes effect by cycle k is in the queues once the detector's
+            // horizon (where it cannot publish), moved on by the lead's delay, reaches k.
+            let (known, delay) = (&mut self.detector_known_through, self.detector_delay_cycles);
             let got = waiter.until(None, || {
-                if let Some(st) = status.latest()? {
-                    *next = st.next_cycle;
+                if *known + delay < k
+                    && let Some(st) = status.latest()?
+                {
+                    *known = st.known_through_cycle;
                 }
-                Ok::<_, PortError>((*next >= k).then_some(()))
+                Ok::<_, PortError>((*known + delay >= k).then_some(()))
             })?;
             if got != Waited::Got(()) {
                 return Ok(Flow::Done);

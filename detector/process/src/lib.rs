@@ -30,7 +30,12 @@ pub struct DetectorProcess {
     excitation: Out<ExcitationCommand>,
     status: Out<DetectorStatus>,
     lockstep: bool,
+    /// Lockstep's detector lead less one: how much later than they name the outputs apply.
+    delay_cycles: u64,
     status_every: u64,
+    /// What the last status announced: every set and plan effective through this cycle
+    /// (less the delay) is out.
+    known_through_cycle: u64,
     inputs: Inputs,
     report: DetectorReport,
 }
@@ -49,7 +54,9 @@ impl Process for DetectorProcess {
             excitation: bus.publisher()?,
             status: bus.publisher()?,
             lockstep: run.mode() == runtime::Mode::Lockstep,
+            delay_cycles: run.pipeline.detector_delay_cycles(),
             status_every: u64::from(run.pipeline.status_every_cycles.max(1)),
+            known_through_cycle: 0,
             inputs: Inputs::default(),
             report: DetectorReport::default(),
         })
@@ -57,7 +64,7 @@ impl Process for DetectorProcess {
 
     /// The initial plan (and set, with `initial_notches`), and the first status (the plant
     /// starts cycle 0 on it).
-    fn start(&mut self, _: &Waiter) -> anyhow::Result<()> {
+    fn start(&mut self, waiter: &Waiter) -> anyhow::Result<()> {
         if let Some(set) = self.det.initial_notches() {
             self.notch.send(NotchCommand {
                 publish_ns: monotonic_ns(),
@@ -73,6 +80,9 @@ impl Process for DetectorProcess {
             ..ExcitationCommand::default()
         })?;
         self.report.plans_published += 1;
+        if self.lockstep {
+            self.horizon(0, waiter);
+        }
         self.publish_status(0, 0)?;
         Ok(())
     }
@@ -93,7 +103,7 @@ impl Process for DetectorProcess {
                 Flow::Continue
             });
         };
-        let out = self.det.step(k, &x);
+        let out = self.det.step(k, &x).delayed(self.delay_cycles);
         let emitted = out.notch_set.is_some() || out.plan.is_some();
         if let Some(set) = out.notch_set {
             self.notch.send(NotchCommand {
@@ -114,7 +124,10 @@ impl Process for DetectorProcess {
             self.report.plans_published += 1;
         }
         self.report.cycles += 1;
-        // Lockstep: the controller waits for this before cycle k + 1.
+        if self.lockstep {
+            self.horizon(k + 1, waiter);
+        }
+        // Lockstep: the controller waits for this before it passes the horizon.
         if self.lockstep || emitted || (k + 1).is_multiple_of(self.status_every) {
             self.publish_status(k + 1, drive_ns)?;
         }
@@ -148,6 +161,16 @@ impl Process for DetectorProcess {
 }
 
 impl DetectorProcess {
+    /// Lockstep, before cycle `next_cycle`: the controller runs up to the silent horizon
+    /// (plus the lead's delay) without waiting for this process; with `park` it sleeps until
+    /// the samples of that stretch are in, then takes them in one go.
+    fn horizon(&mut self, next_cycle: u64, waiter: &Waiter) {
+        let silent = self.det.silent_cycles(next_cycle);
+        self.known_through_cycle = next_cycle + silent;
+        let samples = 1 + silent + self.delay_cycles;
+        waiter.set_park_batch(u32::try_from(samples).unwrap_or(u32::MAX));
+    }
+
     fn publish_status(&self, next_cycle: u64, drive_publish_ns: u64) -> Result<(), PortError> {
         self.publish_status_flagged(next_cycle, drive_publish_ns, 0)
     }
@@ -167,6 +190,7 @@ impl DetectorProcess {
             notch_sets: r.notch_sets_published,
             plans: r.plans_published,
             flags,
+            known_through_cycle: self.known_through_cycle.max(next_cycle),
             ..DetectorStatus::default()
         };
         // By notch section: a section with no tracker (one released) reads NaN.

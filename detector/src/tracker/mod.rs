@@ -207,6 +207,22 @@ impl Tracker {
         )
     }
 
+    /// How many more [`Self::step`]s until one returns true (at least 1): what is left of the
+    /// settling, then of the priming block or the hop. Nothing but `step` and what follows a
+    /// true from it changes this count, so the steps before it end no block.
+    pub fn steps_to_block_end(&self) -> u64 {
+        let len = if self.blocks == 0 {
+            self.priming_len
+        } else {
+            self.hop_len
+        };
+        if self.settling {
+            self.settle_len.saturating_sub(self.n).max(1) + len.max(1)
+        } else {
+            len.saturating_sub(self.n).max(1)
+        }
+    }
+
     /// True while the estimate follows a drift line (it moves between hops).
     pub fn extrapolating(&self) -> bool {
         self.trend.line().is_some()

@@ -73,7 +73,9 @@ impl Process for RecorderProcess {
     type Report = RecorderReport;
     /// It takes every sample and paces nothing but the lockstep lead (1024 cycles, with its
     /// progress every 256): woken every 64 messages, it drains them in one go.
-    const PARK_BATCH: u32 = 64;
+    fn park_batch(_run: &RunContext) -> u32 {
+        64
+    }
 
     fn open(run: &RunContext, args: RecorderArgs, bus: &Bus) -> anyhow::Result<Self> {
         let sink = Sink::open(args.out.as_deref(), run)?;

@@ -10,18 +10,37 @@ use crate::sim::Simulation;
 pub struct Args {
     #[command(flatten)]
     pub run: RunArgs,
+    /// Lockstep's detector lead, cycles (`pipeline.lockstep_detector_lead_cycles`): a set
+    /// from cycle k takes effect at k + this, and above 1 the detector parks, woken every
+    /// half of it. 64 is lockstep at speed; the default, 1, the method's own timing.
+    #[arg(long, value_name = "CYCLES", value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub detector_lead: Option<u32>,
 }
 
 /// Measures and prints one line per variant.
 pub fn main(args: &Args) -> anyhow::Result<()> {
     let mut cfg = args.run.load()?;
     cfg.pipeline.mode = runtime::Mode::Lockstep;
+    if let Some(lead) = args.detector_lead {
+        let p = &mut cfg.pipeline;
+        p.lockstep_detector_lead_cycles = lead;
+        if lead > 1 {
+            p.detector.lockstep_wait = runtime::WaitStrategy::Park;
+            p.detector.park_yield_us = 0.0;
+        }
+    }
     let mut sim = Simulation::new(&cfg)?;
     let t0 = std::time::Instant::now();
     sim.run(cfg.cycles(), |_| {});
     let sim_rate = cfg.cycles() as f64 / t0.elapsed().as_secs_f64();
     let sim_digest = sim.summary().drive_digest;
-    println!("cycles {} at {} Hz, lockstep", cfg.cycles(), cfg.rate_hz);
+    println!(
+        "cycles {} at {} Hz, lockstep, detector lead {} (the detector waits: {:?})",
+        cfg.cycles(),
+        cfg.rate_hz,
+        cfg.pipeline.lockstep_detector_lead_cycles,
+        cfg.pipeline.detector.lockstep_wait,
+    );
     println!(
         "{:<34} {:>12.0} cycles/s  1.000",
         "sim (one process, libraries)", sim_rate

@@ -97,6 +97,41 @@ fn lockstep_100k_cycles_equal_the_reference_simulation_bit_for_bit() {
     );
     assert_eq!(digests[0], sim.drive_digest, "lockstep differs from sim");
     assert_eq!(digests[1], sim.drive_digest, "second lockstep run differs");
+
+    // Lockstep at speed: a lead of 64 cycles (the detector's outputs from cycle k at
+    // k + 64, the detector parked, woken every 32 samples): equal to `sim` at that lead,
+    // and not to the default.
+    let mut fast = cfg.clone();
+    fast.pipeline.lockstep_detector_lead_cycles = runtime::config::FAST_DETECTOR_LEAD_CYCLES;
+    fast.pipeline.detector.lockstep_wait = runtime::WaitStrategy::Park;
+    fast.pipeline.detector.park_yield_us = 0.0;
+    let lead_dir = dir.join("lead64");
+    std::fs::create_dir_all(&lead_dir).unwrap();
+    let config = write_config(&lead_dir, &fast);
+    let sim_json = lead_dir.join("sim.json");
+    let args = [
+        "sim",
+        "--config",
+        config.to_str().unwrap(),
+        "--summary-json",
+    ];
+    assert_ok(&shaketable(
+        &[&args[..], &[sim_json.to_str().unwrap()]].concat(),
+        600,
+    ));
+    let sim_64 = summary(&sim_json);
+    let out = run(&lead_dir, "lead64", &config, &[]);
+    assert_ok(&out);
+    let s = summary(&lead_dir.join("lead64.json"));
+    assert_eq!(
+        s.drive_digest, sim_64.drive_digest,
+        "lead 64: lockstep differs from sim"
+    );
+    assert_eq!(s.notch_sets_applied, sim_64.notch_sets_applied);
+    assert_ne!(
+        sim_64.drive_digest, sim.drive_digest,
+        "the lead changes nothing?"
+    );
 }
 
 #[test]

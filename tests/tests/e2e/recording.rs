@@ -80,6 +80,23 @@ fn info_and_verify_on_a_lockstep_recording_and_a_tampered_copy() {
     assert_ok(&out);
     assert!(String::from_utf8_lossy(&out.stdout).contains("20000 cycles"));
 
+    // Lockstep's detector lead: a set from cycle k takes effect at k + the lead, and the
+    // plans alike.
+    let r = recorder::reader::read(&std::fs::read(&mcap).unwrap()).unwrap();
+    let lead = u64::from(runtime::config::LOCKSTEP_DETECTOR_LEAD_CYCLES);
+    let sets: Vec<_> = r
+        .notches
+        .iter()
+        .filter(|c| c.publish_ns > 0 && c.cycle > 0)
+        .collect();
+    assert!(!sets.is_empty(), "no notch set in 2 s of the default bench");
+    for c in sets {
+        assert_eq!(c.set.effective_cycle, c.cycle + lead, "{c:?}");
+    }
+    for c in r.excitations.iter().filter(|c| c.cycle > 0) {
+        assert_eq!(c.plan.effective_cycle, c.cycle + lead, "{c:?}");
+    }
+
     // The controller and detector re-run on the recorded inputs agree with the whole
     // re-simulation.
     let out = shaketable(
