@@ -58,17 +58,15 @@ pub enum WaitStrategy {
 pub const LOCKSTEP_FIFO_PRIORITY: u8 = 1;
 
 /// The default `lockstep_detector_lead_cycles`: 1, a set from cycle j takes effect at
-/// j + 1, as the paper's method has it. A lead of [`FAST_DETECTOR_LEAD_CYCLES`] is the
-/// opt-in for throughput.
+/// j + 1, as the paper's method has it; the detector's silent horizon lets the controller
+/// run ahead where no set can come, at speed (#28).
 pub const LOCKSTEP_DETECTOR_LEAD_CYCLES: u32 = 1;
 
-/// The lead that lets lockstep run at speed (`shaketable throughput` on this 2-core VM,
-/// no recorder / with it: lead 1 96 000–117 000 / 60 000–65 000 cycles/s; lead 64 with the
-/// detector parked, woken every 32 samples, 200 000–238 000 / 98 000–132 000). Not the
-/// default: the 63 cycles (6.3 ms at 10 kHz) by which every set and plan then comes later
-/// change the method's own figures (the default bench's error from 1 s after full
-/// amplitude 0.023 → 0.043 m/s², its whole-run peak 1.006× → 1.041×; a new mode found
-/// 0.22 → 0.46 s after it appears).
+/// A long lead, for comparison: every set and plan comes 63 cycles (6.3 ms at 10 kHz)
+/// later, which moves the method's own figures (the default bench's error from 1 s after
+/// full amplitude 0.023 → 0.043 m/s², its whole-run peak 1.006× → 1.041×; a new mode found
+/// 0.22 → 0.46 s after it appears). Before the silent horizon it doubled lockstep's speed;
+/// since, it is no faster than lead 1 (`shaketable throughput --detector-lead 64`).
 pub const FAST_DETECTOR_LEAD_CYCLES: u32 = 64;
 
 /// The largest lead: a quarter of the detector's tap buffer.

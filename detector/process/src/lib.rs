@@ -36,6 +36,8 @@ pub struct DetectorProcess {
     /// What the last status announced: every set and plan effective through this cycle
     /// (less the delay) is out.
     known_through_cycle: u64,
+    /// The horizon the controller has been told (lockstep publishes a status when it grows).
+    announced_through: u64,
     inputs: Inputs,
     report: DetectorReport,
 }
@@ -57,6 +59,7 @@ impl Process for DetectorProcess {
             delay_cycles: run.pipeline.detector_delay_cycles(),
             status_every: u64::from(run.pipeline.status_every_cycles.max(1)),
             known_through_cycle: 0,
+            announced_through: 0,
             inputs: Inputs::default(),
             report: DetectorReport::default(),
         })
@@ -83,6 +86,7 @@ impl Process for DetectorProcess {
         if self.lockstep {
             self.horizon(0, waiter);
         }
+        self.announced_through = self.known_through_cycle;
         self.publish_status(0, 0)?;
         Ok(())
     }
@@ -128,7 +132,9 @@ impl Process for DetectorProcess {
             self.horizon(k + 1, waiter);
         }
         // Lockstep: the controller waits for this before it passes the horizon.
-        if self.lockstep || emitted || (k + 1).is_multiple_of(self.status_every) {
+        let announce = self.lockstep && self.known_through_cycle > self.announced_through;
+        if announce || emitted || (k + 1).is_multiple_of(self.status_every) {
+            self.announced_through = self.known_through_cycle;
             self.publish_status(k + 1, drive_ns)?;
         }
         Ok(if step.stop {

@@ -11,8 +11,10 @@ pub struct Args {
     #[command(flatten)]
     pub run: RunArgs,
     /// Lockstep's detector lead, cycles (`pipeline.lockstep_detector_lead_cycles`): a set
-    /// from cycle k takes effect at k + this, and above 1 the detector parks, woken every
-    /// half of it. 64 is lockstep at speed; the default, 1, the method's own timing.
+    /// from cycle k takes effect at k + this. The default, 1, is the method's own timing,
+    /// at speed already (the controller runs through the detector's silent horizon); a
+    /// larger lead delays every set and, since the horizon, is no faster (64: 180 000–193 000
+    /// / 113 000 cycles/s against 180 000–181 000 / 103 000–142 000 at 1).
     #[arg(long, value_name = "CYCLES", value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub detector_lead: Option<u32>,
 }
