@@ -45,6 +45,17 @@ pub struct MonitorCost {
     pub p99_ns: [u64; 2],
     /// With / without, of the median p50s.
     pub p50_ratio: f64,
+    /// The lowest loop p50 without / with the monitor, ns: the runs the machine disturbed
+    /// least. Shown beside the medians, not instead of them: each is one run, and its
+    /// ratio carries that run's luck (1.12-1.21 on a 2-core VM whose medians gave 1.05).
+    pub p50_floor_ns: [u64; 2],
+    /// With / without, of the lowest p50s.
+    pub p50_floor_ratio: f64,
+}
+
+/// With / without.
+fn ratio([without, with]: [u64; 2]) -> f64 {
+    with as f64 / without.max(1) as f64
 }
 
 fn median(mut v: Vec<u64>) -> u64 {
@@ -129,11 +140,21 @@ pub fn compare(cfg: &RunConfig, pairs: usize) -> anyhow::Result<MonitorCost> {
     };
     let p50_ns = [of(false, |r| r.loop_p50_ns), of(true, |r| r.loop_p50_ns)];
     let p99_ns = [of(false, |r| r.loop_p99_ns), of(true, |r| r.loop_p99_ns)];
+    let floor = |m: bool| {
+        runs.iter()
+            .filter(|r| r.monitored == m)
+            .map(|r| r.loop_p50_ns)
+            .min()
+            .unwrap_or(0)
+    };
+    let p50_floor_ns = [floor(false), floor(true)];
     Ok(MonitorCost {
-        p50_ratio: p50_ns[1] as f64 / p50_ns[0].max(1) as f64,
+        p50_ratio: ratio(p50_ns),
+        p50_floor_ratio: ratio(p50_floor_ns),
         runs,
         p50_ns,
         p99_ns,
+        p50_floor_ns,
     })
 }
 
@@ -168,6 +189,12 @@ impl MonitorCost {
             self.p50_ratio,
             self.p99_ns[0] as f64 / 1e3,
             self.p99_ns[1] as f64 / 1e3,
+        );
+        s += &format!(
+            "lowest loop p50 {:.2} us without, {:.2} us with: ratio {:.3} (the runs the machine disturbed least)\n",
+            self.p50_floor_ns[0] as f64 / 1e3,
+            self.p50_floor_ns[1] as f64 / 1e3,
+            self.p50_floor_ratio,
         );
         s
     }

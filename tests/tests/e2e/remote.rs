@@ -285,9 +285,9 @@ fn the_monitor_gateway_and_a_remote_recorder_cost_the_loop_under_20_percent_p50(
             "--config",
             config.to_str().unwrap(),
             "--monitor-pairs",
-            "5",
+            "8",
             "--duration",
-            "4",
+            "3",
             "--out",
             dir.to_str().unwrap(),
         ],
@@ -300,7 +300,7 @@ fn the_monitor_gateway_and_a_remote_recorder_cost_the_loop_under_20_percent_p50(
     );
     let c = json(&dir.join("monitor-cost.json"));
     let runs = c["runs"].as_array().unwrap();
-    assert_eq!(runs.len(), 10);
+    assert_eq!(runs.len(), 16);
     for r in runs
         .iter()
         .filter(|r| r["monitored"] == serde_json::json!(true))
@@ -308,17 +308,25 @@ fn the_monitor_gateway_and_a_remote_recorder_cost_the_loop_under_20_percent_p50(
         let n = r["remote_sensors"].as_u64().unwrap();
         assert!(
             // 39 616 of 40 000 once under a VM at 33 % steal: the machine's, not the cost's.
-            n * 1000 >= 40_000 * 990,
-            "the remote recorder got {n} of 40 000"
+            n * 1000 >= 30_000 * 990,
+            "the remote recorder got {n} of 30 000"
         );
     }
-    // The README's figure (1.04, 5 pairs of 5 s) comes from the same command run alone; here
-    // other tests' processes may linger beside it, and 3 pairs gave 1.13 once: the bound is
-    // what tells a monitor off the loop (a few %) from one the loop waits for (≥ 1.5×).
-    let ratio = c["p50_ratio"].as_f64().unwrap();
+    // The README's figure (1.05, 5 pairs of 5 s) is the ratio of the medians, from the same
+    // command run alone; this test judges the same ratio. The spread on this VM is between
+    // runs (1.8-3.3 us p50 for one configuration), and an outside load that comes and goes
+    // moves a few runs: a fresh-clone run once gave 1.68 with 5 pairs, its first three
+    // monitored p50s at 3.3-4.5 us and the last two at 2.2 us beside 1.9 us without. Eight
+    // short pairs keep three disturbed pairs off the median. The bound is what tells a
+    // monitor off the loop (a few %) from one the loop waits
+    // for (>= 1.5x). The lowest p50s (`p50_floor_ratio`, printed) are not judged: the
+    // luckiest run without the monitor is as lucky as the machine lets it be (1.12-1.21).
+    let median = c["p50_ratio"].as_f64().unwrap();
+    let floor = c["p50_floor_ratio"].as_f64().unwrap();
+    eprintln!("RESULT monitor cost: median ratio {median:.3}, lowest-p50 ratio {floor:.3}");
     assert!(
-        ratio <= 1.20,
-        "loop p50 with / without the monitor: {ratio}"
+        median <= 1.20,
+        "loop p50 with / without the monitor: {median} (lowest p50s: {floor})"
     );
 }
 
