@@ -14,6 +14,7 @@ pub mod field;
 pub mod messages;
 pub mod services;
 pub mod trip;
+pub mod wire;
 
 pub use messages::*;
 pub use trip::Trip;

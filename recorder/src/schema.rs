@@ -6,33 +6,24 @@
 
 use protocol::Message;
 use protocol::services::Topic;
+use protocol::wire::layout::{DRIVE, SENSOR};
 
 const BIQUAD: &str =
     "float64 alpha2\nfloat64 alpha1\nfloat64 alpha0\nfloat64 beta1\nfloat64 beta0\n";
 const NOTCH_SET: &str = "uint64 effective_cycle\nuint64 sequence\nuint32 count\nuint32 pad\nshaketable_msgs/BiquadCoeffs[4] sections\nfloat64[4] centre_hz\n";
 const COMPONENT: &str = "float64 f_hz\nfloat64 amplitude\nfloat64 phase_rad\n";
 const PLAN: &str = "uint64 effective_cycle\nuint32 count\nuint32 pad\nshaketable_msgs/ExcitationComponent[64] components\n";
-const SEP: &str =
+/// The line between a ros2msg schema's own definition and each nested one's (`MSG: name`).
+pub const SEP: &str =
     "================================================================================\n";
 
 /// The ros2msg schema name and text of `topic`'s message.
 pub fn schema(topic: Topic) -> (&'static str, String) {
     match topic {
-        Topic::Sensor => (
-            "shaketable_msgs/msg/Sensor",
-            "uint64 cycle\nuint64 publish_ns\nuint64 scheduled_ns\nuint64 wake_ns\nuint64 deadline_misses\nuint64 drive_receive_ns\n\
-             uint32 flags\nuint32 pad\nfloat64 displacement_m\nfloat64 velocity_m_s\nfloat64 acceleration_m_s2\n\
-             float64 specimen_acceleration_m_s2\nfloat64 load_pressure_pa\nfloat64 spool_a\nfloat64 applied_drive\n"
-                .into(),
-        ),
-        Topic::Drive => (
-            "shaketable_msgs/msg/Drive",
-            "uint64 cycle\nuint64 publish_ns\nuint64 sensor_publish_ns\nuint64 receive_ns\nuint32 flags\n\
-             uint32 notch_sequence\nfloat64 drive\nfloat64 reference_m_s2\nfloat64 reference_velocity_m_s\n\
-             float64 reference_displacement_m\nfloat64 tracking_error_m_s2\nfloat64 excitation\nfloat64 tvc\n\
-             float64 acceleration_m_s2\n"
-                .into(),
-        ),
+        // The link's tables (protocol::wire::layout) are the one source of these two: the
+        // contract's C header and ROS 2 package are generated from them too.
+        Topic::Sensor => ("shaketable_msgs/msg/Sensor", SENSOR.ros2msg()),
+        Topic::Drive => ("shaketable_msgs/msg/Drive", DRIVE.ros2msg()),
         Topic::Notch => (
             "shaketable_msgs/msg/NotchCommand",
             format!(

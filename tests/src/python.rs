@@ -8,8 +8,10 @@ use std::process::Command;
 
 use crate::provision::{provisioned, step};
 
-/// The pinned packages: the official `mcap` reader and its ROS 2 (CDR) decoder.
-pub const REQUIREMENTS: [&str; 2] = ["mcap==1.6.0", "mcap-ros2-support==0.6.0"];
+/// The pinned packages: the official `mcap` reader and its ROS 2 (CDR) decoder, and
+/// `rosbags` (a second, independent CDR decoder that takes `.msg` files: the contract's
+/// ROS 2 package is checked with it).
+pub const REQUIREMENTS: [&str; 3] = ["mcap==1.6.0", "mcap-ros2-support==0.6.0", "rosbags==0.11.9"];
 
 /// A Python interpreter with [`REQUIREMENTS`] installed (created once, in
 /// `target/py-venv`). Panics with the failing step's output if it cannot be provisioned.

@@ -4,6 +4,7 @@
 //! <module>::`.
 
 mod closed_loop;
+mod contract;
 mod during_sine;
 mod foxglove_layout;
 mod injected_faults;

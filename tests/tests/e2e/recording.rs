@@ -66,6 +66,31 @@ fn the_official_reader_decodes_every_message_and_finds_the_runs_figures() {
 }
 
 #[test]
+fn the_contracts_ros2_package_decodes_a_real_recording_as_the_official_reader_does() {
+    let _machine = shared();
+    let (mcap, _) = record("ros2_package", 5_000);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = std::process::Command::new(python())
+        .arg(root.join("python/decode_with_package.py"))
+        .arg(&mcap)
+        .arg(root.join("../contract/shaketable_msgs/msg"))
+        .output()
+        .expect("run python");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    eprintln!("RESULT rosbags with contract/shaketable_msgs: {stdout}");
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let counts: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert_eq!(counts["/sensor"], serde_json::json!(5_001), "{counts}");
+    for topic in ["/drive", "/notch", "/truth", "/status"] {
+        assert!(counts[topic].as_u64().unwrap_or(0) > 0, "{topic}: {counts}");
+    }
+}
+
+#[test]
 fn info_and_verify_on_a_lockstep_recording_and_a_tampered_copy() {
     let _machine = shared();
     let (mcap, _) = record("verify", 20_000);

@@ -1,0 +1,12 @@
+uint64 next_cycle
+uint64 publish_ns
+uint64 drive_publish_ns
+uint64 gaps
+uint64 notch_sets
+uint64 plans
+uint32 flags
+uint32 count
+float64[4] estimate_hz
+float64[4] centre_hz
+float64[4] amplitude
+uint64 known_through_cycle

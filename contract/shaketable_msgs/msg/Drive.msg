@@ -1,0 +1,14 @@
+uint64 cycle
+uint64 publish_ns
+uint64 sensor_publish_ns
+uint64 receive_ns
+uint32 flags
+uint32 notch_sequence
+float64 drive
+float64 reference_m_s2
+float64 reference_velocity_m_s
+float64 reference_displacement_m
+float64 tracking_error_m_s2
+float64 excitation
+float64 tvc
+float64 acceleration_m_s2

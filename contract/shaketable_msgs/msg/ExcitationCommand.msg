@@ -1,0 +1,4 @@
+uint64 cycle
+uint64 publish_ns
+uint64 drive_publish_ns
+shaketable_msgs/ExcitationPlan plan

@@ -1,0 +1,15 @@
+uint64 cycle
+uint64 publish_ns
+uint64 scheduled_ns
+uint64 wake_ns
+uint64 deadline_misses
+uint64 drive_receive_ns
+uint32 flags
+uint32 pad
+float64 displacement_m
+float64 velocity_m_s
+float64 acceleration_m_s2
+float64 specimen_acceleration_m_s2
+float64 load_pressure_pa
+float64 spool_a
+float64 applied_drive
