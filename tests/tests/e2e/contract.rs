@@ -1,7 +1,9 @@
 //! The generated contract is current, matches the Rust types byte for byte, and a C far end
 //! built against the header alone exchanges packets with the Rust codec.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
+
+use shaketable_tests::procs::scratch;
 use std::process::Command;
 
 use protocol::wire::packet::{self, MAX_PACKET_BYTES};
@@ -10,12 +12,6 @@ use protocol::{Drive, Sensor};
 
 fn dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../contract")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("shaketable-contract-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 #[test]
@@ -95,7 +91,10 @@ fn the_header_declares_every_field_at_the_rust_offset() {
     }
 }
 
-fn cc(out: &Path) {
+/// A scratch directory for `test` and the C far end compiled into it.
+fn far_end(test: &str) -> (PathBuf, PathBuf) {
+    let d = scratch(&format!("contract-{test}"));
+    let out = d.join("far_end");
     let status = Command::new("cc")
         .args([
             "-std=c11",
@@ -109,18 +108,17 @@ fn cc(out: &Path) {
         .arg(dir().join("include"))
         .arg(dir().join("tests/far_end.c"))
         .arg("-o")
-        .arg(out)
+        .arg(&out)
         .status()
         .expect("run cc (the C compiler the contract is checked with)");
     assert!(status.success(), "cc far_end.c against shaketable_io.h");
+    (d, out)
 }
 
 #[test]
 fn a_c_far_end_built_against_the_header_decodes_a_rust_packet_and_answers() {
     let _machine = shaketable_tests::procs::shared();
-    let d = scratch("c");
-    let exe = d.join("far_end");
-    cc(&exe);
+    let (d, exe) = far_end("c");
     let sensor = Sensor {
         cycle: 123_456,
         deadline_misses: 9,
@@ -220,9 +218,7 @@ fn a_corrupted_packet_fails_the_c_far_ends_crc() {
     let _machine = shaketable_tests::procs::shared();
     // The header's bitwise CRC-32 and crc32fast (table/SIMD) are two implementations; the
     // test above has each accept the other's packet, this one has C refuse a corrupt one.
-    let d = scratch("crc");
-    let exe = d.join("far_end");
-    cc(&exe);
+    let (d, exe) = far_end("crc");
     let mut buf = [0u8; MAX_PACKET_BYTES];
     let n = encode(
         &PacketHeader {
