@@ -182,6 +182,14 @@ fn spawn(
             .arg(launch.run_dir.join("summary.json"));
     }
     if role == Role::Plant {
+        if cfg.pipeline.plant_program() == runtime::config::PlantProgram::Bridge {
+            // The bridge is the plant-sim binary with the link as its I/O.
+            anyhow::ensure!(
+                launch.plant_args.is_empty(),
+                "a replay runs the built-in plant: [pipeline.plant] program = \"bridge\" takes none"
+            );
+            cmd.arg("--bridge");
+        }
         cmd.args(&launch.plant_args);
         cmd.arg("--truth-derivative")
             .arg(cfg.truth_derivative().to_string());
@@ -297,6 +305,7 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
             rt,
             degraded: Vec::new(),
             monitor: None,
+            link: plant.link,
         }),
     })
 }

@@ -112,6 +112,9 @@ pub struct PipelineSummary {
     /// The monitor's report (live view and gateway counts, operator trips), when it ran.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub monitor: Option<serde_json::Value>,
+    /// The hardware-in-the-loop link's counters, when the bridge took the plant's role.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link: Option<plant_sim_process::link::LinkReport>,
 }
 
 impl Summary {
@@ -137,6 +140,9 @@ impl Summary {
                 p.wake_jitter_p99_ns as f64 * 1e-3,
                 p.longest_miss_run
             ));
+        }
+        if let Some(l) = self.pipeline.as_ref().and_then(|p| p.link.as_ref()) {
+            text.push_str(&format!("\nlink        {}", render_link(l)));
         }
         text
     }
@@ -213,3 +219,32 @@ pub fn render_sine_control(sc: &controller::sine_control::SineControlReport) -> 
 }
 
 pub use runtime::stats::{DriveDigest, ErrorStats};
+
+/// The link's line: where, what came, what went wrong, the round trip.
+pub fn render_link(l: &plant_sim_process::link::LinkReport) -> String {
+    let c = &l.sensor;
+    let mut t = format!(
+        "udp {} -> {} | sensors {} lost {} late {} dup {} reordered {} corrupt {} refused {} | far-end misses {} | bucket peak {}/{} | round trip p50 {:.1} us p99 {:.1} us",
+        l.local,
+        l.peer,
+        c.received,
+        c.lost,
+        c.late,
+        c.duplicated,
+        c.reordered,
+        c.corrupt,
+        c.refused,
+        l.far_end_misses,
+        l.bucket_peak,
+        l.bucket_limit,
+        l.round_trip_p50_ns as f64 * 1e-3,
+        l.round_trip_p99_ns as f64 * 1e-3,
+    );
+    if let Some(cause) = &l.trip_cause {
+        t.push_str(&format!(" | tripped: {cause}"));
+    }
+    if let Some(r) = &l.first_refusal {
+        t.push_str(&format!(" | first refusal: {r}"));
+    }
+    t
+}

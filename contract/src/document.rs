@@ -33,13 +33,31 @@ fn bit_table(title: &str, prefix: &str, bits: &[Bit]) -> String {
     s + "\n"
 }
 
-const RULES: &str = r#"## Timing
+const RULES: &str = r#"## A run
+
+1. **Hello.** The host's bridge opens a run with a Drive of `cycle` 0, a drive of 0 and
+   `status` RESET (its first packet, `sequence` 1), sent every 50 ms until the far end
+   answers. An idle far end takes the sender as the run's host (a latched fault is cleared
+   by it); a far end in a run ignores a hello from anyone else.
+2. **Sensor(0)** is the answer: in real time at the far end's first tick, 1 ms after the
+   hello, with `scheduled_ns` set; in lockstep at once, with `scheduled_ns` 0. The host
+   refuses a far end whose mode is not its own, naming both.
+3. **Cycles** as below, until the host's **last Drive**: `flags` STOP and a drive of 0
+   (sent three times; `status` LATCHED_FAULT when the host tripped). The far end ramps to
+   zero from what it holds, reports the run, and waits for the next hello.
+4. **Lockstep** has no clock: the far end samples and sends Sensor(k + 1) as soon as
+   Drive(k) is applied, and its watchdog is `lockstep_watchdog_ms` (default 2000 ms): a
+   busy machine pauses either end far longer than a period.
+
+## Timing
 
 One cycle k of period T (the run's `rate_hz`; 2, 5 or 10 kHz):
 
 1. At t = kT the far end samples its transducers and sends **Sensor(k)**.
 2. The host's bridge hands Sensor(k) to the controller and sends back **Drive(k)**, whose
-   header echoes the Sensor packet's `sequence`.
+   header echoes the Sensor packet's `sequence`. The bridge sends it within three quarters
+   of the far end's window after Sensor(k) arrived: if the controller is late, the drive
+   it sends is the one its guard holds (and counts as a deadline miss).
 3. The far end applies Drive(k) over [kT + d, (k+1)T + d] (d: its output latency).
    **Deadline:** Drive(k) is on time if it is in hand by `deadline_fraction` of the period
    after Sensor(k) left (`[pipeline] deadline_fraction`, default 0.8); later, it is
@@ -57,7 +75,7 @@ newest sequence received from the other end, so either end sees a lost or stale 
 ## Faults
 
 - **The end that drives the valve owns the safe state.** With no valid Drive for its
-  watchdog (`watchdog_ms`) the far end ramps to zero as in rule 4 and **latches**
+  watchdog (`[pipeline.plant.link] watchdog_ms`, default 5 ms) the far end ramps to zero as in rule 4 and **latches**
   (`status` LATCHED_FAULT, Sensor `flags` FAULT): outputs stay at zero until the host sends
   a Drive with `status` RESET and a drive of 0, and a new run starts.
 - A non-finite drive, or one outside the drive limit, is a fault: ramp to zero, latched.
@@ -66,6 +84,10 @@ newest sequence received from the other end, so either end sees a lost or stale 
   corrupt (magic or CRC) and refused (version, layout, kind) — into a **leaky bucket**:
   +2 for each error, −1 for each good cycle; at 10 the run trips `io_link` (a named trip:
   the controller ramps to zero, the recording is closed complete, exit 2).
+- With no valid Sensor for the same watchdog the host trips `io_link` (its end of the
+  link is gone: nothing more can be read, the far end owns the ramp).
+- A Sensor with `flags` FAULT (the far end latched a fault of its own) trips the host as
+  `far_end_fault` unless its own guard tripped on the same cycle.
 - A new `session` from the other end is a restart, not a gap: the sequence starts over.
   A far end that restarts mid-run has lost its state; the host trips the run.
 

@@ -99,6 +99,72 @@ pub struct ProcessConfig {
     pub park_spin_us: f64,
     /// With `park`: how long it then yields before it sleeps, µs.
     pub park_yield_us: f64,
+    /// `[pipeline.plant]` only: what takes the plant's role, `"plant-sim"` (the emulator,
+    /// the default) or `"bridge"` (the UDP link to a far end of `[pipeline.plant.link]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub program: Option<PlantProgram>,
+    /// `[pipeline.plant.link]`: the hardware-in-the-loop link (the bridge and the far end).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub link: Option<LinkConfig>,
+}
+
+/// What takes the plant's role.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlantProgram {
+    /// `plant-sim`: the built-in emulator, the loop's clock.
+    #[value(name = "plant-sim")]
+    PlantSim,
+    /// `bridge`: the plant's role on this host, the plant itself at the far end of a UDP
+    /// link (the wire contract of `protocol::wire`); the far end is the loop's clock.
+    Bridge,
+}
+
+/// `[pipeline.plant.link]`: the UDP link between the host's bridge and the far end.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkConfig {
+    /// The far end's address, `ip:port` (the bridge sends there; required with
+    /// `program = "bridge"`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peer: Option<std::net::SocketAddr>,
+    /// This host's own address for the link, `ip:port` (port 0: any free one).
+    pub listen: std::net::SocketAddr,
+    /// Real time: with no valid packet from the other end for this long, ms, the host trips
+    /// `io_link` and the far end ramps its valve to zero and latches.
+    pub watchdog_ms: f64,
+    /// The same in lockstep, ms: each end waits for the other's packet, not for a clock, and
+    /// a busy machine can pause either for much longer than a period.
+    pub lockstep_watchdog_ms: f64,
+    /// The leaky error bucket: what each lost, late, duplicated, reordered, corrupt or
+    /// refused packet adds (each good cycle takes 1 away; LinuxCNC hm2_eth's 2).
+    pub bucket_per_error: u32,
+    /// The bucket's level at which the host trips `io_link` (hm2_eth's 10).
+    pub bucket_limit: u32,
+}
+
+impl Default for LinkConfig {
+    fn default() -> Self {
+        Self {
+            peer: None,
+            listen: std::net::SocketAddr::from(([0, 0, 0, 0], 0)),
+            watchdog_ms: 5.0,
+            lockstep_watchdog_ms: 2000.0,
+            bucket_per_error: 2,
+            bucket_limit: 10,
+        }
+    }
+}
+
+impl LinkConfig {
+    /// The watchdog of `mode`, ns.
+    pub fn watchdog_ns(&self, mode: Mode) -> u64 {
+        let ms = match mode {
+            Mode::Realtime => self.watchdog_ms,
+            Mode::Lockstep => self.lockstep_watchdog_ms,
+        };
+        (ms * 1e6) as u64
+    }
 }
 
 /// `cpu = 1` or `cpu = "none"`.
@@ -158,6 +224,8 @@ impl ProcessConfig {
             mlockall: true,
             park_spin_us: 0.0,
             park_yield_us: 500.0,
+            program: None,
+            link: None,
         }
     }
 
@@ -275,8 +343,30 @@ impl Default for PipelineConfig {
     }
 }
 
-/// What is wrong with a `[pipeline]` table: a value outside its range, named.
-pub type PipelineConfigError = protocol::field::OutOfRange;
+/// What is wrong with a `[pipeline]` table, the key named.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PipelineConfigError {
+    /// A value outside its range.
+    #[error(transparent)]
+    Range(#[from] protocol::field::OutOfRange),
+    /// A key that is set where it does not belong, or missing where it is needed.
+    #[error("{field}: {why}")]
+    Key {
+        /// Its dotted path.
+        field: String,
+        /// What is wrong, in words.
+        why: String,
+    },
+}
+
+impl PipelineConfigError {
+    fn key(field: &str, why: &str) -> Self {
+        Self::Key {
+            field: field.into(),
+            why: why.into(),
+        }
+    }
+}
 
 impl PipelineConfig {
     /// Checks every value; the error names the key.
@@ -330,6 +420,35 @@ impl PipelineConfig {
                 let ok = v.is_finite() && (0.0..=1e6).contains(&v);
                 check(&format!("{role}.{key}"), v, ok, "0..=1e6")?;
             }
+            if role != "plant" && (p.program.is_some() || p.link.is_some()) {
+                return Err(PipelineConfigError::key(
+                    &format!("pipeline.{role}.program"),
+                    "only [pipeline.plant] takes a program or a link",
+                ));
+            }
+        }
+        self.validate_plant_program()
+    }
+
+    fn validate_plant_program(&self) -> Result<(), PipelineConfigError> {
+        let check = |field: &str, value: f64, ok: bool, allowed: &str| {
+            protocol::field::require(&format!("pipeline.plant.{field}"), value, ok, allowed)
+        };
+        let l = self.link();
+        for (key, ms) in [
+            ("watchdog_ms", l.watchdog_ms),
+            ("lockstep_watchdog_ms", l.lockstep_watchdog_ms),
+        ] {
+            let ok = ms.is_finite() && (0.01..=600_000.0).contains(&ms);
+            check(&format!("link.{key}"), ms, ok, "0.01..=600000")?;
+        }
+        let b = l.bucket_limit;
+        check("link.bucket_limit", b as f64, b >= 1, ">= 1")?;
+        if self.plant_program() == PlantProgram::Bridge && l.peer.is_none() {
+            return Err(PipelineConfigError::key(
+                "pipeline.plant.link.peer",
+                "program = \"bridge\" needs the far end's address (peer = \"host:port\")",
+            ));
         }
         Ok(())
     }
@@ -346,6 +465,16 @@ impl PipelineConfig {
             Mode::Lockstep => self.lockstep_detector_delay_cycles(),
             Mode::Realtime => 0,
         }
+    }
+
+    /// What takes the plant's role (checked by [`PipelineConfig::validate`]).
+    pub fn plant_program(&self) -> PlantProgram {
+        self.plant.program.unwrap_or(PlantProgram::PlantSim)
+    }
+
+    /// `[pipeline.plant.link]`, or its defaults.
+    pub fn link(&self) -> LinkConfig {
+        self.plant.link.clone().unwrap_or_default()
     }
 
     /// The process settings of `role`.

@@ -14,7 +14,10 @@ pub struct HostNet {
     pub ns: Option<String>,
     /// The target's address as the host reaches it.
     pub target_ip: String,
+    /// The host side's own address, as the target reaches it (loopback: 127.0.0.1).
+    pub host_ip: String,
     veth: Option<String>,
+    peer: Option<String>,
 }
 
 fn ip(args: &[&str]) -> bool {
@@ -59,7 +62,9 @@ impl HostNet {
             Self {
                 ns: Some(ns),
                 target_ip: t,
+                host_ip: h,
                 veth: Some(veth),
+                peer: Some(peer),
             }
         } else {
             let _ = ip(&["link", "del", &veth]);
@@ -68,7 +73,9 @@ impl HostNet {
             Self {
                 ns: None,
                 target_ip: "127.0.0.1".into(),
+                host_ip: "127.0.0.1".into(),
                 veth: None,
+                peer: None,
             }
         }
     }
@@ -83,6 +90,26 @@ impl HostNet {
             }
             None => Command::new(program),
         }
+    }
+}
+
+impl HostNet {
+    /// `tc qdisc replace … netem SPEC` on both ends of the veth pair (both directions);
+    /// false on loopback or where `tc` refuses.
+    pub fn netem(&self, spec: &[&str]) -> bool {
+        let (Some(ns), Some(veth), Some(peer)) = (&self.ns, &self.veth, &self.peer) else {
+            return false;
+        };
+        let tc = |pre: &[&str], dev: &str| {
+            let mut args: Vec<&str> = pre.to_vec();
+            args.extend(["tc", "qdisc", "replace", "dev", dev, "root", "netem"]);
+            args.extend_from_slice(spec);
+            Command::new(args[0])
+                .args(&args[1..])
+                .output()
+                .is_ok_and(|o| o.status.success())
+        };
+        tc(&[], veth) && tc(&["ip", "netns", "exec", ns], peer)
     }
 }
 

@@ -8,6 +8,7 @@
 //! no clock: it steps when Drive(k) is there, and keeps the recorder within
 //! [`RecorderLead`]. `--replay` publishes a recording's sensors instead of simulating.
 
+pub mod link;
 mod realtime;
 mod replay;
 pub mod report;
@@ -42,6 +43,10 @@ pub struct PlantArgs {
     /// Playback speed for --replay (2: twice as fast).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
+    /// Take the plant's role as the bridge: the plant is at the far end of the UDP link of
+    /// `[pipeline.plant.link]` (the launcher adds this for `program = "bridge"`).
+    #[arg(long, conflicts_with = "replay")]
+    pub bridge: bool,
 }
 
 /// The plant's ports.
@@ -81,6 +86,10 @@ pub struct PlantProcess {
     remote_lead: Option<RecorderLead>,
     clock: Option<realtime::Clock>,
     replay: Option<replay::Replay>,
+    /// The bridge: the plant is at the far end of this link.
+    link: Option<link::HostLink>,
+    deadline_fraction: f64,
+    connect_timeout_s: f64,
     digest: DriveDigest,
     report: PlantReport,
     t0_ns: u64,
@@ -118,12 +127,10 @@ impl Process for PlantProcess {
             },
         };
         let pl = &run.pipeline;
-        let safety: SafetyConfig = run.section("safety")?;
-        safety.validate()?;
-        // The overshoot interlock's commanded peak, from the test's own definition.
-        let ctl: controller::ControllerConfig = run.section("controller")?;
-        let peak_m_s2 = ctl.commanded_peak_m_s2()?;
-        let policy = DrivePolicy::new(pl.max_consecutive_misses, pl.ramp_down_s, rate_hz);
+        let link = match args.bridge {
+            true => Some(link::HostLink::configure(&pl.link(), pl.mode, rate_hz)?),
+            false => None,
+        };
         Ok(Self {
             plant,
             mode: pl.mode,
@@ -132,16 +139,17 @@ impl Process for PlantProcess {
             k: 0,
             truth_every: (rate_hz / 10.0).round().max(1.0) as u64,
             truth_derivative: args.truth_derivative,
-            guard: Guard::new(&safety, policy, rate_hz)
-                .with_commanded_peak(peak_m_s2)
-                .with_overshoot_from((ctl.reference_start_s * rate_hz).round() as u64),
+            guard: guard(&run.text, pl, rate_hz)?,
             max_misses: pl.max_consecutive_misses,
             lead: RecorderLead::new(RecorderLead::DEFAULT_LEAD),
             remote_lead: (pl.mode == Mode::Lockstep && remote_paced(run)?)
                 .then(|| RecorderLead::new(RecorderLead::DEFAULT_LEAD)),
-            clock: (pl.mode == Mode::Realtime && replay.is_none())
+            clock: (pl.mode == Mode::Realtime && replay.is_none() && link.is_none())
                 .then(|| realtime::Clock::new(pl, rate_hz)),
             replay,
+            link,
+            deadline_fraction: pl.deadline_fraction,
+            connect_timeout_s: pl.connect_timeout_s,
             digest: DriveDigest::default(),
             report: PlantReport::default(),
             drives_tapped: 0,
@@ -161,6 +169,10 @@ impl Process for PlantProcess {
         if let Some(c) = &mut self.clock {
             c.start(self.t0_ns);
         }
+        if let Some(l) = &mut self.link {
+            l.activate(self.connect_timeout_s)?;
+            tracing::info!("bridge: the far end answered");
+        }
         Ok(())
     }
 
@@ -170,6 +182,8 @@ impl Process for PlantProcess {
         }
         if self.replay.is_some() {
             self.replay_cycle(waiter)
+        } else if self.link.is_some() {
+            self.link_cycle(waiter)
         } else if self.clock.is_some() {
             self.realtime_cycle(waiter)
         } else {
@@ -202,6 +216,9 @@ impl Process for PlantProcess {
                 .map_or(0, realtime::Clock::last_receive_ns),
             ..Sensor::default()
         };
+        if let Some(l) = &mut self.link {
+            l.deactivate(self.k, self.guard.tripped().is_some());
+        }
         self.p.sensor.send(stop)?;
         self.p.tap.send(CycleRecord {
             cycle: stop.cycle,
@@ -229,15 +246,20 @@ impl Process for PlantProcess {
             r.trip = self.guard.tripped().cloned();
             r.whole_run = self.guard.whole_run();
         }
-        r.resonances_true_hz = self.plant.resonance_peaks_hz(self.truth_derivative);
-        r.resonances_natural_hz = self
-            .plant
-            .resonances()
-            .as_slice()
-            .iter()
-            .map(|m| m.f_hz)
-            .collect();
-        r.plant_fault = self.plant.fault().map(|f| format!("{f:?}"));
+        if let Some(l) = &self.link {
+            // The plant is at the far end: its truth is not known here.
+            l.fill(r);
+        } else {
+            r.resonances_true_hz = self.plant.resonance_peaks_hz(self.truth_derivative);
+            r.resonances_natural_hz = self
+                .plant
+                .resonances()
+                .as_slice()
+                .iter()
+                .map(|m| m.f_hz)
+                .collect();
+            r.plant_fault = self.plant.fault().map(|f| format!("{f:?}"));
+        }
         r.applied_drive_digest = self.digest.hex();
         r.rt = rt;
         tracing::info!(
@@ -253,33 +275,9 @@ impl Process for PlantProcess {
 impl PlantProcess {
     fn lockstep_cycle(&mut self, waiter: &Waiter) -> anyhow::Result<Flow> {
         let k = self.k;
-        if let Some(rec) = &self.p.recorder
-            && self.lead.must_wait(k)
-        {
-            let lead = &mut self.lead;
-            let got = waiter.until(None, || {
-                if let Some(st) = rec.latest()? {
-                    lead.progress(st.next_cycle);
-                }
-                Ok::<_, PortError>((!lead.must_wait(k)).then_some(()))
-            })?;
-            if got != Waited::Got(()) {
-                self.report.interrupted = true;
-                return Ok(Flow::Done);
-            }
-        }
-        if let (Some(op), Some(lead)) = (&self.p.operator, self.remote_lead)
-            && lead.must_wait(k)
-        {
-            let (remote, guard) = (&mut self.remote_lead, &mut self.guard);
-            let got = waiter.until(None, || {
-                read_operator(op, remote, guard, k)?;
-                Ok::<_, PortError>(remote.is_some_and(|l| !l.must_wait(k)).then_some(()))
-            })?;
-            if got != Waited::Got(()) {
-                self.report.interrupted = true;
-                return Ok(Flow::Done);
-            }
+        if !self.wait_for_readers(waiter, k)? {
+            self.report.interrupted = true;
+            return Ok(Flow::Done);
         }
         let m = self.plant.sample();
         self.guard.measured(k, &m);
@@ -299,6 +297,38 @@ impl PlantProcess {
         self.finish_cycle(applied)
     }
 
+    /// Lockstep: cycle k waits until the recorder (and a remote recorder that paces the
+    /// run) are within their lead; false when the wait was stopped.
+    fn wait_for_readers(&mut self, waiter: &Waiter, k: u64) -> anyhow::Result<bool> {
+        if let Some(rec) = &self.p.recorder
+            && self.lead.must_wait(k)
+        {
+            let lead = &mut self.lead;
+            let got = waiter.until(None, || {
+                if let Some(st) = rec.latest()? {
+                    lead.progress(st.next_cycle);
+                }
+                Ok::<_, PortError>((!lead.must_wait(k)).then_some(()))
+            })?;
+            if got != Waited::Got(()) {
+                return Ok(false);
+            }
+        }
+        if let (Some(op), Some(lead)) = (&self.p.operator, self.remote_lead)
+            && lead.must_wait(k)
+        {
+            let (remote, guard) = (&mut self.remote_lead, &mut self.guard);
+            let got = waiter.until(None, || {
+                read_operator(op, remote, guard, k)?;
+                Ok::<_, PortError>(remote.is_some_and(|l| !l.must_wait(k)).then_some(()))
+            })?;
+            if got != Waited::Got(()) {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
     /// Drive(k) through the guard: what the valve gets.
     #[inline]
     fn apply(&mut self, k: u64, d: &Drive, s: &Sensor) -> f64 {
@@ -308,28 +338,21 @@ impl PlantProcess {
 
     /// The sensor's flags from the guard's state: held, ramping, tripped.
     fn guard_flags(&self) -> u32 {
-        let p = self.guard.policy();
-        let mut f = 0;
-        if p.holding() {
-            f |= flags::HELD;
-        }
-        if p.ramping() || self.guard.ramping_to_stop() {
-            f |= flags::RAMP_DOWN;
-        }
-        if self.guard.tripped().is_some() {
-            f |= flags::FAULT;
-        }
-        f
+        guard_flags(&self.guard)
     }
 
     /// Steps the plant with `applied` and does the cycle's bookkeeping.
     fn finish_cycle(&mut self, applied: f64) -> anyhow::Result<Flow> {
         let k = self.k;
-        self.plant.step(applied);
+        match &mut self.link {
+            // The far end steps its plant when the drive arrives.
+            Some(_) => {}
+            None => self.plant.step(applied),
+        }
         self.digest.push(applied);
         self.report.last_applied_drive = applied;
         self.report.cycles = k + 1;
-        if k.is_multiple_of(self.truth_every) {
+        if k.is_multiple_of(self.truth_every) && self.link.is_none() {
             self.publish_truth(k)?;
         }
         if k.is_multiple_of(OPERATOR_EVERY) {
@@ -410,6 +433,23 @@ fn read_operator(
     Ok(())
 }
 
+/// The guard of a run: the interlocks of `[safety]`, the overshoot limit from the test's
+/// commanded peak (`[controller]`), the deadline policy of `[pipeline]`.
+pub(crate) fn guard(
+    text: &str,
+    pl: &runtime::PipelineConfig,
+    rate_hz: f64,
+) -> anyhow::Result<Guard> {
+    let safety: SafetyConfig = runtime::config::section(text, "safety")?;
+    safety.validate()?;
+    let ctl: controller::ControllerConfig = runtime::config::section(text, "controller")?;
+    let peak_m_s2 = ctl.commanded_peak_m_s2()?;
+    let policy = DrivePolicy::new(pl.max_consecutive_misses, pl.ramp_down_s, rate_hz);
+    Ok(Guard::new(&safety, policy, rate_hz)
+        .with_commanded_peak(peak_m_s2)
+        .with_overshoot_from((ctl.reference_start_s * rate_hz).round() as u64))
+}
+
 /// Whether a remote recorder paces the run: the gateway runs and waits for one.
 fn remote_paced(run: &RunContext) -> anyhow::Result<bool> {
     /// The keys of `[monitor]` the plant reads (the rest is the monitor's).
@@ -423,8 +463,24 @@ fn remote_paced(run: &RunContext) -> anyhow::Result<bool> {
     Ok(run.pipeline.monitored && m.zenoh_listen.is_some() && m.wait_remote_recorder)
 }
 
+/// The sensor's flags from the guard's state: held, ramping, tripped.
+pub(crate) fn guard_flags(guard: &Guard) -> u32 {
+    let p = guard.policy();
+    let mut f = 0;
+    if p.holding() {
+        f |= flags::HELD;
+    }
+    if p.ramping() || guard.ramping_to_stop() {
+        f |= flags::RAMP_DOWN;
+    }
+    if guard.tripped().is_some() {
+        f |= flags::FAULT;
+    }
+    f
+}
+
 /// Sensor(k) from the measurements.
-fn sensor(k: u64, m: &Measurements, applied_drive: f64, misses: u64) -> Sensor {
+pub(crate) fn sensor(k: u64, m: &Measurements, applied_drive: f64, misses: u64) -> Sensor {
     Sensor {
         cycle: k,
         deadline_misses: misses,

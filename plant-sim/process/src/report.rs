@@ -47,4 +47,7 @@ pub struct PlantReport {
     /// Peaks over the whole run, from cycle 0 (the guard's).
     #[serde(default)]
     pub whole_run: plant_sim::WholeRun,
+    /// The hardware-in-the-loop link's counters (the bridge only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link: Option<crate::link::LinkReport>,
 }

@@ -6,6 +6,7 @@
 /// Counters of one direction of a link, as the receiver saw it.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct LinkCounters {
     /// Packets accepted.
     pub received: u64,

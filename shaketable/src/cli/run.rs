@@ -50,6 +50,12 @@ pub struct Args {
     /// No live line, even on a terminal.
     #[arg(long)]
     pub no_live: bool,
+    /// What takes the plant's role (`[pipeline.plant] program`): plant-sim, the built-in
+    /// emulator, or bridge, the UDP link to a far end at `[pipeline.plant.link] peer` (one
+    /// started by `plant-sim --link udp:ADDR --config FILE`, or any program speaking the
+    /// contract of contract/CONTRACT.md).
+    #[arg(long, value_enum, value_name = "PROGRAM")]
+    pub plant: Option<runtime::config::PlantProgram>,
 }
 
 /// Runs the bench; the exit code says how it ended.
@@ -61,6 +67,10 @@ pub fn main(args: &Args) -> anyhow::Result<u8> {
     }
     if args.no_record {
         cfg.pipeline.record = false;
+    }
+    if let Some(p) = args.plant {
+        cfg.pipeline.plant.program = Some(p);
+        cfg.pipeline.validate()?;
     }
     if args.out.is_some() {
         cfg.pipeline.record = true;

@@ -7,6 +7,7 @@ mod closed_loop;
 mod contract;
 mod during_sine;
 mod foxglove_layout;
+mod hil_link;
 mod injected_faults;
 mod iterate;
 mod late_controller;
