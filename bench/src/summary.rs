@@ -224,7 +224,7 @@ pub use runtime::stats::{DriveDigest, ErrorStats};
 pub fn render_link(l: &plant_sim_process::link::LinkReport) -> String {
     let c = &l.sensor;
     let mut t = format!(
-        "udp {} -> {} | sensors {} lost {} late {} dup {} reordered {} corrupt {} refused {} | far-end misses {} | bucket peak {}/{} | round trip p50 {:.1} us p99 {:.1} us",
+        "udp {} -> {} | sensors {} lost {} late {} dup {} reordered {} corrupt {} refused {} | far-end misses {} | bucket peak {}/{} | round trip p50 {:.1} us p99 {:.1} us (this host's part p50 {:.1} us)",
         l.local,
         l.peer,
         c.received,
@@ -239,6 +239,7 @@ pub fn render_link(l: &plant_sim_process::link::LinkReport) -> String {
         l.bucket_limit,
         l.round_trip_p50_ns as f64 * 1e-3,
         l.round_trip_p99_ns as f64 * 1e-3,
+        l.host_turnaround_p50_ns as f64 * 1e-3,
     );
     if let Some(cause) = &l.trip_cause {
         t.push_str(&format!(" | tripped: {cause}"));

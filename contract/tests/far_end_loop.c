@@ -1,7 +1,7 @@
 /* A far end that closes the loop, written against the generated header alone (C11 and
  * POSIX sockets): it waits for the host's hello, then runs a lockstep plant — the table's
- * displacement a first-order lag of the drive, x(k+1) = x(k) + alpha (g u(k) - x(k)),
- * velocity and acceleration by differences — answering each Drive(k) with Sensor(k + 1),
+ * displacement two first-order lags of the drive in cascade, y(k+1) = y(k) + alpha (g u(k)
+ * - y(k)), x(k+1) = x(k) + alpha (y(k+1) - x(k)), velocity and acceleration by differences — answering each Drive(k) with Sensor(k + 1),
  * until the host's last drive (flags STOP). It checks every packet as CONTRACT.md says and
  * prints its counters as one line: cycles, bad packets, lost and duplicated sequences.
  * Usage: far_end_loop PORT GAIN_M CUTOFF_HZ RATE_HZ */
@@ -94,7 +94,7 @@ int main(int argc, char **argv) {
     }
     uint64_t host_session = h.session;
     newest = h.sequence;
-    double x = 0.0, v = 0.0, a = 0.0, u = 0.0;
+    double y = 0.0, x = 0.0, v = 0.0, a = 0.0, u = 0.0;
     uint64_t k = 0;
     for (;;) {
         shaketable_io_sensor s = {0};
@@ -124,7 +124,8 @@ int main(int argc, char **argv) {
         }
         /* The plant over [kT, (k+1)T] with the drive Drive(k). */
         u = d.drive;
-        double x1 = x + alpha * (gain * u - x);
+        y += alpha * (gain * u - y);
+        double x1 = x + alpha * (y - x);
         double v1 = (x1 - x) / T;
         a = (v1 - v) / T;
         v = v1;

@@ -73,11 +73,11 @@ pub struct TfConfig {
     /// Static gain G(0) the model is scaled to; for `num`/`den`, omit it to keep the raw gain.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dc_gain: Option<f64>,
-    /// Denominator second-order factors (the resonances).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    /// Denominator second-order factors (the resonances). Written out even when empty:
+    /// the default has eq 35's, and a process reading a num/den run's file would otherwise
+    /// get them back and refuse the model.
     pub poles: Vec<Mode>,
-    /// Numerator second-order factors (the antiresonances).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    /// Numerator second-order factors (the antiresonances; written out even when empty).
     pub zeros: Vec<Mode>,
 }
 

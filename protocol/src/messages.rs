@@ -309,6 +309,10 @@ pub mod event {
     pub const TRIP: u32 = 1;
     /// A degraded mode began (the detector was lost; the last good notch set stays).
     pub const DEGRADED: u32 = 2;
+    /// A hardware-in-the-loop link's counter at the end of the run (the bridge): `signal`
+    /// names it (`link.lost`, `link.corrupt`, …), `value` is its count, `limit` the
+    /// bucket's limit for `link.bucket_peak` (else 0).
+    pub const LINK: u32 = 3;
 }
 
 /// Something the run's record must hold: a trip (signal, value, limit, cycle) or a degraded

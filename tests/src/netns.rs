@@ -17,7 +17,6 @@ pub struct HostNet {
     /// The host side's own address, as the target reaches it (loopback: 127.0.0.1).
     pub host_ip: String,
     veth: Option<String>,
-    peer: Option<String>,
 }
 
 fn ip(args: &[&str]) -> bool {
@@ -64,7 +63,6 @@ impl HostNet {
                 target_ip: t,
                 host_ip: h,
                 veth: Some(veth),
-                peer: Some(peer),
             }
         } else {
             let _ = ip(&["link", "del", &veth]);
@@ -75,7 +73,6 @@ impl HostNet {
                 target_ip: "127.0.0.1".into(),
                 host_ip: "127.0.0.1".into(),
                 veth: None,
-                peer: None,
             }
         }
     }
@@ -90,26 +87,6 @@ impl HostNet {
             }
             None => Command::new(program),
         }
-    }
-}
-
-impl HostNet {
-    /// `tc qdisc replace … netem SPEC` on both ends of the veth pair (both directions);
-    /// false on loopback or where `tc` refuses.
-    pub fn netem(&self, spec: &[&str]) -> bool {
-        let (Some(ns), Some(veth), Some(peer)) = (&self.ns, &self.veth, &self.peer) else {
-            return false;
-        };
-        let tc = |pre: &[&str], dev: &str| {
-            let mut args: Vec<&str> = pre.to_vec();
-            args.extend(["tc", "qdisc", "replace", "dev", dev, "root", "netem"]);
-            args.extend_from_slice(spec);
-            Command::new(args[0])
-                .args(&args[1..])
-                .output()
-                .is_ok_and(|o| o.status.success())
-        };
-        tc(&[], veth) && tc(&["ip", "netns", "exec", ns], peer)
     }
 }
 

@@ -79,7 +79,16 @@ pub fn page(c: &Collected, source: &Path, figures: &[PathBuf]) -> String {
             ),
         ));
     }
-    for e in &c.events {
+    let link = c
+        .events
+        .iter()
+        .filter(|e| e.kind == protocol::event::LINK)
+        .map(|e| format!("{} {}", e.signal().trim_start_matches("link."), e.value))
+        .collect::<Vec<_>>();
+    if !link.is_empty() {
+        rows.push(("link".into(), link.join(", ")));
+    }
+    for e in c.events.iter().filter(|e| e.kind != protocol::event::LINK) {
         rows.push((
             if e.kind == protocol::event::TRIP {
                 "trip".into()

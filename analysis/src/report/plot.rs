@@ -491,7 +491,11 @@ fn faults(c: &Collected, root: &Area) -> anyhow::Result<()> {
     let misses: Vec<(f64, f64)> = c.misses.points().map(|(k, v)| (c.t_s(k), v[0])).collect();
     // The count is cumulative; the last sample may be a stop message that carries none.
     let total = misses.iter().map(|p| p.1).fold(0.0, f64::max);
-    let trips: Vec<&protocol::Event> = c.events.iter().collect();
+    let trips: Vec<&protocol::Event> = c
+        .events
+        .iter()
+        .filter(|e| e.kind != protocol::event::LINK)
+        .collect();
     let title = format!(
         "deadline misses (cumulative, {total:.0} in all) and events ({} trips)",
         c.trips().count()

@@ -186,6 +186,18 @@ pub fn info(path: &Path) -> anyhow::Result<String> {
         );
     }
     out += &whole_run(&r);
+    let link: Vec<String> = r
+        .events
+        .iter()
+        .filter(|e| e.kind == protocol::event::LINK)
+        .map(|e| format!("{} {}", e.signal().trim_start_matches("link."), e.value))
+        .collect();
+    if !link.is_empty() {
+        out += &format!(
+            "link        {} (the bridge's, at the end)\n",
+            link.join(", ")
+        );
+    }
     if r.undecodable + r.foreign > 0 {
         out += &format!(
             "other       {} undecodable (wrong schema), {} on unknown channels\n",

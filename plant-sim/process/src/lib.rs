@@ -218,6 +218,12 @@ impl Process for PlantProcess {
         };
         if let Some(l) = &mut self.link {
             l.deactivate(self.k, self.guard.tripped().is_some());
+            // The link's counters into the recording, beside the trip.
+            for (name, value, limit) in l.report().events() {
+                let mut e = Event::new(event::LINK, self.k, name, value, limit);
+                e.publish_ns = monotonic_ns();
+                self.p.events.send(e)?;
+            }
         }
         self.p.sensor.send(stop)?;
         self.p.tap.send(CycleRecord {

@@ -101,7 +101,10 @@ fn link_of(s: &shaketable::summary::Summary) -> plant_sim_process::link::LinkRep
 }
 
 /// A real-time bench at 2 kHz that shares the machine: no pinning, no FIFO, a watchdog of
-/// `watchdog_ms`.
+/// `watchdog_ms`. Its bucket is deep (1 000): at normal priority on a busy machine a burst of
+/// five drives past the far end's deadline is enough to fill the default one, and these tests
+/// are about the watchdogs and bad packets, not the scheduler (`hil_relay::` runs the
+/// default bucket on the default real-time setup).
 fn realtime(duration_s: f64, watchdog_ms: f64) -> (RunConfig, LinkConfig) {
     let mut cfg = RunConfig {
         duration_s,
@@ -112,6 +115,7 @@ fn realtime(duration_s: f64, watchdog_ms: f64) -> (RunConfig, LinkConfig) {
     polite(&mut cfg);
     let link = LinkConfig {
         watchdog_ms,
+        bucket_limit: 1_000,
         ..LinkConfig::default()
     };
     cfg.pipeline.plant.link = Some(link.clone());
@@ -236,6 +240,20 @@ fn killing_the_far_end_trips_io_link_within_the_watchdog_and_the_recording_is_co
         r.events.iter().any(|e| e.kind == protocol::event::TRIP),
         "no trip event in the recording"
     );
+    // The link's counters are in the recording, and `info` shows them.
+    let lost = r
+        .events
+        .iter()
+        .find(|e| e.kind == protocol::event::LINK && e.signal() == "link.received")
+        .expect("the link's counters in the recording");
+    assert_eq!(lost.value as u64, l.sensor.received);
+    let info = shaketable(&["info", mcap.to_str().unwrap()], 120);
+    assert_ok(&info);
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(
+        text.contains(&format!("link        received {}", l.sensor.received)),
+        "{text}"
+    );
 }
 
 #[test]
@@ -319,7 +337,8 @@ fn a_far_end_of_another_version_is_refused_at_start_naming_both() {
         "RESULT a protocol-9 far end: exit {:?}; {err}",
         out.status.code()
     );
-    assert_eq!(out.status.code(), Some(1), "{err}");
+    // The bridge refuses at activation, before cycle 0: the launcher's "a process died".
+    assert_eq!(out.status.code(), Some(3), "{err}");
     assert!(
         err.contains("protocol 9.0 from the other end; this end speaks 3.0"),
         "{err}"
@@ -336,8 +355,11 @@ fn random_bytes_and_foreign_packets_at_both_ends_are_counted_and_named_without_a
         .unwrap();
     let (cfg, link) = realtime(3.0, 100.0);
     let far = FarEnd::local(&write(&dir, "far", &cfg), None);
+    // The default bucket's rule (+2, -1) with room for the busy machine's late drives
+    // beside the test's own bad packets (one per 40 cycles, which drain in two).
     let link = LinkConfig {
         listen: host_port,
+        bucket_limit: 40,
         ..link
     };
     let run = write(&dir, "run", &bridged(&cfg, far.addr, link));
@@ -429,9 +451,9 @@ fn a_far_end_written_in_c_against_the_header_closes_the_loop_for_2_s_with_clean_
     let _machine = shared();
     let dir = scratch("hil-c");
     let exe = c_far_end(&dir);
-    // The C plant: displacement a first-order lag of the drive (cut-off 100 Hz, the
-    // emulator's default drive gain); the run's own [plant] is the same lag, so the
-    // controller is tuned for what it meets.
+    // The C plant: displacement two first-order lags of the drive in cascade (cut-off
+    // 100 Hz, the emulator's default drive gain); the run's own [plant] is the same
+    // 1 / (tau s + 1)^2, which `sim` runs without a trip.
     let mut cfg = RunConfig {
         duration_s: 2.0,
         ..RunConfig::default()
@@ -441,8 +463,11 @@ fn a_far_end_written_in_c_against_the_header_closes_the_loop_for_2_s_with_clean_
     polite(&mut cfg);
     let cutoff_hz = 100.0;
     cfg.plant.model = plant_sim::ModelKind::Tf;
+    let tau = 1.0 / (2.0 * std::f64::consts::PI * cutoff_hz);
     cfg.plant.tf.num = vec![1.0];
-    cfg.plant.tf.den = vec![1.0 / (2.0 * std::f64::consts::PI * cutoff_hz), 1.0];
+    cfg.plant.tf.den = vec![tau * tau, 2.0 * tau, 1.0];
+    cfg.plant.tf.poles.clear();
+    cfg.plant.tf.zeros.clear();
     let mut child = Command::new(&exe)
         .args([
             "0",

@@ -8,6 +8,8 @@ mod contract;
 mod during_sine;
 mod foxglove_layout;
 mod hil_link;
+mod hil_netns;
+mod hil_relay;
 mod injected_faults;
 mod iterate;
 mod late_controller;

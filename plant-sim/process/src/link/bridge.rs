@@ -18,7 +18,7 @@ use runtime::config::LinkConfig;
 use runtime::stats::LatencyHistogram;
 use serde::{Deserialize, Serialize};
 
-use super::udp::{Received, UdpEnd};
+use super::udp::{Received, UdpEnd, Wait};
 
 /// The trip every link fault is.
 pub const IO_LINK: &str = "io_link";
@@ -55,6 +55,39 @@ pub struct LinkReport {
     pub round_trip_p99_ns: u64,
     /// Its largest, ns.
     pub round_trip_max_ns: u64,
+    /// This host's part of it: Sensor(k) read from the socket → Drive(k) handed to it
+    /// (the guard, the controller, two shared-memory hops), median, ns.
+    #[serde(default)]
+    pub host_turnaround_p50_ns: u64,
+    /// Its 99th percentile, ns.
+    #[serde(default)]
+    pub host_turnaround_p99_ns: u64,
+}
+
+impl LinkReport {
+    /// The counters as the recording's `event::LINK` events: (name, value, limit).
+    pub fn events(&self) -> [(&'static str, f64, f64); 12] {
+        let c = &self.sensor;
+        let n = |v: u64| v as f64;
+        [
+            ("link.received", n(c.received), 0.0),
+            ("link.lost", n(c.lost), 0.0),
+            ("link.late", n(c.late), 0.0),
+            ("link.duplicated", n(c.duplicated), 0.0),
+            ("link.reordered", n(c.reordered), 0.0),
+            ("link.corrupt", n(c.corrupt), 0.0),
+            ("link.refused", n(c.refused), 0.0),
+            ("link.restarts", n(c.restarts), 0.0),
+            ("link.far_end_misses", n(self.far_end_misses), 0.0),
+            (
+                "link.bucket_peak",
+                f64::from(self.bucket_peak),
+                f64::from(self.bucket_limit),
+            ),
+            ("link.round_trip_p50_ns", n(self.round_trip_p50_ns), 0.0),
+            ("link.round_trip_p99_ns", n(self.round_trip_p99_ns), 0.0),
+        ]
+    }
 }
 
 /// What reading the link gave.
@@ -84,6 +117,9 @@ pub struct HostLink {
     /// The last Sensor's cycle and the far end's time it left.
     previous: Option<(u64, u64)>,
     round_trip: LatencyHistogram,
+    /// When the last Sensor was read, ns (this host's clock).
+    read_ns: u64,
+    turnaround: LatencyHistogram,
 }
 
 impl HostLink {
@@ -92,7 +128,7 @@ impl HostLink {
         let peer = cfg.peer.ok_or_else(|| {
             anyhow::anyhow!("pipeline.plant.link.peer: the bridge needs the far end's address")
         })?;
-        let mut end = UdpEnd::bind(cfg.listen).map_err(|e| {
+        let mut end = UdpEnd::bind(cfg.listen, Wait::Blocking).map_err(|e| {
             anyhow::anyhow!(
                 "pipeline.plant.link.listen = {}: cannot bind: {e}",
                 cfg.listen
@@ -117,6 +153,8 @@ impl HostLink {
             pending: None,
             previous: None,
             round_trip: LatencyHistogram::default(),
+            read_ns: 0,
+            turnaround: LatencyHistogram::default(),
         })
     }
 
@@ -178,7 +216,7 @@ impl HostLink {
     /// Read: the next Sensor from the far end, within the watchdog. `k` names the trip.
     pub fn read(&mut self, k: u64) -> LinkRead {
         if let Some(s) = self.pending.take() {
-            return self.accept(s, k);
+            return self.accept(s, k, false);
         }
         loop {
             let deadline = self.last_good_ns + self.watchdog_ns;
@@ -224,18 +262,21 @@ impl HostLink {
                                     return t;
                                 }
                             }
-                            return self.accept(s, k);
+                            return self.accept(s, k, lost > 0);
                         }
-                        Arrival::First => return self.accept(s, k),
+                        Arrival::First => return self.accept(s, k, false),
                     }
                 }
             }
         }
     }
 
-    /// A good Sensor: the bucket drains, the far end's own misses and faults are read.
-    fn accept(&mut self, s: Sensor, k: u64) -> LinkRead {
+    /// A good Sensor: the bucket drains, the far end's own misses are read. `after_gap`:
+    /// Sensors were lost just before this one, and its HELD flag is the drive this host
+    /// could not send for them: counted as a far-end miss, not a second time in the bucket.
+    fn accept(&mut self, s: Sensor, k: u64, after_gap: bool) -> LinkRead {
         self.last_good_ns = monotonic_ns();
+        self.read_ns = self.last_good_ns;
         if let Some((cycle, sent_ns)) = self.previous
             && cycle + 1 == s.cycle
             && s.drive_receive_ns != 0
@@ -246,7 +287,7 @@ impl HostLink {
         self.previous = Some((s.cycle, s.publish_ns));
         if s.flags & flags::HELD != 0 {
             self.report.far_end_misses += 1;
-            if let Some(t) = self.error(k) {
+            if !after_gap && let Some(t) = self.error(k) {
                 return t;
             }
         } else {
@@ -285,7 +326,10 @@ impl HostLink {
         out.cycle = k;
         out.drive = applied;
         self.report.drives_sent += 1;
-        self.end.send(&Payload::Drive(out), status::VALVE_ENABLED)
+        let sent = self.end.send(&Payload::Drive(out), status::VALVE_ENABLED);
+        self.turnaround
+            .push(monotonic_ns().saturating_sub(self.read_ns));
+        sent
     }
 
     /// Deactivate: the last drive (0, STOP; LATCHED_FAULT after a trip), sent three times
@@ -327,6 +371,8 @@ impl HostLink {
         r.round_trip_p50_ns = self.round_trip.quantile_ns(0.5);
         r.round_trip_p99_ns = self.round_trip.quantile_ns(0.99);
         r.round_trip_max_ns = self.round_trip.max_ns();
+        r.host_turnaround_p50_ns = self.turnaround.quantile_ns(0.5);
+        r.host_turnaround_p99_ns = self.turnaround.quantile_ns(0.99);
         r
     }
 }

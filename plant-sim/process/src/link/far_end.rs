@@ -18,7 +18,7 @@ use runtime::stats::{DriveDigest, LatencyHistogram};
 use runtime::{Mode, PipelineConfig};
 use serde::Serialize;
 
-use super::udp::{Received, UdpEnd};
+use super::udp::{self, Received, UdpEnd};
 
 /// How one run at the far end ended, written as one JSON line on standard output.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -76,7 +76,7 @@ pub fn serve(
     mode: Option<Mode>,
     config: impl Fn() -> anyhow::Result<String>,
 ) -> anyhow::Result<()> {
-    let mut end = UdpEnd::bind(listen)
+    let mut end = UdpEnd::bind(listen, udp::Wait::Precise)
         .map_err(|e| anyhow::anyhow!("cannot bind the link's address {listen}: {e}"))?;
     let local = end.local_addr()?;
     // The one line a script waits for (the port, when 0 was asked for).
@@ -188,9 +188,9 @@ impl Run {
                 (Mode::Realtime, _) => s.publish_ns + self.deadline_ns,
             };
             let drive = match self.drive_for(end, k, deadline) {
-                Wait::Drive(d) => Some(d),
-                Wait::Missed => None,
-                Wait::Over(why) => {
+                DriveWait::Drive(d) => Some(d),
+                DriveWait::Missed => None,
+                DriveWait::Over(why) => {
                     self.report.ended = why.into();
                     self.ramp_to_zero(k, last_valid_ns);
                     return;
@@ -240,11 +240,11 @@ impl Run {
 
     /// Drive(k), until `deadline_ns`; an older drive is late (counted), a drive with STOP
     /// or a host's latched fault ends the run.
-    fn drive_for(&mut self, end: &mut UdpEnd, k: u64, deadline_ns: u64) -> Wait {
+    fn drive_for(&mut self, end: &mut UdpEnd, k: u64, deadline_ns: u64) -> DriveWait {
         loop {
             match end.receive(Some(deadline_ns), false) {
-                Received::Timeout => return Wait::Missed,
-                Received::Stop => return Wait::Over("interrupted"),
+                Received::Timeout => return DriveWait::Missed,
+                Received::Stop => return DriveWait::Over("interrupted"),
                 Received::Bad(_) | Received::Stranger(_) => {}
                 Received::Packet {
                     packet, arrival, ..
@@ -255,20 +255,22 @@ impl Run {
                     };
                     if arrival == Arrival::Restart {
                         // Another start of the host: this run's host is gone.
-                        return Wait::Over("host_restart");
+                        return DriveWait::Over("host_restart");
                     }
                     if !arrival.accepted() {
                         continue;
                     }
                     if d.flags & flags::STOP != 0 {
-                        return Wait::Over(if packet.header.status & status::LATCHED_FAULT != 0 {
-                            "host_trip"
-                        } else {
-                            "stop"
-                        });
+                        return DriveWait::Over(
+                            if packet.header.status & status::LATCHED_FAULT != 0 {
+                                "host_trip"
+                            } else {
+                                "stop"
+                            },
+                        );
                     }
                     if d.cycle == k {
-                        return Wait::Drive(d);
+                        return DriveWait::Drive(d);
                     }
                     self.report.late_drives += 1;
                     end.counters.late += 1;
@@ -331,7 +333,7 @@ impl Run {
 }
 
 /// What waiting for Drive(k) gave.
-enum Wait {
+enum DriveWait {
     Drive(Drive),
     Missed,
     /// The run is over (why).

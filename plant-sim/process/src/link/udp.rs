@@ -4,6 +4,7 @@
 
 use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
+use std::os::fd::AsRawFd;
 use std::time::Duration;
 
 use protocol::wire::packet::MAX_PACKET_BYTES;
@@ -56,13 +57,30 @@ pub struct UdpEnd {
     tx: [u8; MAX_PACKET_BYTES],
     /// Larger than any packet: a longer datagram is read whole and refused by its size.
     rx: [u8; 2048],
+    /// How it waits: `ppoll` to the nanosecond, or a blocking receive whose timeout the
+    /// kernel rounds up to its tick.
+    wait: Wait,
+    /// The blocking receive's timeout now (a system call to change).
     timeout: Option<Duration>,
+}
+
+/// How an end waits for a datagram.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wait {
+    /// `ppoll` on a non-blocking socket: wakes at the deadline to within the timer's
+    /// resolution, at the price of a high-resolution timer armed and a second system call
+    /// per wait (measured here with a C echo: 6.5 µs more per round trip than blocking).
+    Precise,
+    /// A blocking receive with the socket's timeout: the cheapest wake-up on a packet, but
+    /// a timeout ends up to two kernel ticks late (8 ms at HZ = 250).
+    Blocking,
 }
 
 impl UdpEnd {
     /// Binds `listen`.
-    pub fn bind(listen: SocketAddr) -> std::io::Result<Self> {
+    pub fn bind(listen: SocketAddr, wait: Wait) -> std::io::Result<Self> {
         let socket = UdpSocket::bind(listen)?;
+        socket.set_nonblocking(wait == Wait::Precise)?;
         Ok(Self {
             socket,
             session: fresh_session(),
@@ -73,6 +91,7 @@ impl UdpEnd {
             first_refusal: None,
             tx: [0; MAX_PACKET_BYTES],
             rx: [0; 2048],
+            wait,
             timeout: None,
         })
     }
@@ -110,41 +129,72 @@ impl UdpEnd {
         let n = encode(&header, payload, &mut self.tx);
         match self.socket.send_to(&self.tx[..n], peer) {
             Ok(_) => Ok(()),
-            // The other end is not (yet, or no longer) there: the watchdogs say so.
-            Err(e) if e.kind() == ErrorKind::ConnectionRefused => Ok(()),
+            // The other end is not (yet, or no longer) there, or the send queue is full:
+            // the packet is lost, and the other end's watchdog and counters say so.
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    ErrorKind::ConnectionRefused | ErrorKind::WouldBlock
+                ) =>
+            {
+                Ok(())
+            }
             Err(e) => Err(e),
         }
     }
 
     /// Waits for the next datagram until `deadline_ns` (CLOCK_MONOTONIC; `None`: until a
     /// stop request), classifies it and counts it. `accept_from_any`: the far end between
-    /// runs, which takes a new host from whoever says hello.
+    /// runs, which takes a new host from whoever says hello. The wait is `ppoll` on the
+    /// non-blocking socket: a socket's own receive timeout is rounded up to the kernel's
+    /// tick (4 ms at HZ = 250), far longer than a period.
     pub fn receive(&mut self, deadline_ns: Option<u64>, accept_from_any: bool) -> Received {
         let (n, from) = loop {
-            let now = monotonic_ns();
-            let wait_ns = match deadline_ns {
-                Some(d) if now >= d => return Received::Timeout,
-                Some(d) => (d - now).min(STOP_POLL_NS),
-                None => STOP_POLL_NS,
-            };
-            if let Err(e) = self.wait_at_most(wait_ns) {
-                tracing::error!(error = %e, "link: cannot set the socket's timeout");
-                return Received::Timeout;
+            if self.wait == Wait::Precise {
+                // Wait first (ppoll returns at once if a datagram is queued): one system
+                // call fewer than trying the receive first.
+                let now = monotonic_ns();
+                let wait_ns = match deadline_ns {
+                    Some(d) => d.saturating_sub(now).min(STOP_POLL_NS),
+                    None => STOP_POLL_NS,
+                };
+                wait_readable(&self.socket, wait_ns);
+            }
+            if self.wait == Wait::Blocking {
+                let now = monotonic_ns();
+                let wait_ns = match deadline_ns {
+                    Some(d) if now >= d => return Received::Timeout,
+                    Some(d) => (d - now).min(STOP_POLL_NS),
+                    None => STOP_POLL_NS,
+                };
+                if let Err(e) = self.set_timeout(wait_ns) {
+                    tracing::error!(error = %e, "link: cannot set the socket's timeout");
+                    return Received::Timeout;
+                }
             }
             match self.socket.recv_from(&mut self.rx) {
                 Ok(got) => break got,
                 Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
-                    if runtime::stop::requested() {
-                        return Received::Stop;
+                    if self.wait == Wait::Blocking {
+                        if runtime::stop::requested() {
+                            return Received::Stop;
+                        }
+                        continue;
                     }
                 }
-                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                Err(e) if e.kind() == ErrorKind::Interrupted => continue,
                 // An ICMP error of an earlier send (the other end's port closed).
-                Err(e) if e.kind() == ErrorKind::ConnectionRefused => {}
+                Err(e) if e.kind() == ErrorKind::ConnectionRefused => continue,
                 Err(e) => {
                     tracing::error!(error = %e, "link: receive failed");
                     return Received::Timeout;
                 }
+            }
+            if runtime::stop::requested() {
+                return Received::Stop;
+            }
+            if deadline_ns.is_some_and(|d| monotonic_ns() >= d) {
+                return Received::Timeout;
             }
         };
         let packet = match decode(&self.rx[..n]) {
@@ -182,15 +232,17 @@ impl UdpEnd {
             arrival,
         }
     }
+}
 
-    /// The socket's receive timeout, set only when it changes by more than a microsecond
-    /// (a system call).
-    fn wait_at_most(&mut self, wait_ns: u64) -> std::io::Result<()> {
+impl UdpEnd {
+    /// The blocking receive's timeout, changed only when it moves by more than a
+    /// millisecond (the kernel rounds it to its tick anyway).
+    fn set_timeout(&mut self, wait_ns: u64) -> std::io::Result<()> {
         let d = Duration::from_nanos(wait_ns.max(1_000));
-        let same = self
+        if self
             .timeout
-            .is_some_and(|t| t.abs_diff(d) < Duration::from_micros(1));
-        if !same {
+            .is_none_or(|t| t.abs_diff(d) > Duration::from_millis(1))
+        {
             self.socket.set_read_timeout(Some(d))?;
             self.timeout = Some(d);
         }
@@ -204,4 +256,22 @@ pub fn fresh_session() -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     (z ^ (z >> 31)).max(1)
+}
+
+/// Sleeps until `socket` is readable or `wait_ns` has passed (`ppoll`, the kernel's
+/// high-resolution timers; a signal ends it early, which the caller's loop absorbs).
+fn wait_readable(socket: &UdpSocket, wait_ns: u64) {
+    let mut fds = libc::pollfd {
+        fd: socket.as_raw_fd(),
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let ts = libc::timespec {
+        tv_sec: (wait_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (wait_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: one valid pollfd, a valid timespec, no signal mask.
+    unsafe {
+        libc::ppoll(&mut fds, 1, &ts, std::ptr::null());
+    }
 }
