@@ -12,6 +12,7 @@
 //! | [`jitter`] | the machine's wake-up jitter (cyclictest's figure) |
 
 pub mod config;
+pub mod far_end;
 pub mod jitter;
 pub mod launcher;
 pub mod replay;
