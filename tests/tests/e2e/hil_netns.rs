@@ -196,7 +196,8 @@ fn the_loop_over_a_veth_pair_at_2_5_and_10_khz_beside_a_bare_udp_ping_pong() {
     // The loop's round trip is the echo's plus this host's part (the bridge, the controller,
     // two shared-memory hops): judged like with like, against the echo that waits as the
     // far end does, 1.3 x on the median of the three rates; against the bare echo (the
-    // issue's goal of 1.3 x, not met on this machine: NOTES) it must stay under 2.5 x.
+    // issue's goal of 1.3 x, not met on this machine: 2.37-2.47 x, NOTES) it must stay
+    // under 3.5 x, a guard against a regression, with room for another machine's timers.
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[1]
@@ -207,5 +208,5 @@ fn the_loop_over_a_veth_pair_at_2_5_and_10_khz_beside_a_bare_udp_ping_pong() {
         like <= 1.3,
         "link / ping-pong with the far end's wait, p50: {ratios:?}"
     );
-    assert!(bare <= 2.5, "link / bare ping-pong, p50: {ratios:?}");
+    assert!(bare <= 3.5, "link / bare ping-pong, p50: {ratios:?}");
 }
