@@ -254,6 +254,24 @@ fn killing_the_far_end_trips_io_link_within_the_watchdog_and_the_recording_is_co
         text.contains(&format!("link        received {}", l.sensor.received)),
         "{text}"
     );
+    // And `report`'s page has them in its table.
+    let out_dir = dir.join("report");
+    let rep = shaketable(
+        &[
+            "report",
+            mcap.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+            "--quiet",
+        ],
+        300,
+    );
+    assert_ok(&rep);
+    let html = std::fs::read_to_string(out_dir.join("index.html")).unwrap();
+    assert!(
+        html.contains(&format!("received {}", l.sensor.received)),
+        "no link row in the report"
+    );
 }
 
 #[test]
