@@ -121,6 +121,14 @@ impl Summary {
     /// A readable multi-line report.
     pub fn render(&self) -> String {
         let mut text = self.render_common();
+        if self.pipeline.as_ref().is_some_and(|p| p.link.is_some()) {
+            // The bridge has no model: the truth is at the far end.
+            text = text.replacen(
+                "resonances  true (peak) [] Hz, natural [] Hz",
+                "resonances  true: not known here (the plant is at the far end of the link)",
+                1,
+            );
+        }
         if let Some(l) = &self.level_ladder {
             text.push_str(&format!("\nladder      {}", l.render()));
         }
