@@ -1,5 +1,6 @@
 //! Helpers for the end-to-end tests: run configurations and frequency-response estimates.
 
+pub mod cc;
 pub mod figures;
 pub mod netns;
 pub mod node;

@@ -95,23 +95,7 @@ fn the_header_declares_every_field_at_the_rust_offset() {
 fn far_end(test: &str) -> (PathBuf, PathBuf) {
     let d = scratch(&format!("contract-{test}"));
     let out = d.join("far_end");
-    let status = Command::new("cc")
-        .args([
-            "-std=c11",
-            "-Wall",
-            "-Wextra",
-            "-Werror",
-            "-pedantic",
-            "-O2",
-            "-I",
-        ])
-        .arg(dir().join("include"))
-        .arg(dir().join("tests/far_end.c"))
-        .arg("-o")
-        .arg(&out)
-        .status()
-        .expect("run cc (the C compiler the contract is checked with)");
-    assert!(status.success(), "cc far_end.c against shaketable_io.h");
+    shaketable_tests::cc::compile(&dir().join("tests/far_end.c"), &out);
     (d, out)
 }
 

@@ -438,30 +438,8 @@ fn random_bytes_and_foreign_packets_at_both_ends_are_counted_and_named_without_a
 
 /// `contract/tests/far_end_loop.c`, compiled against the generated header.
 fn c_far_end(dir: &Path) -> PathBuf {
-    let contract = Path::new(env!("CARGO_MANIFEST_DIR")).join("../contract");
-    let exe = dir.join("far_end_loop");
-    let status = Command::new("cc")
-        .args([
-            "-std=c11",
-            "-Wall",
-            "-Wextra",
-            "-Werror",
-            "-pedantic",
-            "-O2",
-            "-I",
-        ])
-        .arg(contract.join("include"))
-        .arg(contract.join("tests/far_end_loop.c"))
-        .arg("-o")
-        .arg(&exe)
-        .arg("-lm")
-        .status()
-        .expect("run cc");
-    assert!(
-        status.success(),
-        "cc far_end_loop.c against shaketable_io.h"
-    );
-    exe
+    let source = shaketable_tests::cc::contract_dir().join("tests/far_end_loop.c");
+    shaketable_tests::cc::compile(&source, &dir.join("far_end_loop"))
 }
 
 #[test]

@@ -55,17 +55,8 @@ fn far_end(net: &HostNet, config: &Path) -> (Served, SocketAddr) {
 /// ns: a bare echo (`wait_ns` 0), or one that waits with `ppoll` to a deadline `wait_ns`
 /// away, as the far end waits for its drive.
 fn ping_pong(net: &HostNet, dir: &Path, n: usize, period: Duration, wait_ns: u64) -> (u64, u64) {
-    let exe = dir.join("udp_echo");
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("c/udp_echo.c");
-    let ok = Command::new("cc")
-        .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-O2"])
-        .arg(&src)
-        .arg("-o")
-        .arg(&exe)
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "cc udp_echo.c");
+    let exe = shaketable_tests::cc::compile(&src, &dir.join("udp_echo"));
     // The echo where the far end runs: [pipeline.plant]'s CPU and SCHED_FIFO priority.
     let plant = runtime::PipelineConfig::default().plant;
     let mut cmd = net.command(Path::new("chrt"));
