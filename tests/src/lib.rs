@@ -2,6 +2,7 @@
 
 pub mod cc;
 pub mod figures;
+pub mod link;
 pub mod netns;
 pub mod node;
 pub mod procs;

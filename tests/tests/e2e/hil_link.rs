@@ -8,97 +8,15 @@
 use std::io::{BufRead, BufReader};
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc::{Receiver, channel};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use protocol::wire::{PacketHeader, Payload, encode, packet::MAX_PACKET_BYTES};
 use runtime::Mode;
-use runtime::config::{LinkConfig, PlantProgram};
+use runtime::config::LinkConfig;
 use shaketable::config::RunConfig;
+use shaketable_tests::link::{FarEnd, bridged, link_of, write};
 use shaketable_tests::procs::*;
-
-/// A far end (`plant-sim --link udp:IP:0 --config FILE`): its address, and each run's JSON
-/// line as it prints them. Killed on drop.
-struct FarEnd {
-    child: Child,
-    addr: SocketAddr,
-    runs: Receiver<serde_json::Value>,
-}
-
-impl FarEnd {
-    fn start(cmd: Command, ip: &str, config: &Path, mode: Option<Mode>) -> Self {
-        let mut cmd = cmd;
-        cmd.arg("--link")
-            .arg(format!("udp:{ip}:0"))
-            .arg("--config")
-            .arg(config)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit());
-        if let Some(m) = mode {
-            cmd.args(["--mode", m.as_str()]);
-        }
-        let mut child = cmd.spawn().expect("start plant-sim --link");
-        let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-        let first = lines.next().expect("the far end printed nothing").unwrap();
-        let addr = first
-            .strip_prefix("listening udp:")
-            .unwrap_or_else(|| panic!("first line {first:?}"))
-            .parse()
-            .unwrap();
-        let (tx, runs) = channel();
-        std::thread::spawn(move || {
-            for l in lines.map_while(Result::ok) {
-                if let Ok(v) = serde_json::from_str(&l) {
-                    let _ = tx.send(v);
-                }
-            }
-        });
-        Self { child, addr, runs }
-    }
-
-    fn local(config: &Path, mode: Option<Mode>) -> Self {
-        Self::start(Command::new(bin("plant-sim")), "127.0.0.1", config, mode)
-    }
-
-    /// The next run's report (panics after `timeout_s`).
-    fn next_run(&self, timeout_s: u64) -> serde_json::Value {
-        self.runs
-            .recv_timeout(Duration::from_secs(timeout_s))
-            .expect("the far end reported no run")
-    }
-}
-
-impl Drop for FarEnd {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-/// `cfg` with the bridge in the plant's role, its peer `far`.
-fn bridged(cfg: &RunConfig, far: SocketAddr, link: LinkConfig) -> RunConfig {
-    let mut c = cfg.clone();
-    c.pipeline.plant.program = Some(PlantProgram::Bridge);
-    c.pipeline.plant.link = Some(LinkConfig {
-        peer: Some(far),
-        ..link
-    });
-    c
-}
-
-fn write(dir: &Path, name: &str, cfg: &RunConfig) -> PathBuf {
-    let p = dir.join(format!("{name}.toml"));
-    std::fs::write(&p, cfg.to_toml()).unwrap();
-    p
-}
-
-fn link_of(s: &shaketable::summary::Summary) -> plant_sim_process::link::LinkReport {
-    s.pipeline
-        .as_ref()
-        .and_then(|p| p.link.clone())
-        .expect("the summary has the link's counters")
-}
 
 /// A real-time bench at 2 kHz that shares the machine: no pinning, no FIFO, a watchdog of
 /// `watchdog_ms`. Its bucket is deep (1 000): at normal priority on a busy machine a burst of

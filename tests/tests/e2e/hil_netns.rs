@@ -5,13 +5,14 @@
 
 use std::io::{BufRead, BufReader};
 use std::net::{SocketAddr, UdpSocket};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use runtime::Mode;
-use runtime::config::{LinkConfig, PlantProgram};
+use runtime::config::LinkConfig;
 use shaketable::config::RunConfig;
+use shaketable_tests::link::{FarEnd, bridged, link_of, write};
 use shaketable_tests::netns::HostNet;
 use shaketable_tests::procs::*;
 
@@ -33,22 +34,6 @@ fn serve(mut cmd: Command) -> (Served, String) {
     // Keep reading so that the child never blocks on a full pipe.
     std::thread::spawn(move || for _ in lines.map_while(Result::ok) {});
     (Served(child), first)
-}
-
-/// The far end in the namespace, listening on its side of the pair.
-fn far_end(net: &HostNet, config: &Path) -> (Served, SocketAddr) {
-    let mut cmd = net.command(&bin("plant-sim"));
-    cmd.arg("--link")
-        .arg(format!("udp:{}:0", net.host_ip))
-        .arg("--config")
-        .arg(config);
-    let (s, first) = serve(cmd);
-    let addr = first
-        .strip_prefix("listening udp:")
-        .unwrap()
-        .parse()
-        .unwrap();
-    (s, addr)
 }
 
 /// p50 and p99 of `n` UDP round trips to a C echo in the namespace, one every `period`,
@@ -115,23 +100,6 @@ fn bench(rate_hz: f64, duration_s: f64) -> RunConfig {
     cfg
 }
 
-fn bridged(cfg: &RunConfig, net: &HostNet, far: SocketAddr) -> RunConfig {
-    let mut c = cfg.clone();
-    c.pipeline.plant.program = Some(PlantProgram::Bridge);
-    c.pipeline.plant.link = Some(LinkConfig {
-        peer: Some(far),
-        listen: format!("{}:0", net.target_ip).parse().unwrap(),
-        ..LinkConfig::default()
-    });
-    c
-}
-
-fn write(dir: &Path, name: &str, cfg: &RunConfig) -> PathBuf {
-    let p = dir.join(format!("{name}.toml"));
-    std::fs::write(&p, cfg.to_toml()).unwrap();
-    p
-}
-
 #[test]
 fn the_loop_over_a_veth_pair_at_2_5_and_10_khz_beside_a_bare_udp_ping_pong() {
     let _machine = exclusive();
@@ -141,8 +109,16 @@ fn the_loop_over_a_veth_pair_at_2_5_and_10_khz_beside_a_bare_udp_ping_pong() {
     for rate_hz in [2_000.0, 5_000.0, 10_000.0] {
         let cfg = bench(rate_hz, 10.0);
         let far_cfg = write(&dir, &format!("far{rate_hz}"), &cfg);
-        let (far, addr) = far_end(&net, &far_cfg);
-        let run = write(&dir, &format!("run{rate_hz}"), &bridged(&cfg, &net, addr));
+        let far = FarEnd::start(net.command(&bin("plant-sim")), &net.host_ip, &far_cfg, None);
+        let link = LinkConfig {
+            listen: format!("{}:0", net.target_ip).parse().unwrap(),
+            ..LinkConfig::default()
+        };
+        let run = write(
+            &dir,
+            &format!("run{rate_hz}"),
+            &bridged(&cfg, far.addr, link),
+        );
         let (out, json) = run_to_end(&dir, &format!("veth{rate_hz}"), &run, &[]);
         drop(far);
         let period = Duration::from_secs_f64(1.0 / rate_hz);
@@ -151,7 +127,7 @@ fn the_loop_over_a_veth_pair_at_2_5_and_10_khz_beside_a_bare_udp_ping_pong() {
         let deadline_ns = (cfg.pipeline.deadline_fraction * 1e9 / rate_hz) as u64;
         let (pq50, pq99) = ping_pong(&net, &dir, n, period, deadline_ns);
         let s = summary(&json);
-        let l = s.pipeline.as_ref().and_then(|p| p.link.clone()).unwrap();
+        let l = link_of(&s);
         let c = &l.sensor;
         let ratio = l.round_trip_p50_ns as f64 / pp50 as f64;
         let like = l.round_trip_p50_ns as f64 / pq50 as f64;

@@ -6,17 +6,15 @@
 //! real-time setup: 1 % loss and duplication are counted without a trip, 20 % loss trips
 //! `io_link`, and a reordered Sensor is dropped and counted.
 
-use std::io::{BufRead, BufReader};
 use std::net::{SocketAddr, UdpSocket};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use runtime::Mode;
-use runtime::config::{LinkConfig, PlantProgram};
+use runtime::config::LinkConfig;
 use shaketable::config::RunConfig;
+use shaketable_tests::link::{FarEnd, bridged, link_of, write};
 use shaketable_tests::procs::*;
 
 /// What the relay does to each datagram, per direction, as probabilities.
@@ -102,41 +100,6 @@ impl Drop for Relay {
     }
 }
 
-struct FarEnd(Child, SocketAddr);
-
-impl FarEnd {
-    fn start(config: &Path) -> Self {
-        let mut child = Command::new(bin("plant-sim"))
-            .args(["--link", "udp:127.0.0.1:0", "--config"])
-            .arg(config)
-            .stdout(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-        let first = lines.next().unwrap().unwrap();
-        std::thread::spawn(move || for _ in lines.map_while(Result::ok) {});
-        let addr = first
-            .strip_prefix("listening udp:")
-            .unwrap()
-            .parse()
-            .unwrap();
-        Self(child, addr)
-    }
-}
-
-impl Drop for FarEnd {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn write(dir: &Path, name: &str, cfg: &RunConfig) -> PathBuf {
-    let p = dir.join(format!("{name}.toml"));
-    std::fs::write(&p, cfg.to_toml()).unwrap();
-    p
-}
-
 /// A 2 kHz real-time run of `duration_s` through a relay doing `impair`: exit code,
 /// summary, the link's report.
 fn through(
@@ -156,16 +119,12 @@ fn through(
     };
     cfg.pipeline.mode = Mode::Realtime;
     cfg.pipeline.record = false;
-    let far = FarEnd::start(&write(&dir, "far", &cfg));
-    let relay = Relay::start(far.1, impair);
-    cfg.pipeline.plant.program = Some(PlantProgram::Bridge);
-    cfg.pipeline.plant.link = Some(LinkConfig {
-        peer: Some(relay.addr),
-        ..LinkConfig::default()
-    });
+    let far = FarEnd::local(&write(&dir, "far", &cfg), None);
+    let relay = Relay::start(far.addr, impair);
+    let cfg = bridged(&cfg, relay.addr, LinkConfig::default());
     let (out, json) = run_to_end(&dir, name, &write(&dir, "run", &cfg), &[]);
     let s = summary(&json);
-    let l = s.pipeline.as_ref().and_then(|p| p.link.clone()).unwrap();
+    let l = link_of(&s);
     eprintln!(
         "RESULT relay {impair:?}, 2 kHz {duration_s} s: exit {:?}, trip {:?}, {} cycles; {}",
         out.status.code(),
