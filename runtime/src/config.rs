@@ -141,6 +141,13 @@ pub struct LinkConfig {
     pub bucket_per_error: u32,
     /// The bucket's level at which the host trips `io_link` (hm2_eth's 10).
     pub bucket_limit: u32,
+    /// A far end whose plant has `wait = "spin"` (the default), in real time: how long
+    /// after sending Sensor(k) it polls for Drive(k), yielding its core between polls,
+    /// before it sleeps to the deadline (`ppoll`), µs. A sleeping wait costs the round trip
+    /// a timer armed and a second system call (measured over the veth pair: 24–30 µs p50
+    /// against 12 µs); the budget bounds what the poll takes from programs of lower
+    /// priority on the far end's core. 0: sleep at once.
+    pub far_end_spin_us: f64,
 }
 
 impl Default for LinkConfig {
@@ -152,6 +159,7 @@ impl Default for LinkConfig {
             lockstep_watchdog_ms: 2000.0,
             bucket_per_error: 2,
             bucket_limit: 10,
+            far_end_spin_us: 100.0,
         }
     }
 }
@@ -444,6 +452,9 @@ impl PipelineConfig {
         }
         let b = l.bucket_limit;
         check("link.bucket_limit", b as f64, b >= 1, ">= 1")?;
+        let spin = l.far_end_spin_us;
+        let ok = spin.is_finite() && (0.0..=10_000.0).contains(&spin);
+        check("link.far_end_spin_us", spin, ok, "0..=10000")?;
         if self.plant_program() == PlantProgram::Bridge && l.peer.is_none() {
             return Err(PipelineConfigError::key(
                 "pipeline.plant.link.peer",
@@ -535,109 +546,5 @@ pub fn common(text: &str) -> anyhow::Result<Common> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn default_round_trips_and_unknown_keys_are_named() {
-        let d = PipelineConfig::default();
-        let text = toml::to_string(&d).unwrap();
-        let back: PipelineConfig = toml::from_str(&text).unwrap();
-        assert_eq!(back, d);
-        let e = toml::from_str::<PipelineConfig>("modee = \"lockstep\"").unwrap_err();
-        assert!(e.to_string().contains("modee"), "{e}");
-        let bad = PipelineConfig {
-            deadline_fraction: 1.5,
-            ..d
-        };
-        assert!(
-            bad.validate()
-                .unwrap_err()
-                .to_string()
-                .contains("deadline_fraction")
-        );
-    }
-
-    #[test]
-    fn a_detector_lead_outside_1_to_1024_is_refused_by_name() {
-        let d = PipelineConfig::default();
-        assert_eq!(
-            d.lockstep_detector_lead_cycles,
-            LOCKSTEP_DETECTOR_LEAD_CYCLES
-        );
-        assert_eq!(d.lockstep_detector_delay_cycles(), 0);
-        let fast = PipelineConfig {
-            lockstep_detector_lead_cycles: FAST_DETECTOR_LEAD_CYCLES,
-            ..d.clone()
-        };
-        assert_eq!(fast.lockstep_detector_delay_cycles(), 63);
-        assert_eq!(fast.detector_delay_cycles(), 0, "real time: no delay");
-        let lockstep = PipelineConfig {
-            mode: Mode::Lockstep,
-            ..fast
-        };
-        assert_eq!(lockstep.detector_delay_cycles(), 63);
-        for bad in [0, MAX_DETECTOR_LEAD_CYCLES + 1] {
-            let p = PipelineConfig {
-                lockstep_detector_lead_cycles: bad,
-                ..d.clone()
-            };
-            let e = p.validate().unwrap_err().to_string();
-            assert!(e.contains("pipeline.lockstep_detector_lead_cycles"), "{e}");
-        }
-        for good in [1, MAX_DETECTOR_LEAD_CYCLES] {
-            let p = PipelineConfig {
-                lockstep_detector_lead_cycles: good,
-                ..d.clone()
-            };
-            p.validate().unwrap();
-        }
-        // The recorder sleeps in lockstep until a batch is in, the detector through its
-        // silent horizon.
-        for p in [&d.recorder, &d.detector] {
-            assert_eq!(p.wait_for(Mode::Lockstep), WaitStrategy::Park);
-            assert_eq!(p.park_yield_us, 0.0);
-        }
-    }
-
-    #[test]
-    fn lockstep_at_fifo_1_parks_and_a_fifo_spinner_is_refused_by_name() {
-        let mut d = PipelineConfig::default();
-        assert_eq!(d.plant.fifo_for(Mode::Lockstep), 0);
-        assert_eq!(d.plant.fifo_for(Mode::Realtime), 80);
-        d.validate().unwrap();
-        for p in [
-            &mut d.plant,
-            &mut d.controller,
-            &mut d.detector,
-            &mut d.recorder,
-        ] {
-            p.lockstep_wait = WaitStrategy::Park;
-            p.lockstep_fifo_priority = LOCKSTEP_FIFO_PRIORITY;
-        }
-        d.validate().unwrap();
-        assert_eq!(d.detector.fifo_for(Mode::Lockstep), 1);
-        for wait in [WaitStrategy::Spin, WaitStrategy::Yield] {
-            let mut bad = d.clone();
-            bad.detector.lockstep_wait = wait;
-            let e = bad.validate().unwrap_err().to_string();
-            assert!(e.contains("detector.lockstep_fifo_priority"), "{e}");
-            bad.detector.lockstep_fifo_priority = 0;
-            bad.validate().unwrap();
-        }
-        let mut bad = d.clone();
-        bad.recorder.lockstep_fifo_priority = 100;
-        let e = bad.validate().unwrap_err().to_string();
-        assert!(e.contains("recorder.lockstep_fifo_priority"), "{e}");
-    }
-
-    #[test]
-    fn sections_and_common_keys() {
-        let text = "rate_hz = 1000.0\nduration_s = 2.0\nreport_after_s = 1.0\n[pipeline]\nmode = \"lockstep\"\n[other]\nx = 1\n";
-        let p: PipelineConfig = section(text, "pipeline").unwrap();
-        assert_eq!(p.mode, Mode::Lockstep);
-        assert_eq!(common(text).unwrap().cycles(), 2000);
-        let e = section::<PipelineConfig>("[pipeline]\nmode = 3\n", "pipeline").unwrap_err();
-        assert!(e.to_string().contains("[pipeline]"), "{e}");
-    }
-}
+#[path = "config_tests.rs"]
+mod tests;

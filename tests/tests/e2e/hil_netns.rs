@@ -39,7 +39,18 @@ fn serve(mut cmd: Command) -> (Served, String) {
 /// p50 and p99 of `n` UDP round trips to a C echo in the namespace, one every `period`,
 /// ns: a bare echo (`wait_ns` 0), or one that waits with `ppoll` to a deadline `wait_ns`
 /// away, as the far end waits for its drive.
-fn ping_pong(net: &HostNet, dir: &Path, n: usize, period: Duration, wait_ns: u64) -> (u64, u64) {
+/// A ping-pong across the pair: a C echo beside the far end, pinged by a thread of the
+/// test beside the bridge. `echo_wait_ns`: the echo waits with `ppoll` as a far end with
+/// a sleeping `wait` does (0: a blocking receive). `spin_ns`: the pinger waits for each
+/// echo as a far end with the plant's default `wait = "spin"` waits for Drive(k), polling
+/// with yields (0: a blocking receive). Both 0: the bare ping-pong.
+fn ping_pong(
+    net: &HostNet,
+    dir: &Path,
+    n: usize,
+    period: Duration,
+    (echo_wait_ns, spin_ns): (u64, u64),
+) -> (u64, u64) {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("c/udp_echo.c");
     let exe = shaketable_tests::cc::compile(&src, &dir.join("udp_echo"));
     // The echo where the far end runs: [pipeline.plant]'s CPU and SCHED_FIFO priority.
@@ -48,24 +59,33 @@ fn ping_pong(net: &HostNet, dir: &Path, n: usize, period: Duration, wait_ns: u64
     cmd.args(["-f", &plant.fifo_priority.to_string(), "taskset", "-c"])
         .arg(plant.cpu.unwrap_or(0).to_string())
         .arg(&exe)
-        .args([&net.host_ip, "0", &wait_ns.to_string()]);
+        .args([&net.host_ip, "0", &echo_wait_ns.to_string()]);
     let (_echo, first) = serve(cmd);
     let port: u16 = first.strip_prefix("listening ").unwrap().parse().unwrap();
     let (target, host) = (net.target_ip.clone(), net.host_ip.clone());
     // The client where the bridge runs, at its priority, on its own thread.
     std::thread::spawn(move || {
         let _rt = runtime::rt::apply("ping-pong", &plant, Mode::Realtime);
-        pings(&target, &host, port, n, period)
+        pings(&target, &host, port, n, period, spin_ns)
     })
     .join()
     .unwrap()
 }
 
 /// The client's side of [`ping_pong`].
-fn pings(target: &str, host: &str, port: u16, n: usize, period: Duration) -> (u64, u64) {
+fn pings(
+    target: &str,
+    host: &str,
+    port: u16,
+    n: usize,
+    period: Duration,
+    spin_ns: u64,
+) -> (u64, u64) {
     let s = UdpSocket::bind(format!("{target}:0")).unwrap();
     s.set_read_timeout(Some(Duration::from_millis(100)))
         .unwrap();
+    s.set_nonblocking(spin_ns > 0).unwrap();
+    let spin = Duration::from_nanos(spin_ns);
     let to: SocketAddr = format!("{host}:{port}").parse().unwrap();
     let payload = [0u8; 180];
     let mut buf = [0u8; 2048];
@@ -78,8 +98,16 @@ fn pings(target: &str, host: &str, port: u16, n: usize, period: Duration) -> (u6
         }
         let t = Instant::now();
         s.send_to(&payload, to).unwrap();
-        if s.recv_from(&mut buf).is_ok() {
-            rtt.push(t.elapsed().as_nanos() as u64);
+        loop {
+            match s.recv_from(&mut buf) {
+                Ok(_) => rtt.push(t.elapsed().as_nanos() as u64),
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock && t.elapsed() < spin => {
+                    std::thread::yield_now();
+                    continue;
+                }
+                Err(_) => {}
+            }
+            break;
         }
     }
     rtt.sort_unstable();
@@ -123,16 +151,17 @@ fn the_loop_over_a_veth_pair_at_2_5_and_10_khz_beside_a_bare_udp_ping_pong() {
         drop(far);
         let period = Duration::from_secs_f64(1.0 / rate_hz);
         let n = 20_000.min((rate_hz * 2.0) as usize);
-        let (pp50, pp99) = ping_pong(&net, &dir, n, period, 0);
+        let (pp50, pp99) = ping_pong(&net, &dir, n, period, (0, 0));
         let deadline_ns = (cfg.pipeline.deadline_fraction * 1e9 / rate_hz) as u64;
-        let (pq50, pq99) = ping_pong(&net, &dir, n, period, deadline_ns);
+        let (pq50, pq99) = ping_pong(&net, &dir, n, period, (0, deadline_ns));
+        let (pe50, _) = ping_pong(&net, &dir, n, period, (deadline_ns, 0));
         let s = summary(&json);
         let l = link_of(&s);
         let c = &l.sensor;
         let ratio = l.round_trip_p50_ns as f64 / pp50 as f64;
         let like = l.round_trip_p50_ns as f64 / pq50 as f64;
         eprintln!(
-            "RESULT veth ({}) at {rate_hz} Hz, 10 s: exit {:?}, trip {:?}; link round trip p50 {:.1} us p99 {:.1} us (this host's part p50 {:.1} us); bare ping-pong p50 {:.1} us p99 {:.1} us, ratio {ratio:.2}; ping-pong waiting as the far end does p50 {:.1} us p99 {:.1} us, ratio {like:.2}; {} cycles, host misses {}, lost {} late {} dup {} reordered {} corrupt {}, far-end misses {}, bucket peak {}",
+            "RESULT veth ({}) at {rate_hz} Hz, 10 s: exit {:?}, trip {:?}; link round trip p50 {:.1} us p99 {:.1} us (this host's part p50 {:.1} us); bare ping-pong p50 {:.1} us p99 {:.1} us, ratio {ratio:.2}; ping-pong waiting as the far end does (spin) p50 {:.1} us p99 {:.1} us, ratio {like:.2}; echo waiting with ppoll p50 {:.1} us; {} cycles, host misses {}, lost {} late {} dup {} reordered {} corrupt {}, far-end misses {}, bucket peak {}",
             if net.ns.is_some() {
                 "namespace"
             } else {
@@ -147,6 +176,7 @@ fn the_loop_over_a_veth_pair_at_2_5_and_10_khz_beside_a_bare_udp_ping_pong() {
             pp99 as f64 / 1e3,
             pq50 as f64 / 1e3,
             pq99 as f64 / 1e3,
+            pe50 as f64 / 1e3,
             s.cycles,
             s.deadline_misses,
             c.lost,
@@ -160,11 +190,10 @@ fn the_loop_over_a_veth_pair_at_2_5_and_10_khz_beside_a_bare_udp_ping_pong() {
         assert!(s.cycles > 0 && c.received > 0, "{l:?}");
         ratios.push((like, ratio));
     }
-    // The loop's round trip is the echo's plus this host's part (the bridge, the controller,
-    // two shared-memory hops): judged like with like, against the echo that waits as the
-    // far end does, 1.3 x on the median of the three rates; against the bare echo (the
-    // issue's goal of 1.3 x, not met on this machine: 2.37-2.47 x, NOTES) it must stay
-    // under 3.5 x, a guard against a regression, with room for another machine's timers.
+    // The loop's round trip is the ping-pong's plus this host's part (the bridge, the
+    // controller, two shared-memory hops: 4-5.5 us, of which the send is 3.3): the issue's
+    // goal, 1.3 x the bare ping-pong on the median of the three rates (1.06-1.17 measured,
+    // NOTES), and the same against the ping-pong whose pinger waits as the far end does.
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[1]
@@ -175,5 +204,5 @@ fn the_loop_over_a_veth_pair_at_2_5_and_10_khz_beside_a_bare_udp_ping_pong() {
         like <= 1.3,
         "link / ping-pong with the far end's wait, p50: {ratios:?}"
     );
-    assert!(bare <= 3.5, "link / bare ping-pong, p50: {ratios:?}");
+    assert!(bare <= 1.3, "link / bare ping-pong, p50: {ratios:?}");
 }

@@ -39,12 +39,13 @@ impl Relay {
         let stop = Arc::new(AtomicBool::new(false));
         let halt = stop.clone();
         std::thread::spawn(move || {
-            // Beside the far end and the bridge, just below them: a relay at the normal
+            // Beside the far end and the bridge, at their priority: a relay at the normal
             // priority waits milliseconds for a core the loop's spinners hold, and the
-            // far end then holds drives the link never lost.
+            // far end then holds drives the link never lost; at theirs, the far end's
+            // yields while it polls for a drive give the relay the core.
             let rt = runtime::ProcessConfig {
                 cpu: Some(0),
-                fifo_priority: 79,
+                fifo_priority: runtime::PipelineConfig::default().plant.fifo_priority,
                 mlockall: false,
                 ..runtime::ProcessConfig::default()
             };

@@ -70,6 +70,12 @@ impl PlantProcess {
         if let Some(link) = self.link.as_mut() {
             link.write(drive.as_ref(), k, applied)?;
         }
+        // The drive is out: a far end on this core (a bench on one machine, at the same
+        // SCHED_FIFO priority) takes it now, not after this host's bookkeeping below, as
+        // a far end on a machine of its own would. Nothing else of that priority: no cost.
+        if self.mode == Mode::Realtime {
+            std::thread::yield_now();
+        }
         let r = self.record(&s, drive.as_ref(), applied);
         self.p.tap.send(r)?;
         self.finish_cycle(applied)

@@ -62,6 +62,10 @@ struct Run {
     mode: Mode,
     rate_hz: f64,
     deadline_ns: u64,
+    /// How it waits for each drive: the plant's `wait` (`spin`: poll with yields for
+    /// `spin_ns`, see [`udp::Wait::Spin`]) in real time, `ppoll` otherwise.
+    wait: udp::Wait,
+    spin_ns: u64,
     max_misses: u32,
     watchdog_ns: u64,
     digest: DriveDigest,
@@ -106,7 +110,9 @@ pub fn serve(
             }
         };
         tracing::info!(%host, mode = run.mode.as_str(), "far end: run starts");
+        end.wait = run.wait;
         run.run(&mut end);
+        end.wait = udp::Wait::Precise;
         let r = run.finish(&end);
         println!("{}", serde_json::to_string(&r).unwrap_or_default());
         tracing::info!(ended = %r.ended, cycles = r.cycles, latched = r.latched, "far end: run over");
@@ -141,6 +147,11 @@ impl Run {
             mode,
             rate_hz,
             deadline_ns: (pl.deadline_fraction * period_ns) as u64,
+            wait: match (mode, pl.plant.wait) {
+                (Mode::Realtime, runtime::config::WaitStrategy::Spin) => udp::Wait::Spin,
+                _ => udp::Wait::Precise,
+            },
+            spin_ns: (pl.link().far_end_spin_us * 1e3) as u64,
             max_misses: pl.max_consecutive_misses,
             watchdog_ns: pl.link().watchdog_ns(mode),
             digest: DriveDigest::default(),
@@ -178,6 +189,7 @@ impl Run {
             }
             s.drive_receive_ns = std::mem::take(&mut drive_receive_ns);
             s.publish_ns = monotonic_ns();
+            end.spin_until(s.publish_ns + self.spin_ns);
             if let Err(e) = end.send(&Payload::Sensor(s), self.status()) {
                 tracing::error!(error = %e, "far end: send failed");
             }

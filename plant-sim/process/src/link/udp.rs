@@ -57,11 +57,13 @@ pub struct UdpEnd {
     tx: [u8; MAX_PACKET_BYTES],
     /// Larger than any packet: a longer datagram is read whole and refused by its size.
     rx: [u8; 2048],
-    /// How it waits: `ppoll` to the nanosecond, or a blocking receive whose timeout the
-    /// kernel rounds up to its tick.
-    wait: Wait,
+    /// How it waits: `ppoll` to the nanosecond, polling with yields, or a blocking
+    /// receive whose timeout the kernel rounds up to its tick.
+    pub wait: Wait,
     /// The blocking receive's timeout now (a system call to change).
     timeout: Option<Duration>,
+    /// [`Wait::Spin`] polls until this instant (CLOCK_MONOTONIC, ns), then sleeps.
+    spin_until_ns: u64,
 }
 
 /// How an end waits for a datagram.
@@ -74,13 +76,27 @@ pub enum Wait {
     /// A blocking receive with the socket's timeout: the cheapest wake-up on a packet, but
     /// a timeout ends up to two kernel ticks late (8 ms at HZ = 250).
     Blocking,
+    /// Poll the non-blocking socket and `sched_yield` between polls, until
+    /// [`UdpEnd::spin_until`]'s instant (or the deadline, if sooner), with no timer armed;
+    /// then as [`Wait::Precise`]. What a real-time target does while it waits for its
+    /// drive: a SCHED_FIFO end gives its core to the programs of its own priority (the
+    /// bridge, when both share a core) and spins only where the core has nothing else of
+    /// that priority to run; programs of a lower priority wait out the budget.
+    Spin,
+}
+
+impl Wait {
+    /// Non-blocking socket?
+    fn polls(self) -> bool {
+        self != Wait::Blocking
+    }
 }
 
 impl UdpEnd {
     /// Binds `listen`.
     pub fn bind(listen: SocketAddr, wait: Wait) -> std::io::Result<Self> {
         let socket = UdpSocket::bind(listen)?;
-        socket.set_nonblocking(wait == Wait::Precise)?;
+        socket.set_nonblocking(wait.polls())?;
         Ok(Self {
             socket,
             session: fresh_session(),
@@ -93,6 +109,7 @@ impl UdpEnd {
             rx: [0; 2048],
             wait,
             timeout: None,
+            spin_until_ns: 0,
         })
     }
 
@@ -150,7 +167,8 @@ impl UdpEnd {
     /// tick (4 ms at HZ = 250), far longer than a period.
     pub fn receive(&mut self, deadline_ns: Option<u64>, accept_from_any: bool) -> Received {
         let (n, from) = loop {
-            if self.wait == Wait::Precise {
+            let spin = self.wait == Wait::Spin && monotonic_ns() < self.spin_until_ns;
+            if self.wait.polls() && !spin {
                 // Wait first (ppoll returns at once if a datagram is queued): one system
                 // call fewer than trying the receive first.
                 let now = monotonic_ns();
@@ -175,6 +193,9 @@ impl UdpEnd {
             match self.socket.recv_from(&mut self.rx) {
                 Ok(got) => break got,
                 Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                    if spin {
+                        std::thread::yield_now();
+                    }
                     if self.wait == Wait::Blocking {
                         if runtime::stop::requested() {
                             return Received::Stop;
@@ -235,6 +256,12 @@ impl UdpEnd {
 }
 
 impl UdpEnd {
+    /// With [`Wait::Spin`], the receives until `ns` (CLOCK_MONOTONIC) poll instead of
+    /// sleeping.
+    pub fn spin_until(&mut self, ns: u64) {
+        self.spin_until_ns = ns;
+    }
+
     /// The blocking receive's timeout, changed only when it moves by more than a
     /// millisecond (the kernel rounds it to its tick anyway).
     fn set_timeout(&mut self, wait_ns: u64) -> std::io::Result<()> {
