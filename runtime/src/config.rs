@@ -330,7 +330,12 @@ impl Default for PipelineConfig {
             status_every_cycles: 100,
             lockstep_detector_lead_cycles: LOCKSTEP_DETECTOR_LEAD_CYCLES,
             // The plant sleeps most of each period: SCHED_FIFO is safe for it.
-            plant: ProcessConfig::with(WaitStrategy::Spin, Some(0), 80),
+            // Its program and link written out, so that `config print-default` shows them.
+            plant: ProcessConfig {
+                program: Some(PlantProgram::PlantSim),
+                link: Some(LinkConfig::default()),
+                ..ProcessConfig::with(WaitStrategy::Spin, Some(0), 80)
+            },
             // The controller spins on its own core at the normal priority: a SCHED_FIFO
             // spinner uses 100 % of its core and the kernel's RT throttling
             // (sched_rt_runtime_us = 950000) then stops it for 50 ms every second —

@@ -60,6 +60,9 @@ fn the_printed_default_is_a_valid_config() {
         "mode = \"realtime\"",
         "[pipeline.controller]",
         "wait = \"spin\"",
+        "program = \"plant-sim\"",
+        "[pipeline.plant.link]",
+        "far_end_spin_us = 100.0",
     ] {
         assert!(text.contains(key), "missing {key}");
     }
