@@ -315,7 +315,13 @@ fn random_bytes_and_foreign_packets_at_both_ends_are_counted_and_named_without_a
                 let _ = s.send_to(&bytes, to);
             }
             if i % 20 == 0 {
-                for d in [foreign(Some(9), None), foreign(None, Some(0xDEAD_BEEF))] {
+                // Another version, another layout, and a good packet of another session
+                // (from an address that is not the run's other end: a stranger).
+                for d in [
+                    foreign(Some(9), None),
+                    foreign(None, Some(0xDEAD_BEEF)),
+                    foreign(None, None),
+                ] {
                     let _ = s.send_to(&d, host_port);
                     let _ = s.send_to(&d, far_addr);
                 }
@@ -333,7 +339,7 @@ fn random_bytes_and_foreign_packets_at_both_ends_are_counted_and_named_without_a
     let l = link_of(&s);
     let r = far.next_run(30);
     eprintln!(
-        "RESULT {sent} random datagrams and 6 foreign packets at each end during a 3 s run: host {}; far end counters {}",
+        "RESULT {sent} random datagrams and 9 foreign packets (another version, layout, session) at each end during a 3 s run: host {}; far end counters {}",
         shaketable::summary::render_link(&l),
         r["counters"]
     );
@@ -342,7 +348,7 @@ fn random_bytes_and_foreign_packets_at_both_ends_are_counted_and_named_without_a
         l.sensor.corrupt + l.sensor.refused >= u64::from(sent),
         "{l:?}"
     );
-    assert!(l.sensor.refused >= 6, "{l:?}");
+    assert!(l.sensor.refused >= 9, "{l:?}");
     let named = l.first_refusal.clone().unwrap_or_default();
     assert!(
         named.contains("protocol 9.0") || named.contains("0xdeadbeef"),
@@ -351,6 +357,7 @@ fn random_bytes_and_foreign_packets_at_both_ends_are_counted_and_named_without_a
     let fc = &r["counters"];
     let far_bad = fc["corrupt"].as_u64().unwrap() + fc["refused"].as_u64().unwrap();
     assert!(far_bad >= u64::from(sent), "{r}");
+    assert!(fc["refused"].as_u64().unwrap() >= 9, "{r}");
     assert_eq!(r["ended"], "stop", "{r}");
 }
 
