@@ -160,13 +160,17 @@ pub fn all(quick: bool) -> Vec<Experiment> {
             });
         }
     }
-    let sines: [(&str, &str, f64, bool, bool); 7] = [
+    // Each sine bare, with the paper's method alone (notches), and with our addition
+    // (notches + APC): one row each.
+    let sines: [(&str, &str, f64, bool, bool); 9] = [
         ("paper-eq35", "sine40-eq35-bare", 40.0, false, false),
         ("paper-eq35", "sine40-eq35-notches", 40.0, true, false),
         ("paper-eq35", "sine40-eq35-notches-apc", 40.0, true, true),
         ("hydraulic", "sine3-hydraulic-bare", 3.0, false, false),
+        ("hydraulic", "sine3-hydraulic-notches", 3.0, true, false),
         ("hydraulic", "sine3-hydraulic-notches-apc", 3.0, true, true),
         ("hydraulic-gentle", "sine3-gentle-bare", 3.0, false, false),
+        ("hydraulic-gentle", "sine3-gentle-notches", 3.0, true, false),
         (
             "hydraulic-gentle",
             "sine3-gentle-notches-apc",

@@ -6,8 +6,11 @@
 //! in the table is computed from the recordings (the margins from their own lockstep
 //! measurement); `DIR/reproduction.json` holds the same rows for machines.
 
+mod assumptions;
 pub mod experiments;
 mod rows;
+mod sines;
+mod sweeps;
 
 use std::path::{Path, PathBuf};
 
@@ -35,10 +38,18 @@ pub struct Row {
     pub difference: String,
     /// Why they differ (or agree).
     pub why: String,
+    /// "reproduced", "reproduced under other conditions (which)", "not reproduced (why)",
+    /// or "not in the paper" for what the paper claims without showing.
+    #[serde(default)]
+    pub verdict: String,
     /// The number the row is about, in its unit (for tests and machines).
     pub value: Option<f64>,
     /// The recording it was computed from.
     pub recording: Option<String>,
+    /// The loop's linear model's prediction of `value`, where the row has one (a sine's
+    /// steady error, 3·|1 − T(f)|): an independent check of the measurement.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<f64>,
 }
 
 /// What one experiment produced.
@@ -77,8 +88,10 @@ fn run_one(e: &Experiment, out: &Path) -> anyhow::Result<Outcome> {
         .map_err(|err| anyhow::anyhow!("experiment {}: {err:#}", e.name))?;
     let options = match e.measure {
         Measure::SweepPeaks => Options {
-            probe_hz: plant_sim::Plant::new(&cfg.plant, cfg.rate_hz)?
-                .resonance_peaks_hz(cfg.truth_derivative()),
+            probe_hz: sweeps::probe_frequencies_hz(
+                &plant_sim::Plant::new(&cfg.plant, cfg.rate_hz)?
+                    .resonance_peaks_hz(cfg.truth_derivative()),
+            ),
             probe_from_s: cfg.controller.reference_start_s,
         },
         _ => Options::default(),
@@ -155,18 +168,24 @@ pub fn markdown(r: &Reproduction, outcomes: &[Outcome]) -> String {
             ""
         }
     );
-    md += "| figure | result | paper | ours | difference | why |\n|---|---|---|---|---|---|\n";
+    md += "Each result has a row per method: the paper's method as the paper ran it (the \
+           notches alone), then each of our additions (amplitude-phase control, iteration) in \
+           a row of its own; the verdict says whether the paper's figure is reproduced, under \
+           which other conditions, or why not.\n\n";
+    md += "| figure | result | paper | ours | difference | why | verdict |\n|---|---|---|---|---|---|---|\n";
     for row in &r.rows {
         md += &format!(
-            "| {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} |\n",
             cell(&row.figure),
             cell(&row.result),
             cell(&row.paper),
             cell(&row.ours),
             cell(&row.difference),
-            cell(&row.why)
+            cell(&row.why),
+            cell(&row.verdict)
         );
     }
+    md += &assumptions::markdown();
     md += "\n## Runs\n\nEach run's recording is `<run>.mcap` and its figures (resonance \
            estimates against the truth, tracking, spectra, notch sets, drive, faults) are on \
            its page `<run>/index.html`, both beside this file where the command wrote it.\n\n\

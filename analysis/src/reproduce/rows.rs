@@ -1,6 +1,8 @@
 //! The rows of `REPRODUCTION.md`, each computed from an experiment's recording.
 
 use super::experiments::STEP_AT_S;
+use super::sines::{sine_rows, tracking};
+use super::sweeps::{spectrum, sweep};
 use super::{Outcome, Row};
 use crate::margins;
 use crate::report::Collected;
@@ -15,11 +17,11 @@ pub const TABLE_1: [(f64, [f64; 5]); 3] = [
     (65.0, [0.98, 1.84, 0.94, 1.84, 0.94]),
 ];
 
-fn find<'a>(outcomes: &'a [Outcome], name: &str) -> Option<&'a Outcome> {
+pub(super) fn find<'a>(outcomes: &'a [Outcome], name: &str) -> Option<&'a Outcome> {
     outcomes.iter().find(|o| o.experiment.name == name)
 }
 
-fn row(id: &str, figure: &str, result: &str, paper: &str, ours: String) -> Row {
+pub(super) fn row(id: &str, figure: &str, result: &str, paper: &str, ours: String) -> Row {
     Row {
         id: id.to_owned(),
         figure: figure.to_owned(),
@@ -28,23 +30,35 @@ fn row(id: &str, figure: &str, result: &str, paper: &str, ours: String) -> Row {
         ours,
         difference: "the paper gives no number".to_owned(),
         why: String::new(),
+        verdict: String::new(),
         value: None,
         recording: None,
+        model: None,
     }
 }
 
 impl Row {
-    fn why(mut self, why: &str) -> Self {
+    pub(super) fn why(mut self, why: &str) -> Self {
         self.why = why.to_owned();
         self
     }
 
-    fn diff(mut self, d: String) -> Self {
+    pub(super) fn model(mut self, m: Option<f64>) -> Self {
+        self.model = m;
+        self
+    }
+
+    pub(super) fn verdict(mut self, v: String) -> Self {
+        self.verdict = v;
+        self
+    }
+
+    pub(super) fn diff(mut self, d: String) -> Self {
         self.difference = d;
         self
     }
 
-    fn from(mut self, o: &Outcome, value: f64) -> Self {
+    pub(super) fn from(mut self, o: &Outcome, value: f64) -> Self {
         self.value = Some(value);
         self.recording = o
             .recording
@@ -140,6 +154,11 @@ fn convergence(o: &Outcome, id: &str, figure: &str) -> Vec<Row> {
         } else {
             "the hydraulic preset is our model of a table (Table 2 with a specimen), not the paper's rig: one oil-column/specimen mode"
         })
+        .verdict(if figure == "Fig. 7" {
+            "reproduced under other conditions (two modes, not three: eq 35's 60 Hz term is a zero; the block least-squares estimator started 1 Hz from the truth, not eq 32's LMS over the candidates of eq 23)".to_owned()
+        } else {
+            "reproduced under other conditions (our `hydraulic` model, one mode; the block least-squares estimator)".to_owned()
+        })
         .from(o, est.first().copied().unwrap_or(f64::NAN)),
         row(
             &format!("{id}_convergence_s"),
@@ -149,19 +168,26 @@ fn convergence(o: &Outcome, id: &str, figure: &str) -> Vec<Row> {
             t.map_or("never within the run".to_owned(), |t| format!("{t:.2} s")),
         )
         .why("a 0.1 s priming block, then one beat period (0.25 s on eq 35) per window; a lightly damped mode needs two to three time constants 1/(ζω) to be seen")
+        .verdict(match t {
+            Some(_) => "reproduced under other conditions (the block least-squares estimator started 1 Hz from the truth; the paper's LMS shows a large initial fluctuation)".to_owned(),
+            None => "not reproduced (never converged within the run)".to_owned(),
+        })
         .from(o, t.unwrap_or(f64::NAN)),
     ]
 }
 
 fn table_1(o: &Outcome) -> Vec<Row> {
     let Some(set) = o.collected.last_notch_set else {
-        return vec![row(
-            "table1",
-            "Table 1",
-            "notch coefficients",
-            "see Table 1",
-            "no notch set in the recording".to_owned(),
-        )];
+        return vec![
+            row(
+                "table1",
+                "Table 1",
+                "notch coefficients",
+                "see Table 1",
+                "no notch set in the recording".to_owned(),
+            )
+            .verdict("not reproduced (no notch set)".to_owned()),
+        ];
     };
     let mut rows = Vec::new();
     for (f_paper, p) in TABLE_1 {
@@ -202,6 +228,7 @@ fn table_1(o: &Outcome) -> Vec<Row> {
                     )
                     .diff(diff)
                     .why("eq 34 gives α₂ + α₀ = 1 + β₀ and α₁ = β₁ = −2λ/(1 + ξ√(1−λ²)) < 0; Table 1 breaks the identity and prints α₁ positive, so it is not eq 34 at 10 kHz; ours are eq 34 at the converged λ*")
+                    .verdict("not reproduced (Table 1 is not eq 34 at 10 kHz: it breaks α₂ + α₀ = 1 + β₀ and prints α₁ > 0; ours are eq 34)".to_owned())
                     .from(o, identity),
                 );
             }
@@ -214,64 +241,12 @@ fn table_1(o: &Outcome) -> Vec<Row> {
                     "no notch: not a resonance of eq 35".to_owned(),
                 )
                 .diff("—".to_owned())
-                .why("60 Hz is eq 35's zero (an anti-resonance): a notch there would deepen a dip, so no tracker is given to it"),
+                .why("60 Hz is eq 35's zero (an anti-resonance): a notch there would deepen a dip, so no tracker is given to it")
+                .verdict("not reproduced (no notch at a zero of eq 35)".to_owned()),
             ),
         }
     }
     rows
-}
-
-fn sweep(off: &Outcome, on: &Outcome, id: &str, figure: &str) -> Vec<Row> {
-    let mut rows = Vec::new();
-    for (i, (a, b)) in off
-        .collected
-        .probes
-        .iter()
-        .zip(&on.collected.probes)
-        .enumerate()
-    {
-        let (ga, gb) = (a.gain(), b.gain());
-        let drop = 20.0 * (ga / gb).log10();
-        rows.push(
-            row(
-                &format!("{id}_peak{}_drop_db", i + 1),
-                figure,
-                &format!("closed-loop |a/a_r| at the {:.2} Hz peak, sweep, without → with notches", a.f_hz),
-                "\"significantly attenuated\" (a plot)",
-                format!("{ga:.3} → {gb:.4} ({drop:.1} dB)"),
-            )
-            .why("a notch of depth a = 0.02 (−34 dB) centred on the peak; the loop around it gives some back")
-            .from(on, drop),
-        );
-    }
-    rows
-}
-
-fn psd_at(c: &Collected, f_hz: f64) -> f64 {
-    let Some(w) = &c.response_psd else {
-        return f64::NAN;
-    };
-    let d = w.density(c.rate_hz);
-    let df = d.get(1).map_or(1.0, |p| p.0);
-    d.iter()
-        .filter(|(f, _)| (f - f_hz).abs() <= 2.0 * df)
-        .map(|p| p.1)
-        .fold(f64::NAN, f64::max)
-}
-
-fn spectrum(off: &Outcome, on: &Outcome) -> Row {
-    let f = off.collected.peaks_hz.first().copied().unwrap_or(f64::NAN);
-    let (a, b) = (psd_at(&off.collected, f), psd_at(&on.collected, f));
-    let drop = 10.0 * (a / b).log10();
-    row(
-        "fig13_psd_drop_db",
-        "Fig. 13",
-        &format!("response power spectral density at the {f:.2} Hz resonance, sweep, without → with notches"),
-        "\"significantly attenuated at the resonance frequency\" (a plot)",
-        format!("{a:.2e} → {b:.2e} (m/s²)²/Hz ({drop:.1} dB)"),
-    )
-    .why("on `hydraulic-gentle`, whose loop is stable without notches (`hydraulic` without them is not: Fig. 12's row)")
-    .from(on, drop)
 }
 
 fn margins_rows(m: &margins::Report) -> Vec<Row> {
@@ -313,94 +288,16 @@ fn margins_rows(m: &margins::Report) -> Vec<Row> {
             format!("{} → {}", fmt(&m.without_notches), fmt(&m.with_notches)),
         )
         .why("the bandwidth tuning's 84 Hz mode crosses −180° above 0 dB without a notch; the notch the detector converges to takes it below")
+        .verdict("reproduced under other conditions (our `hydraulic` model, whose masses, supply pressure and valve are not in the paper's Table 2)".to_owned())
         .with_value(m.with_notches.model.gain_margin_db.unwrap_or(f64::INFINITY)),
     ]
 }
 
 impl Row {
-    fn with_value(mut self, v: f64) -> Self {
+    pub(super) fn with_value(mut self, v: f64) -> Self {
         self.value = Some(v);
         self
     }
-}
-
-/// "max 0.060 (rms 0.01) m/s²", or the trip.
-fn tracking(o: &Outcome) -> (String, f64) {
-    if let Some(t) = &o.summary.trip {
-        return (
-            format!(
-                "unstable: trips on {} at {:.2} s",
-                t.signal,
-                t.cycle as f64 / o.summary.rate_hz
-            ),
-            f64::INFINITY,
-        );
-    }
-    match o.collected.error_stats() {
-        Some((rms, max)) => (format!("{max:.3} (rms {rms:.3})"), max),
-        None => ("no error recorded".to_owned(), f64::NAN),
-    }
-}
-
-fn sine_rows(outcomes: &[Outcome]) -> Vec<Row> {
-    let mut rows = Vec::new();
-    let (b, n, a) = (
-        find(outcomes, "sine40-eq35-bare"),
-        find(outcomes, "sine40-eq35-notches"),
-        find(outcomes, "sine40-eq35-notches-apc"),
-    );
-    if let (Some(b), Some(n), Some(a)) = (b, n, a) {
-        let (tb, _) = tracking(b);
-        let (tn, _) = tracking(n);
-        let (ta, va) = tracking(a);
-        rows.push(
-            row(
-                "fig10_notches_apc_max",
-                "Fig. 10",
-                "40 Hz 3 m/s² sine on eq 35, max tracking error from 1 s after full amplitude, m/s²: no notch → notches → notches + APC",
-                "1.8 → < 0.1",
-                format!("{tb} → {tn} → {ta}"),
-            )
-            .diff(format!("{:+.3} against the paper's bound 0.1", va - 0.1))
-            .why("eq 35 has a gain of ~10 at 40 Hz (its 38.9 Hz peak): a notch on the peak removes the peak, not the gain a hertz away, so notches alone leave most of the error; amplitude-phase control measures the response at 40 Hz and corrects the command")
-            .from(a, va),
-        );
-    }
-    for (preset, bare, with) in [
-        (
-            "hydraulic",
-            "sine3-hydraulic-bare",
-            "sine3-hydraulic-notches-apc",
-        ),
-        (
-            "hydraulic-gentle",
-            "sine3-gentle-bare",
-            "sine3-gentle-notches-apc",
-        ),
-    ] {
-        let (Some(b), Some(w)) = (find(outcomes, bare), find(outcomes, with)) else {
-            continue;
-        };
-        let (tb, _) = tracking(b);
-        let (tw, vw) = tracking(w);
-        rows.push(
-            row(
-                &format!("fig14_{}_max", preset.replace('-', "_")),
-                "Fig. 14",
-                &format!("3 Hz 3 m/s² sine on `{preset}`, max tracking error from 1 s after full amplitude, m/s²: no notch, no APC → notches + APC"),
-                "1.5 → 0.3",
-                format!("{tb} → {tw}"),
-            )
-            .diff(format!("{:+.3} against the paper's 0.3", vw - 0.3))
-            .why(if preset == "hydraulic" {
-                "without the notch the bandwidth tuning is unstable (the paper's point); with it, APC removes the loop's gain and phase error at 3 Hz"
-            } else {
-                "the gentle tuning is stable without notches and far from its 84 Hz mode at 3 Hz: the notch changes little, APC removes the loop's error"
-            })
-            .from(w, vw),
-        );
-    }
-    rows
 }
 
 fn elcentro_rows(outcomes: &[Outcome]) -> Vec<Row> {
@@ -414,7 +311,14 @@ fn elcentro_rows(outcomes: &[Outcome]) -> Vec<Row> {
             return ("no error recorded".to_owned(), f64::NAN);
         };
         let (a, b) = (100.0 * rms / r_rms, 100.0 * max / r_peak);
-        (format!("{a:.2} % / {b:.2} %"), a)
+        let cfg = &o.experiment.cfg;
+        (
+            format!(
+                "{a:.2} % / {b:.2} % ({:.1}–{:.1} s)",
+                cfg.report_after_s, cfg.duration_s
+            ),
+            a,
+        )
     };
     let mut rows = Vec::new();
     if let (Some(off), Some(on)) = (
@@ -431,6 +335,7 @@ fn elcentro_rows(outcomes: &[Outcome]) -> Vec<Row> {
                 format!("{a} → {b}"),
             )
             .why("the record's energy lies below 25 Hz, under eq 35's modes; the notch removes their ringing. Iterating (`shaketable iterate`) takes it further")
+            .verdict("reproduced (the notches alone, played once)".to_owned())
             .from(on, vb),
         );
     }
@@ -445,6 +350,7 @@ fn elcentro_rows(outcomes: &[Outcome]) -> Vec<Row> {
                 t,
             )
             .why("without notches this loop is unstable (Fig. 12's row): there is no run to compare")
+            .verdict("reproduced under other conditions (no run without the notch to compare: unstable)".to_owned())
             .from(h, v),
         );
     }
@@ -468,6 +374,7 @@ fn moving_rows(outcomes: &[Outcome]) -> Vec<Row> {
                 format!("{worst:.2} Hz"),
             )
             .why("each window estimate is one beat period (0.25 s) old and the tones follow in moves; a drift line through the accepted estimates carries the estimate through the holds and ahead by their lag; the truth is the plant model's peak under its schedule")
+            .verdict("not in the paper (claimed, not shown)".to_owned())
             .from(o, worst),
         );
     }
@@ -486,6 +393,7 @@ fn moving_rows(outcomes: &[Outcome]) -> Vec<Row> {
                 t.map_or("never within the run".to_owned(), |t| format!("{t:.2} s")),
             )
             .why("the mode itself needs two to three time constants 1/(ζω) ≈ 0.12 s to show its new peak")
+            .verdict("not in the paper (claimed, not shown)".to_owned())
             .from(o, t.unwrap_or(f64::NAN)),
         );
     }
@@ -513,6 +421,7 @@ fn bandwidth_row(m: &margins::Report) -> Row {
         format!("{a:.2} → {b:.2} Hz (measured {am:.2} → {bm:.2} Hz)"),
     )
     .why("the notch on the 38.9 Hz peak takes the −3 dB point below it; the loop stays stable either way (eq 35 has no feedback)")
+    .verdict("reproduced".to_owned())
     .with_value(bm)
 }
 

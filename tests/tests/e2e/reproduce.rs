@@ -35,7 +35,7 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
         serde_json::from_str(&std::fs::read_to_string(out.join("reproduction.json")).unwrap())
             .unwrap();
     assert!(r.quick);
-    assert_eq!(r.experiments.len(), 18, "{:?}", r.experiments);
+    assert_eq!(r.experiments.len(), 20, "{:?}", r.experiments);
     // Every figure: the two Bode plots and each run's seven.
     let mut figures = Vec::new();
     pngs(&out, &mut figures);
@@ -66,12 +66,20 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
         "table1_60hz",
         "table1_65hz",
         "fig8_9_peak1_drop_db",
+        "fig8_9_band1_worst_db",
+        "fig8_9_band2_worst_db",
+        "fig12_band1_worst_db",
         "fig8_tracking_bandwidth_hz",
+        "fig10_bare_max",
+        "fig10_notch_max",
         "fig10_notches_apc_max",
         "fig11_convergence_s",
         "fig12_margins",
         "fig13_psd_drop_db",
+        "fig14_hydraulic_bare_max",
+        "fig14_hydraulic_notch_max",
         "fig14_hydraulic_max",
+        "fig14_hydraulic_gentle_notch_max",
         "fig15_eq35_rms_pct",
         "drift_worst_hz",
         "step_retrack_s",
@@ -86,21 +94,33 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
             ("ours", &row.ours),
             ("difference", &row.difference),
             ("why", &row.why),
+            ("verdict", &row.verdict),
         ] {
             assert!(!v.trim().is_empty(), "row {} has no {field}", row.id);
         }
         assert!(!row.ours.contains("NaN"), "row {}: {}", row.id, row.ours);
+        assert!(
+            ["reproduced", "not reproduced", "not in the paper"]
+                .iter()
+                .any(|v| row.verdict.starts_with(v)),
+            "row {}: verdict {:?}",
+            row.id,
+            row.verdict
+        );
     }
     let md = std::fs::read_to_string(out.join("REPRODUCTION.md")).unwrap();
+    // The results table: from its header to the first line that is not a row.
     let table: Vec<&str> = md
         .lines()
-        .filter(|l| l.starts_with("| ") && !l.starts_with("| figure") && !l.starts_with("| run"))
-        .filter(|l| !l.starts_with("| `"))
+        .skip_while(|l| !l.starts_with("| figure"))
+        .skip(2)
+        .take_while(|l| l.starts_with("| "))
         .collect();
+    assert!(md.contains("## Assumptions"), "{md}");
     assert_eq!(table.len(), r.rows.len(), "{md}");
     for line in table {
         let cells: Vec<&str> = line.trim_matches('|').split(" | ").collect();
-        assert_eq!(cells.len(), 6, "{line}");
+        assert_eq!(cells.len(), 7, "{line}");
         assert!(cells.iter().all(|c| !c.trim().is_empty()), "{line}");
     }
 
@@ -119,5 +139,14 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
         file.display()
     );
     assert_eq!(row.value, Some(py_max));
+    // The paper's method by itself (the notches alone) and the bare loop, measured through
+    // the process set, against the loop's linear model, 3·|1 − T(40 Hz)|: an independent
+    // account of why the paper's figures are out of the method's reach.
+    for id in ["fig10_bare_max", "fig10_notch_max"] {
+        let row = r.rows.iter().find(|x| x.id == id).unwrap();
+        let (v, m) = (row.value.unwrap(), row.model.unwrap());
+        eprintln!("RESULT reproduce {id}: measured {v:.3} m/s2, the linear model {m:.3} m/s2");
+        assert!((v - m).abs() <= 0.05 * m, "{id}: measured {v}, model {m}");
+    }
     assert!(py_max < 0.1, "the paper's bound: {py_max}");
 }
