@@ -35,6 +35,20 @@ pub fn png_stats(path: &Path) -> (u32, u32, f64, f64) {
     )
 }
 
+/// How many pixels of the PNG at `path` are within 40 of `rgb` in every channel.
+pub fn pixels_of(path: &Path, rgb: (u8, u8, u8)) -> usize {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    let near = |a: u8, b: u8| a.abs_diff(b) <= 40;
+    buf[..info.buffer_size()]
+        .chunks(channels)
+        .filter(|p| near(p[0], rgb.0) && near(p[1], rgb.1) && near(p[2], rgb.2))
+        .count()
+}
+
 /// Asserts that `path` is a PNG of `size` with data drawn on it: not blank (grey-level
 /// variance above what a white page has) and with coloured pixels (axes, grid and text are
 /// grey; only data series are in colour).

@@ -12,7 +12,7 @@ pub mod python;
 use shaketable::config::RunConfig;
 use shaketable::sim::Simulation;
 
-pub use figures::{assert_figure, assert_figure_with, error_stats};
+pub use figures::{assert_figure, assert_figure_with, error_stats, pixels_of};
 pub use shaketable::reproduce::experiments::{
     after_identification, identification, overshoot_trip_where_laddered,
 };

@@ -28,6 +28,19 @@ impl Default for Envelope {
 }
 
 impl Envelope {
+    /// The part from cycle `k` on (whole buckets).
+    pub fn after(&self, k: u64) -> Envelope {
+        Envelope {
+            width: self.width,
+            buckets: self
+                .buckets
+                .iter()
+                .filter(|b| b.0 * self.width >= k)
+                .copied()
+                .collect(),
+        }
+    }
+
     /// Adds the value of cycle `k` (cycles in increasing order; NaN is skipped).
     pub fn push(&mut self, k: u64, v: f64) {
         if !v.is_finite() {

@@ -9,6 +9,7 @@
 //! drive and the excitation's share of it; deadline misses and trips.
 
 pub mod collect;
+pub mod compare;
 mod html;
 mod plot;
 

@@ -15,7 +15,7 @@ use super::collect::{Envelope, Points};
 /// Figure size, px.
 pub const SIZE: (u32, u32) = (1400, 900);
 
-const COLOURS: [RGBColor; 4] = [
+pub(super) const COLOURS: [RGBColor; 4] = [
     RGBColor(30, 90, 200),
     RGBColor(200, 40, 40),
     RGBColor(20, 140, 60),
@@ -23,8 +23,8 @@ const COLOURS: [RGBColor; 4] = [
 ];
 const GREY: RGBColor = RGBColor(90, 90, 90);
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
-type Chart<'a, 'b> =
+pub(super) type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+pub(super) type Chart<'a, 'b> =
     ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// Draws every figure into `out`; returns their paths in page order.
@@ -55,14 +55,14 @@ pub fn all(c: &Collected, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 /// The run's time span, s (at least a millisecond).
-fn span_s(c: &Collected) -> (f64, f64) {
+pub(super) fn span_s(c: &Collected) -> (f64, f64) {
     let (a, b) = c.cycles.unwrap_or((0, 0));
     let (t0, t1) = (c.t_s(a), c.t_s(b));
     (t0, if t1 > t0 { t1 } else { t0 + 1e-3 })
 }
 
 /// A symmetric or padded range around `lo..hi`.
-fn padded_range(lo: f64, hi: f64) -> std::ops::Range<f64> {
+pub(super) fn padded_range(lo: f64, hi: f64) -> std::ops::Range<f64> {
     if !(lo.is_finite() && hi.is_finite()) || hi < lo {
         return -1.0..1.0;
     }
@@ -70,7 +70,12 @@ fn padded_range(lo: f64, hi: f64) -> std::ops::Range<f64> {
     (lo - pad)..(hi + pad)
 }
 
-fn envelope_range(envelopes: &[&Envelope]) -> std::ops::Range<f64> {
+/// `r` with room above the data for the legend in the upper right (five lines of it).
+pub(super) fn legend_room(r: std::ops::Range<f64>) -> std::ops::Range<f64> {
+    r.start..r.end + 0.45 * (r.end - r.start)
+}
+
+pub(super) fn envelope_range(envelopes: &[&Envelope]) -> std::ops::Range<f64> {
     let (lo, hi) = envelopes
         .iter()
         .flat_map(|e| e.buckets())
@@ -89,7 +94,7 @@ fn caption(title: &str, empty: bool) -> String {
 }
 
 /// A time-axis chart on `area`.
-fn time_chart<'a, 'b>(
+pub(super) fn time_chart<'a, 'b>(
     area: &'a Area<'b>,
     title: &str,
     x: (f64, f64),
@@ -113,7 +118,7 @@ fn time_chart<'a, 'b>(
     Ok(chart)
 }
 
-fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> anyhow::Result<()> {
+pub(super) fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> anyhow::Result<()> {
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
@@ -125,34 +130,41 @@ fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> anyhow::Result<()> {
 }
 
 /// An envelope as a band: a vertical stroke per bucket from its min to its max.
-fn draw_envelope(
+pub(super) fn draw_envelope(
     chart: &mut Chart<'_, '_>,
     c: &Collected,
     e: &Envelope,
-    colour: RGBColor,
+    (colour, alpha): (RGBColor, f64),
     label: &str,
+    clamp: Option<(f64, f64)>,
 ) -> anyhow::Result<()> {
     if e.is_empty() {
         return Ok(());
     }
-    let style = colour.mix(0.8).stroke_width(1);
+    let style = colour.mix(alpha).stroke_width(1);
+    let (lo_max, hi_max) = clamp.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+    let clamped: Vec<(u64, f64, f64)> = e
+        .buckets()
+        .map(|(k, lo, hi)| (k, lo.clamp(lo_max, hi_max), hi.clamp(lo_max, hi_max)))
+        .collect();
     chart
         .draw_series(
-            e.buckets()
-                .map(|(k, lo, hi)| PathElement::new([(c.t_s(k), lo), (c.t_s(k), hi)], style)),
+            clamped
+                .iter()
+                .map(|&(k, lo, hi)| PathElement::new([(c.t_s(k), lo), (c.t_s(k), hi)], style)),
         )
         .map_err(err)?
         .label(label)
         .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3)));
     chart
         .draw_series(LineSeries::new(
-            e.buckets().map(|(k, _, hi)| (c.t_s(k), hi)),
+            clamped.iter().map(|&(k, _, hi)| (c.t_s(k), hi)),
             style,
         ))
         .map_err(err)?;
     chart
         .draw_series(LineSeries::new(
-            e.buckets().map(|(k, lo, _)| (c.t_s(k), lo)),
+            clamped.iter().map(|&(k, lo, _)| (c.t_s(k), lo)),
             style,
         ))
         .map_err(err)?;
@@ -188,7 +200,7 @@ fn estimates(c: &Collected, root: &Area) -> anyhow::Result<()> {
             empty,
         ),
         span_s(c),
-        padded_range(lo, hi),
+        legend_room(padded_range(lo, hi)),
         "frequency, Hz",
     )?;
     for (i, &colour) in COLOURS.iter().enumerate() {
@@ -252,22 +264,58 @@ fn tracking(c: &Collected, root: &Area) -> anyhow::Result<()> {
         envelope_range(&[&c.reference, &c.measured]),
         "acceleration, m/s²",
     )?;
-    draw_envelope(&mut chart, c, &c.measured, COLOURS[1], "measured a")?;
-    draw_envelope(&mut chart, c, &c.reference, COLOURS[0], "reference a_r")?;
+    // The reference light underneath, the measured band over it: where they coincide
+    // the measured shows, and where it leaves the reference the reference shows beside it.
+    draw_envelope(
+        &mut chart,
+        c,
+        &c.reference,
+        (COLOURS[0], 0.35),
+        "reference a_r",
+        None,
+    )?;
+    draw_envelope(
+        &mut chart,
+        c,
+        &c.measured,
+        (COLOURS[1], 0.8),
+        "measured a",
+        None,
+    )?;
     if !empty {
         legend(&mut chart)?;
     }
+    // The error at the scale of the report window (the steady state), when the start's
+    // transient is much larger: the axis says which, and the transient is clamped to it
+    // with its size in the caption.
+    let whole = envelope_range(&[&c.error]);
+    let (range, clamp, title) = match c.error_stats() {
+        Some((_, steady_max)) if steady_max > 0.0 && whole.end > 5.0 * 1.08 * steady_max => {
+            let y = 1.6 * steady_max;
+            (
+                -y..y,
+                Some((-y, y)),
+                format!(
+                    "tracking error a_r − a (min/max per pixel), at the scale from {:.2} s; before, up to {:.3} m/s², clamped to the axis",
+                    c.t_s(c.report_from),
+                    c.whole_run.tracking_error_max_m_s2
+                ),
+            )
+        }
+        _ => (
+            whole,
+            None,
+            "tracking error a_r − a (min/max per pixel)".to_owned(),
+        ),
+    };
     let mut chart = time_chart(
         &bottom,
-        &caption(
-            "tracking error a_r − a (min/max per pixel)",
-            c.error.is_empty(),
-        ),
+        &caption(&title, c.error.is_empty()),
         span_s(c),
-        envelope_range(&[&c.error]),
+        range,
         "error, m/s²",
     )?;
-    draw_envelope(&mut chart, c, &c.error, COLOURS[1], "a_r − a")?;
+    draw_envelope(&mut chart, c, &c.error, (COLOURS[1], 0.8), "a_r − a", clamp)?;
     if !c.error.is_empty() {
         legend(&mut chart)?;
     }
@@ -346,7 +394,27 @@ fn spectra(c: &Collected, root: &Area) -> anyhow::Result<()> {
         .filter_map(|(_, d)| d.first().map(|p| p.0))
         .fold(f64::INFINITY, f64::min);
     let f_lo = if f_lo.is_finite() { f_lo } else { 1.0 };
-    let f_hi = (c.rate_hz / 2.0).max(f_lo * 10.0);
+    // The band the run is about, not the whole Nyquist range: three times the highest
+    // resonance peak, twice the frequency where the response's density peaks, at least
+    // 250 Hz (a 10–120 Hz sweep on a 10 kHz loop is not drawn out to 5 kHz).
+    let peak_of_response = curves[0]
+        .1
+        .iter()
+        .fold(
+            (0.0, 0.0),
+            |m: (f64, f64), p| if p.1 > m.1 { *p } else { m },
+        )
+        .0;
+    let highest_mode = c.peaks_hz.iter().copied().fold(0.0, f64::max);
+    let f_hi = (3.0 * highest_mode)
+        .max(2.0 * peak_of_response)
+        .max(250.0)
+        .min(c.rate_hz / 2.0)
+        .max(f_lo * 10.0);
+    let curves: Vec<(&str, Vec<(f64, f64)>)> = curves
+        .into_iter()
+        .map(|(n, d)| (n, d.into_iter().filter(|p| p.0 <= f_hi).collect()))
+        .collect();
     let (p_lo, p_hi) = curves
         .iter()
         .flat_map(|(_, d)| d.iter().map(|p| p.1))
@@ -360,7 +428,7 @@ fn spectra(c: &Collected, root: &Area) -> anyhow::Result<()> {
     };
     let segment = c.response_psd.as_ref().map_or(0, |w| w.segments());
     let title = format!(
-        "power spectral density (Welch, Hann, {:.1} s segments, {segment} averaged)",
+        "power spectral density (Welch, Hann, {:.1} s segments, {segment} averaged), to {f_hi:.0} Hz",
         super::WELCH_S
     );
     let mut chart = ChartBuilder::on(root)
@@ -478,8 +546,15 @@ fn drive(c: &Collected, root: &Area) -> anyhow::Result<()> {
         envelope_range(&[&c.drive, &c.excitation]),
         "drive (normalised valve command)",
     )?;
-    draw_envelope(&mut chart, c, &c.drive, COLOURS[0], "drive")?;
-    draw_envelope(&mut chart, c, &c.excitation, COLOURS[2], "excitation tones")?;
+    draw_envelope(&mut chart, c, &c.drive, (COLOURS[0], 0.8), "drive", None)?;
+    draw_envelope(
+        &mut chart,
+        c,
+        &c.excitation,
+        (COLOURS[2], 0.8),
+        "excitation tones",
+        None,
+    )?;
     if !c.drive.is_empty() {
         legend(&mut chart)?;
     }

@@ -196,7 +196,14 @@ pub fn all(quick: bool) -> Vec<Experiment> {
             measure: Measure::TrackingError,
         });
     }
-    let record_s = q(40.0, 12.0);
+    // The whole record (31.18 s; quick: its first 12 s): the window ends with it, so
+    // no silence after the record thins the error's statistics.
+    let whole_record_s =
+        controller::reference::parse_time_history(controller::reference::ELCENTRO_G)
+            .map_or(40.0, |r| {
+                r.len() as f64 * controller::reference::ELCENTRO_DT_S
+            });
+    let record_s = q(whole_record_s, 12.0);
     let elcentro: [(&str, &str, bool); 3] = [
         ("paper-eq35", "elcentro-eq35-no-notches", false),
         ("paper-eq35", "elcentro-eq35-notches", true),
@@ -216,7 +223,8 @@ pub fn all(quick: bool) -> Vec<Experiment> {
             name: name.to_owned(),
             figure: "Fig. 15",
             what: format!(
-                "`{preset}`, El Centro 1940 N–S at 0.3 g, first {record_s} s, played once, notches {}, overshoot trip off",
+                "`{preset}`, El Centro 1940 N–S at 0.3 g, {}, played once, notches {}, overshoot trip off",
+                if quick { format!("its first {record_s} s") } else { format!("the whole record ({record_s:.2} s)") },
                 if notches { "on" } else { "off" }
             ),
             cfg,

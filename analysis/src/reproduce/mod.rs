@@ -131,6 +131,7 @@ pub fn reproduce(
     let (bode_eq35, curves) = crate::margins::report(&eq35, true)?;
     crate::margins::plot::png(&bode_eq35, &curves, &out.join("margins-eq35.png"))?;
     progress(total, total, "table");
+    let compared = compare_pairs(&outcomes, out)?;
     let rows = rows::all(&outcomes, &margins, &bode_eq35);
     let r = Reproduction {
         quick,
@@ -144,8 +145,125 @@ pub fn reproduce(
         out.join("reproduction.json"),
         serde_json::to_string_pretty(&r)?,
     )?;
-    std::fs::write(out.join("REPRODUCTION.md"), markdown(&r, &outcomes))?;
+    std::fs::write(
+        out.join("REPRODUCTION.md"),
+        markdown(&r, &outcomes) + &paired_markdown(&compared),
+    )?;
     Ok(r)
+}
+
+/// The paired figures: (figure, what, the runs, directory under `out`, the figures in the
+/// paper's format that REPRODUCTION.md shows; the directory holds the others too).
+type Pair = (
+    &'static str,
+    &'static str,
+    &'static [&'static str],
+    &'static str,
+    &'static [&'static str],
+);
+
+const PAIRS: [Pair; 6] = [
+    (
+        "Figs. 8–9",
+        "eq 35's sweep without and with notches: the gain along the sweep",
+        &["sweep-paper-eq35-no-notches", "sweep-paper-eq35-notches"],
+        "compare/fig9-eq35-sweep",
+        &["compare_sweep_gain.png"],
+    ),
+    (
+        "Fig. 10",
+        "the 40 Hz sine on eq 35: bare, the notches alone, notches + APC",
+        &[
+            "sine40-eq35-bare",
+            "sine40-eq35-notches",
+            "sine40-eq35-notches-apc",
+        ],
+        "compare/fig10-eq35-sine40",
+        &["compare_error.png"],
+    ),
+    (
+        "Figs. 12–13",
+        "`hydraulic-gentle`'s sweep without and with notches: the gain and the spectra",
+        &[
+            "sweep-hydraulic-gentle-no-notches",
+            "sweep-hydraulic-gentle-notches",
+        ],
+        "compare/fig12-13-gentle-sweep",
+        &["compare_sweep_gain.png", "compare_spectra.png"],
+    ),
+    (
+        "Fig. 14",
+        "the 3 Hz sine on `hydraulic`: bare (trips), the notches alone, notches + APC",
+        &[
+            "sine3-hydraulic-bare",
+            "sine3-hydraulic-notches",
+            "sine3-hydraulic-notches-apc",
+        ],
+        "compare/fig14-hydraulic-sine3",
+        &["compare_error.png"],
+    ),
+    (
+        "Fig. 14",
+        "the 3 Hz sine on `hydraulic-gentle`: bare, the notches alone, notches + APC",
+        &[
+            "sine3-gentle-bare",
+            "sine3-gentle-notches",
+            "sine3-gentle-notches-apc",
+        ],
+        "compare/fig14-gentle-sine3",
+        &["compare_error.png"],
+    ),
+    (
+        "Fig. 15",
+        "El Centro on eq 35 without and with notches",
+        &["elcentro-eq35-no-notches", "elcentro-eq35-notches"],
+        "compare/fig15-eq35-elcentro",
+        &["compare_acceleration.png", "compare_error.png"],
+    ),
+];
+
+/// Draws [`PAIRS`] from the recordings; returns (figure, what, figure paths relative to
+/// `out`).
+fn compare_pairs(
+    outcomes: &[Outcome],
+    out: &Path,
+) -> anyhow::Result<Vec<(String, String, Vec<String>)>> {
+    let mut done = Vec::new();
+    for (figure, what, names, dir, shown) in PAIRS {
+        let files: Vec<PathBuf> = names
+            .iter()
+            .filter_map(|n| outcomes.iter().find(|o| o.experiment.name == *n))
+            .map(|o| o.recording.clone())
+            .collect();
+        if files.len() != names.len() {
+            continue;
+        }
+        let paths = report::compare::run(&files, &out.join(dir))?;
+        let rel = paths
+            .iter()
+            .filter(|p| p.file_name().is_some_and(|n| shown.iter().any(|s| n == *s)))
+            .filter_map(|p| p.strip_prefix(out).ok())
+            .map(|p| p.display().to_string())
+            .collect();
+        done.push((figure.to_owned(), what.to_owned(), rel));
+    }
+    Ok(done)
+}
+
+/// The paired figures' section.
+fn paired_markdown(compared: &[(String, String, Vec<String>)]) -> String {
+    let mut md = String::from(
+        "\n## Paired figures\n\nEach drawn by `shaketable report A.mcap B.mcap … --out DIR` \
+         from the recordings above, the runs overlaid in one colour each (the directories hold \
+         the acceleration, error and spectra of every pair).\n",
+    );
+    for (figure, what, paths) in compared {
+        md += &format!("\n{figure}, {what}:\n\n");
+        for p in paths {
+            md += &format!("![{figure}]({p})\n");
+        }
+    }
+    md
 }
 
 fn cell(s: &str) -> String {

@@ -7,8 +7,10 @@ use super::writable_dir;
 /// `shaketable report`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The MCAP file.
-    pub file: PathBuf,
+    /// The MCAP file; two to four files: the runs compared, overlaid in one set of
+    /// figures (`compare_*.png`).
+    #[arg(required = true, num_args = 1..)]
+    pub files: Vec<PathBuf>,
     /// Directory for the figures and `index.html`.
     #[arg(long)]
     pub out: PathBuf,
@@ -20,7 +22,17 @@ pub struct Args {
 /// Draws the recording.
 pub fn main(args: &Args) -> anyhow::Result<()> {
     writable_dir("--out", &args.out)?;
-    let w = crate::report::run(&args.file, &args.out, args.quiet)?;
+    if args.files.len() > 1 {
+        let figures = crate::report::compare::run(&args.files, &args.out)?;
+        println!(
+            "wrote {} figures comparing {} runs into {}",
+            figures.len(),
+            args.files.len(),
+            args.out.display()
+        );
+        return Ok(());
+    }
+    let w = crate::report::run(&args.files[0], &args.out, args.quiet)?;
     println!(
         "wrote {} figures and {}",
         w.figures.len(),

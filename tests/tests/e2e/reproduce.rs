@@ -7,7 +7,7 @@ use std::path::Path;
 
 use shaketable::reproduce::Reproduction;
 use shaketable_tests::procs::*;
-use shaketable_tests::{assert_figure_with, error_stats};
+use shaketable_tests::{assert_figure_with, error_stats, pixels_of};
 
 fn pngs(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {
@@ -39,7 +39,38 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
     // Every figure: the two Bode plots and each run's seven.
     let mut figures = Vec::new();
     pngs(&out, &mut figures);
+    let (paired, figures): (Vec<_>, Vec<_>) = figures
+        .into_iter()
+        .partition(|f| f.starts_with(out.join("compare")));
     assert_eq!(figures.len(), 2 + 7 * r.experiments.len(), "{figures:?}");
+    // The paired figures (`report A B …`): six comparisons, three figures each and the
+    // sweeps' gain, every one showing every run's colour.
+    assert_eq!(paired.len(), 6 * 3 + 2, "{paired:?}");
+    let md_text = std::fs::read_to_string(out.join("REPRODUCTION.md")).unwrap();
+    for f in &paired {
+        assert_figure_with(f, (1400, 900), true);
+        let runs = if f.to_string_lossy().contains("sine") {
+            3
+        } else {
+            2
+        };
+        // A bare loop that trips at once draws no acceleration worth a colour.
+        let tripped_first = f.to_string_lossy().contains("hydraulic-sine3");
+        for i in usize::from(tripped_first)..runs {
+            let n = pixels_of(f, shaketable::report::compare::run_colour(i));
+            assert!(n > 200, "{}: run {i}'s colour on {n} pixels", f.display());
+        }
+    }
+    // Every paired figure REPRODUCTION.md shows is there, eight of them.
+    let shown: Vec<&str> = md_text
+        .split("](compare/")
+        .skip(1)
+        .filter_map(|s| s.split(')').next())
+        .collect();
+    assert_eq!(shown.len(), 8, "{shown:?}");
+    for rel in shown {
+        assert!(out.join("compare").join(rel).is_file(), "{rel}");
+    }
     for f in &figures {
         let size = if f.ends_with("margins.png") || f.ends_with("margins-eq35.png") {
             (1200, 1300)
