@@ -51,6 +51,13 @@ pub struct MonitorCost {
     pub p50_floor_ns: [u64; 2],
     /// With / without, of the lowest p50s.
     pub p50_floor_ratio: f64,
+    /// The median over the pairs (each run without the monitor and the one with it right
+    /// after) of the pair's p50 with / without. A slow change of the machine's state moves
+    /// both runs of a pair and cancels here; a pair that straddles one is one outlier. On
+    /// this VM the loop's p50 is bimodal (0.6 or 1.7 µs, switching every few runs, with
+    /// the monitor and without): the ratio of the medians then depends on how many runs of
+    /// each kind fell in each mode (2.64 once, with pair ratios 0.98–1.05 in six of eight).
+    pub p50_pair_ratio: f64,
 }
 
 /// With / without.
@@ -148,7 +155,20 @@ pub fn compare(cfg: &RunConfig, pairs: usize) -> anyhow::Result<MonitorCost> {
             .unwrap_or(0)
     };
     let p50_floor_ns = [floor(false), floor(true)];
+    let mut pair_ratios: Vec<f64> = runs
+        .chunks(2)
+        .filter(|p| p.len() == 2)
+        .map(|p| ratio([p[0].loop_p50_ns, p[1].loop_p50_ns]))
+        .collect();
+    pair_ratios.sort_by(f64::total_cmp);
+    let n = pair_ratios.len();
+    let p50_pair_ratio = match n {
+        0 => f64::NAN,
+        _ if n % 2 == 0 => 0.5 * (pair_ratios[n / 2 - 1] + pair_ratios[n / 2]),
+        _ => pair_ratios[n / 2],
+    };
     Ok(MonitorCost {
+        p50_pair_ratio,
         p50_ratio: ratio(p50_ns),
         p50_floor_ratio: ratio(p50_floor_ns),
         runs,
@@ -195,6 +215,10 @@ impl MonitorCost {
             self.p50_floor_ns[0] as f64 / 1e3,
             self.p50_floor_ns[1] as f64 / 1e3,
             self.p50_floor_ratio,
+        );
+        s += &format!(
+            "median of the pairs' p50 ratios (each run with the monitor / the run before it): {:.3}\n",
+            self.p50_pair_ratio
         );
         s
     }

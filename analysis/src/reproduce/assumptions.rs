@@ -52,7 +52,7 @@ pub fn markdown() -> String {
         (
             "resonance estimator".into(),
             "block least squares over the tones of eq 23, trackers started 1 Hz from the response peaks (eq 35) or at 80 Hz (`hydraulic`)".into(),
-            "the paper's eq 32 LMS converges with a large initial fluctuation; the block fit is the detector's default (the paper's LMS is a sensitivity row still to come)",
+            "the paper's eq 32 LMS converges with a large initial fluctuation; the block fit is the detector's default; the paper's LMS from a far start is the row \"Fig. 7 (sensitivity)\"",
         ),
         (
             "table mass m".into(),

@@ -6,6 +6,9 @@ use plant_sim::schedule::{DriftEvent, DriftParam};
 
 use shaketable_bench::config::RunConfig;
 
+/// How far outside the response peaks the LMS sensitivity run starts its trackers.
+pub const LMS_START_OFF: f64 = 0.2;
+
 /// The preset `name` as the paper's method starts: the detector's first notch comes from
 /// its first estimate (`detector.initial_notches`, a set at the expected modes before
 /// cycle 0, is ours and off here).
@@ -127,6 +130,40 @@ pub fn all(quick: bool) -> Vec<Experiment> {
             measure: Measure::Convergence,
         });
     }
+    // Sensitivity (#31 item 4): the paper's own estimator, eq 32's LMS over the candidates
+    // of eq 23, as the paper ran it: trackers started 20 % outside eq 35's response peaks
+    // (below the first, above the second, each band wide enough to hold its peak), against
+    // the defaults' block fit started 1 Hz off.
+    let mut lms = identification("paper-eq35", q(8.0, 4.0));
+    lms.detector.estimator = detector::tracker::Estimator::Lms;
+    let peaks = plant_sim::Plant::new(&lms.plant, lms.rate_hz)
+        .map(|p| p.resonance_peaks_hz(lms.truth_derivative()))
+        .unwrap_or_default();
+    for (m, (peak, factor)) in lms
+        .detector
+        .modes
+        .iter_mut()
+        .zip(peaks.iter().zip([1.0 - LMS_START_OFF, 1.0 + LMS_START_OFF]))
+    {
+        m.expected_hz = peak * factor;
+        m.search_hz = 1.2 * (peak - m.expected_hz).abs();
+    }
+    out.push(Experiment {
+        name: "identify-eq35-lms-far".to_owned(),
+        figure: "Fig. 7",
+        what: format!(
+            "`paper-eq35`, reference off, excitation on, {} s; eq 32's LMS, trackers started at {}",
+            lms.duration_s,
+            lms.detector
+                .modes
+                .iter()
+                .map(|m| format!("{:.1} Hz", m.expected_hz))
+                .collect::<Vec<_>>()
+                .join(" and ")
+        ),
+        cfg: lms,
+        measure: Measure::Convergence,
+    });
     let sweep_s = q(20.0, 8.0);
     let sweep = ReferenceKind::Sweep {
         amplitude_m_s2: 0.5,

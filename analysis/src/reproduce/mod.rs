@@ -287,8 +287,8 @@ pub fn markdown(r: &Reproduction, outcomes: &[Outcome]) -> String {
         }
     );
     md += "Each result has a row per method: the paper's method as the paper ran it (the \
-           notches alone), then each of our additions (amplitude-phase control, iteration) in \
-           a row of its own; the verdict says whether the paper's figure is reproduced, under \
+           notches alone), then each of our additions (amplitude-phase control) in a row of \
+           its own; sensitivity rows run the paper's own estimator as the paper did; the verdict says whether the paper's figure is reproduced, under \
            which other conditions, or why not.\n\n";
     md += "| figure | result | paper | ours | difference | why | verdict |\n|---|---|---|---|---|---|---|\n";
     for row in &r.rows {
@@ -314,6 +314,8 @@ pub fn markdown(r: &Reproduction, outcomes: &[Outcome]) -> String {
     }
     md += "\n## Figures\n\n\
            Fig. 7, estimates converging on eq 35:\n\n![Fig. 7](identify-eq35/estimates.png)\n\n\
+           Fig. 7 with the paper's estimator, eq 32's LMS, started 20 % outside the peaks:\n\n\
+           ![Fig. 7, LMS](identify-eq35-lms-far/estimates.png)\n\n\
            Fig. 8, eq 35's amplitude-phase characteristic without and with notches (model \
            lines, lockstep points):\n\n![Fig. 8](margins-eq35.png)\n\n\
            Figs. 8–9, the sweep with notches:\n\n![Figs. 8-9](sweep-paper-eq35-notches/tracking.png)\n\n\

@@ -176,6 +176,49 @@ fn convergence(o: &Outcome, id: &str, figure: &str) -> Vec<Row> {
     ]
 }
 
+/// Fig. 7 with the paper's estimator from a far start: where the estimates end, how long
+/// they take, and the initial excursion the paper's figure shows.
+fn lms_rows(o: &Outcome) -> Vec<Row> {
+    let c = &o.collected;
+    let errs = errors(c);
+    let t = settled_from(&errs, 0.0, WITHIN_HZ);
+    let worst = errs
+        .iter()
+        .flat_map(|(_, d)| d.iter().copied())
+        .fold(0.0, f64::max);
+    let last: Vec<f64> = c
+        .estimates
+        .points()
+        .last()
+        .map(|(_, v)| v.iter().copied().filter(|v| v.is_finite()).collect())
+        .unwrap_or_default();
+    let verdict = match t {
+        Some(_) => "reproduced (the paper's estimator converges from a far start)".to_owned(),
+        None => format!(
+            "not reproduced (eq 32's LMS from {:.0} % off does not settle within 0.5 Hz in {:.0} s)",
+            100.0 * super::experiments::LMS_START_OFF,
+            o.experiment.cfg.duration_s
+        ),
+    };
+    vec![
+        row(
+            "fig7_lms_far_convergence_s",
+            "Fig. 7 (sensitivity)",
+            "eq 32's LMS over eq 23's candidates, trackers started 20 % outside the peaks: time until every estimate stays within 0.5 Hz; the largest error on the way; the estimates at the end",
+            "converge after \"a large fluctuation in the initial stage\" (a plot)",
+            format!(
+                "{}; largest error {worst:.2} Hz; at the end {} Hz (peaks {} Hz)",
+                t.map_or("never within the run".to_owned(), |t| format!("{t:.2} s")),
+                list(&last, 2),
+                list(&c.peaks_hz, 2)
+            ),
+        )
+        .why("the mean of eq 32's λ over each block; a step of the tones toward the estimate each block, as the block fit does")
+        .verdict(verdict)
+        .from(o, t.unwrap_or(f64::NAN)),
+    ]
+}
+
 fn table_1(o: &Outcome) -> Vec<Row> {
     let Some(set) = o.collected.last_notch_set else {
         return vec![
@@ -440,6 +483,9 @@ pub fn all(outcomes: &[Outcome], margins: &margins::Report, eq35: &margins::Repo
     }
     rows.push(bandwidth_row(eq35));
     rows.extend(sine_rows(outcomes));
+    if let Some(o) = find(outcomes, "identify-eq35-lms-far") {
+        rows.extend(lms_rows(o));
+    }
     if let Some(o) = find(outcomes, "identify-hydraulic") {
         rows.extend(convergence(o, "fig11", "Fig. 11"));
     }

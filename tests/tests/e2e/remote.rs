@@ -313,7 +313,7 @@ fn the_monitor_gateway_and_a_remote_recorder_cost_the_loop_under_20_percent_p50(
         );
     }
     // The README's figure (1.05, 5 pairs of 5 s) is the ratio of the medians, from the same
-    // command run alone; this test judges the same ratio. The spread on this VM is between
+    // command run alone; this test prints it and judges the pairs' median (below). The spread on this VM is between
     // runs (1.8-3.3 us p50 for one configuration), and an outside load that comes and goes
     // moves a few runs: a fresh-clone run once gave 1.68 with 5 pairs, its first three
     // monitored p50s at 3.3-4.5 us and the last two at 2.2 us beside 1.9 us without. Eight
@@ -321,12 +321,18 @@ fn the_monitor_gateway_and_a_remote_recorder_cost_the_loop_under_20_percent_p50(
     // monitor off the loop (a few %) from one the loop waits
     // for (>= 1.5x). The lowest p50s (`p50_floor_ratio`, printed) are not judged: the
     // luckiest run without the monitor is as lucky as the machine lets it be (1.12-1.21).
+    // Judged on the pairs (`p50_pair_ratio`): a fresh-clone run gave a ratio of the
+    // medians of 2.64 with the loop's p50 switching between 0.6 and 1.7 us every few runs
+    // whether monitored or not, and pair ratios of 0.98-1.05 in six of its eight pairs.
     let median = c["p50_ratio"].as_f64().unwrap();
     let floor = c["p50_floor_ratio"].as_f64().unwrap();
-    eprintln!("RESULT monitor cost: median ratio {median:.3}, lowest-p50 ratio {floor:.3}");
+    let paired = c["p50_pair_ratio"].as_f64().unwrap();
+    eprintln!(
+        "RESULT monitor cost: median ratio {median:.3}, lowest-p50 ratio {floor:.3}, pairs' median ratio {paired:.3}"
+    );
     assert!(
-        median <= 1.20,
-        "loop p50 with / without the monitor: {median} (lowest p50s: {floor})"
+        paired <= 1.20,
+        "loop p50 with / without the monitor, median over pairs: {paired} (of the medians {median}, lowest p50s {floor})"
     );
 }
 

@@ -35,7 +35,7 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
         serde_json::from_str(&std::fs::read_to_string(out.join("reproduction.json")).unwrap())
             .unwrap();
     assert!(r.quick);
-    assert_eq!(r.experiments.len(), 20, "{:?}", r.experiments);
+    assert_eq!(r.experiments.len(), 21, "{:?}", r.experiments);
     // Every figure: the two Bode plots and each run's seven.
     let mut figures = Vec::new();
     pngs(&out, &mut figures);
@@ -93,6 +93,7 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
     for want in [
         "fig7_estimates",
         "fig7_convergence_s",
+        "fig7_lms_far_convergence_s",
         "table1_39hz",
         "table1_60hz",
         "table1_65hz",
