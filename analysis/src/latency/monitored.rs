@@ -164,7 +164,7 @@ pub fn compare(cfg: &RunConfig, pairs: usize) -> anyhow::Result<MonitorCost> {
     let n = pair_ratios.len();
     let p50_pair_ratio = match n {
         0 => f64::NAN,
-        _ if n % 2 == 0 => 0.5 * (pair_ratios[n / 2 - 1] + pair_ratios[n / 2]),
+        _ if n.is_multiple_of(2) => 0.5 * (pair_ratios[n / 2 - 1] + pair_ratios[n / 2]),
         _ => pair_ratios[n / 2],
     };
     Ok(MonitorCost {
