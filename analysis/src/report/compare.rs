@@ -14,6 +14,21 @@ use super::plot::{
 use super::{Collected, Options};
 use crate::plot::{err, register_font};
 
+/// The legend, upper right, on any chart (the log-axis charts have no common type with
+/// `plot::legend`'s).
+macro_rules! upper_right_legend {
+    ($chart:expr) => {
+        $chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 16))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(err)
+    };
+}
+
 /// Probes of a sweep's gain per run, log-spaced over the sweep's band.
 const SWEEP_PROBES: usize = 400;
 
@@ -191,14 +206,7 @@ fn error(runs: &[Run], root: &Area) -> anyhow::Result<()> {
             .label(label)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)
+    upper_right_legend!(chart)
 }
 
 /// Measured acceleration of each run over the reference (of the first run, grey).
@@ -308,14 +316,7 @@ fn spectra(runs: &[Run], root: &Area) -> anyhow::Result<()> {
             .label(label)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)
+    upper_right_legend!(chart)
 }
 
 /// The closed loop's gain along each sweep, dB (the probes: single-bin transforms of a and
@@ -376,14 +377,7 @@ fn sweep_gain(runs: &[Run], root: &Area) -> anyhow::Result<()> {
             .label(label)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)
+    upper_right_legend!(chart)
 }
 
 /// `shaketable report A B … --out DIR`: reads the runs and draws them together.
