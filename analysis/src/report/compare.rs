@@ -2,7 +2,7 @@
 //! colour, in the paper's formats: the tracking error of each against time, the whole run
 //! and the report window at its own scale (Figs. 10, 14); the measured acceleration of
 //! each over the reference (Fig. 15); the response spectra (Fig. 13); and, when every run
-//! is a sweep, the closed loop's gain |a/a_r| against frequency (Figs. 8–9).
+//! is a sweep, the closed loop's gain |a/a_r| and phase against frequency (Figs. 8–9).
 
 use std::path::{Path, PathBuf};
 
@@ -130,6 +130,22 @@ fn span(runs: &[Run]) -> (f64, f64) {
         })
 }
 
+/// The runs' indices, the widest envelope of `of` first: each run drawn over the wider
+/// ones, so none is hidden under a run that moved more (in their own order where they moved
+/// about as much).
+fn widest_first(runs: &[Run], of: impl Fn(&Collected) -> &super::collect::Envelope) -> Vec<usize> {
+    let width = |i: usize| {
+        let r = envelope_range(&[of(&runs[i].collected)]);
+        r.end - r.start
+    };
+    // Widths within about 25 % of each other keep the runs' order (a stable sort on the
+    // width's step of a 1.25 ratio).
+    let step = |i: usize| -(width(i).max(1e-12).ln() / 1.25f64.ln()).round() as i64;
+    let mut order: Vec<usize> = (0..runs.len()).collect();
+    order.sort_by_key(|i| step(*i));
+    order
+}
+
 /// Tracking error of each run: the whole run, then from the report window at its scale.
 fn error(runs: &[Run], root: &Area) -> anyhow::Result<()> {
     let (top, bottom) = root.split_vertically(SIZE.1 / 2);
@@ -141,8 +157,8 @@ fn error(runs: &[Run], root: &Area) -> anyhow::Result<()> {
         legend_room(envelope_range(&all)),
         "error, m/s²",
     )?;
-    for (i, r) in runs.iter().enumerate() {
-        let c = &r.collected;
+    for i in widest_first(runs, |c| &c.error) {
+        let (r, c) = (&runs[i], &runs[i].collected);
         draw_envelope(&mut chart, c, &c.error, (COLOURS[i], 0.7), &r.label, None)?;
     }
     legend(&mut chart)?;
@@ -229,8 +245,8 @@ fn acceleration(runs: &[Run], root: &Area) -> anyhow::Result<()> {
         "reference a_r",
         None,
     )?;
-    for (i, r) in runs.iter().enumerate() {
-        let c = &r.collected;
+    for i in widest_first(runs, |c| &c.measured) {
+        let (r, c) = (&runs[i], &runs[i].collected);
         draw_envelope(
             &mut chart,
             c,
@@ -319,9 +335,11 @@ fn spectra(runs: &[Run], root: &Area) -> anyhow::Result<()> {
     upper_right_legend!(chart)
 }
 
-/// The closed loop's gain along each sweep, dB (the probes: single-bin transforms of a and
-/// a_r at each frequency over the sweep).
+/// Fig. 8's format from the sweeps: the closed loop's gain |a/a_r| (dB, above) and phase
+/// (below, unwrapped along frequency) of each run (the probes: single-bin transforms of a
+/// and a_r at each frequency over the sweep).
 fn sweep_gain(runs: &[Run], root: &Area) -> anyhow::Result<()> {
+    let (top, bottom) = root.split_vertically(SIZE.1 * 11 / 20);
     let curves: Vec<(String, Vec<(f64, f64)>)> = runs
         .iter()
         .map(|r| {
@@ -351,7 +369,7 @@ fn sweep_gain(runs: &[Run], root: &Area) -> anyhow::Result<()> {
     );
     let g_lo = (g_lo - 3.0).floor();
     let g_hi = (g_hi + 0.45 * (g_hi - g_lo) + 3.0).ceil();
-    let mut chart = ChartBuilder::on(root)
+    let mut chart = ChartBuilder::on(&top)
         .caption(
             "closed-loop gain |a/a_r| along the sweep of each run",
             ("sans-serif", 24),
@@ -377,7 +395,52 @@ fn sweep_gain(runs: &[Run], root: &Area) -> anyhow::Result<()> {
             .label(label)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3)));
     }
-    upper_right_legend!(chart)
+    upper_right_legend!(chart)?;
+    let phases: Vec<Vec<(f64, f64)>> = runs
+        .iter()
+        .map(|r| {
+            crate::margins::plot::unwrap_deg(
+                r.collected
+                    .probes
+                    .iter()
+                    .map(|p| (p.f_hz, p.phase_rad().to_degrees()))
+                    .filter(|p| p.1.is_finite()),
+            )
+        })
+        .collect();
+    let (p_lo, p_hi) = phases
+        .iter()
+        .flatten()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+            (l.min(p.1), h.max(p.1))
+        });
+    anyhow::ensure!(p_hi >= p_lo, "no sweep phase in the recordings");
+    let p_lo = (p_lo / 90.0).floor() * 90.0 - 30.0;
+    let p_hi = (p_hi / 90.0).ceil() * 90.0 + 30.0;
+    let mut chart = ChartBuilder::on(&bottom)
+        .caption(
+            "phase of a/a_r along the sweep of each run (unwrapped along frequency)",
+            ("sans-serif", 22),
+        )
+        .margin(14)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d((f_lo..f_hi).log_scale(), p_lo..p_hi)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("frequency, Hz")
+        .y_desc("∠(a/a_r), deg")
+        .x_label_formatter(&|f| format!("{f:.0}"))
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    for (i, d) in phases.into_iter().enumerate() {
+        chart
+            .draw_series(LineSeries::new(d, COLOURS[i].stroke_width(2)))
+            .map_err(err)?;
+    }
+    Ok(())
 }
 
 /// `shaketable report A B … --out DIR`: reads the runs and draws them together.

@@ -341,6 +341,19 @@ impl Probe {
     pub fn gain(&self) -> f64 {
         self.a.0.hypot(self.a.1) / self.r.0.hypot(self.r.1)
     }
+
+    /// A(f) / R(f).
+    pub fn response(&self) -> nalgebra::Complex<f64> {
+        nalgebra::Complex::new(self.a.0, self.a.1) / nalgebra::Complex::new(self.r.0, self.r.1)
+    }
+
+    /// ∠(A(f) / R(f)), rad in (−π, π].
+    pub fn phase_rad(&self) -> f64 {
+        let (ar, ai) = self.a;
+        let (rr, ri) = self.r;
+        // A / R ∝ A · conj(R).
+        (ai * rr - ar * ri).atan2(ar * rr + ai * ri)
+    }
 }
 
 /// What to compute beyond the figures.

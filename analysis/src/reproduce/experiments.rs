@@ -95,17 +95,25 @@ pub struct Experiment {
     pub measure: Measure,
 }
 
-fn sine(f_hz: f64) -> ReferenceKind {
-    ReferenceKind::sine(3.0, f_hz)
-}
-
 /// A sine test of the paper (3 m/s²): identify 2 s, sine faded in over 0.5 s (with APC, to
 /// the first level of its ladder, which reaches the test level by about 4.9 s; a 3 Hz
 /// sine, whose APC blocks are half periods of 0.17 s, by about 5.9 s), errors from 1 s
 /// after that in every row of the frequency.
 fn sine_test(name: &str, f_hz: f64, notches: bool, apc: bool) -> RunConfig {
+    sine_test_at(name, 3.0, f_hz, notches, apc)
+}
+
+/// [`sine_test`] at `amplitude_m_s2`.
+pub(super) fn sine_test_at(
+    name: &str,
+    amplitude_m_s2: f64,
+    f_hz: f64,
+    notches: bool,
+    apc: bool,
+) -> RunConfig {
     let report_s = if f_hz < 10.0 { 7.0 } else { 6.0 };
-    let mut c = after_identification(name, sine(f_hz), 2.0, report_s + 2.0, notches);
+    let reference = ReferenceKind::sine(amplitude_m_s2, f_hz);
+    let mut c = after_identification(name, reference, 2.0, report_s + 2.0, notches);
     c.controller.apc.enabled = apc;
     c.report_after_s = report_s;
     overshoot_trip_where_laddered(&mut c);
@@ -233,6 +241,8 @@ pub fn all(quick: bool) -> Vec<Experiment> {
             measure: Measure::TrackingError,
         });
     }
+    // The readings of eq 35 that could give the paper's 1.8 m/s² (#31 item 4).
+    out.extend(super::sensitivity::readings());
     // The whole record (31.18 s; quick: its first 12 s): the window ends with it, so
     // no silence after the record thins the error's statistics.
     let whole_record_s =

@@ -8,7 +8,9 @@
 
 mod assumptions;
 pub mod experiments;
+pub mod iteration;
 mod rows;
+pub mod sensitivity;
 mod sines;
 mod sweeps;
 
@@ -115,13 +117,28 @@ pub fn reproduce(
     std::fs::create_dir_all(out)
         .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", out.display()))?;
     let list = experiments::all(quick);
-    let total = list.len() + 2;
+    // The first runs, the notches shaped from their identified damping (two shapes × the
+    // sweep and the sine), the iteration and its run, the margins, the table.
+    let total = list.len() + 2 * sensitivity::SHAPES.len() + 4;
     let mut outcomes = Vec::new();
     for (i, e) in list.iter().enumerate() {
         progress(i, total, &e.name);
         outcomes.push(run_one(e, out)?);
     }
-    progress(list.len(), total, "margins");
+    for e in sensitivity::shaped(&outcomes) {
+        progress(outcomes.len(), total, &e.name);
+        outcomes.push(run_one(&e, out)?);
+    }
+    progress(outcomes.len(), total, "iterate");
+    let iterated = match iteration::run(&outcomes, out, quick)? {
+        Some((report, e)) => {
+            progress(outcomes.len() + 1, total, &e.name);
+            outcomes.push(run_one(&e, out)?);
+            Some(report)
+        }
+        None => None,
+    };
+    progress(total - 2, total, "margins");
     let mut hydraulic = shaketable_bench::config::RunConfig::preset("hydraulic")?;
     hydraulic.detector.initial_notches = false; // as the paper's method starts
     let (margins, curves) = crate::margins::report(&hydraulic, true)?;
@@ -130,9 +147,20 @@ pub fn reproduce(
     let eq35 = shaketable_bench::config::RunConfig::preset("paper-eq35")?;
     let (bode_eq35, curves) = crate::margins::report(&eq35, true)?;
     crate::margins::plot::png(&bode_eq35, &curves, &out.join("margins-eq35.png"))?;
-    progress(total, total, "table");
+    progress(total - 1, total, "table");
     let compared = compare_pairs(&outcomes, out)?;
-    let rows = rows::all(&outcomes, &margins, &bode_eq35);
+    let mut rows = rows::all(&outcomes, &margins, &bode_eq35);
+    if let Some(row) = iterated
+        .as_ref()
+        .and_then(|r| iteration::row_of(r, rows::find(&outcomes, iteration::NAME)))
+    {
+        // After the El Centro rows of eq 35.
+        let at = rows
+            .iter()
+            .position(|r| r.id == "fig15_eq35_rms_pct")
+            .map_or(rows.len(), |i| i + 1);
+        rows.insert(at, row);
+    }
     let r = Reproduction {
         quick,
         rows,
@@ -162,13 +190,35 @@ type Pair = (
     &'static [&'static str],
 );
 
-const PAIRS: [Pair; 6] = [
+const PAIRS: [Pair; 9] = [
     (
         "Figs. 8–9",
-        "eq 35's sweep without and with notches: the gain along the sweep",
+        "eq 35's sweep without and with notches: the gain and the phase of a/a_r along the sweep",
         &["sweep-paper-eq35-no-notches", "sweep-paper-eq35-notches"],
         "compare/fig9-eq35-sweep",
         &["compare_sweep_gain.png"],
+    ),
+    (
+        "Figs. 8–9 (sensitivity)",
+        "eq 35's sweep with the notches alone: the fixed notch, the depth from the identified damping, the width 0.7 and the depth from it",
+        &[
+            "sweep-paper-eq35-notches",
+            "sweep-paper-eq35-notches-depth",
+            "sweep-paper-eq35-notches-width",
+        ],
+        "compare/fig9-eq35-sweep-shaped",
+        &["compare_sweep_gain.png"],
+    ),
+    (
+        "Fig. 10 (sensitivity)",
+        "the 40 Hz sine on eq 35 with the notches alone: the fixed notch and the two shaped from the identified damping",
+        &[
+            "sine40-eq35-notches",
+            "sine40-eq35-notches-depth",
+            "sine40-eq35-notches-width",
+        ],
+        "compare/fig10-eq35-sine40-shaped",
+        &["compare_error.png"],
     ),
     (
         "Fig. 10",
@@ -219,6 +269,17 @@ const PAIRS: [Pair; 6] = [
         &["elcentro-eq35-no-notches", "elcentro-eq35-notches"],
         "compare/fig15-eq35-elcentro",
         &["compare_acceleration.png", "compare_error.png"],
+    ),
+    (
+        "Fig. 15",
+        "El Centro on eq 35 without and with notches, and with notches after iteration (the record in grey; the iterated run's a_r is its corrected command, so only its acceleration is compared)",
+        &[
+            "elcentro-eq35-no-notches",
+            "elcentro-eq35-notches",
+            "elcentro-eq35-notches-iterated",
+        ],
+        "compare/fig15-eq35-elcentro-iterated",
+        &["compare_acceleration.png"],
     ),
 ];
 
@@ -287,9 +348,11 @@ pub fn markdown(r: &Reproduction, outcomes: &[Outcome]) -> String {
         }
     );
     md += "Each result has a row per method: the paper's method as the paper ran it (the \
-           notches alone), then each of our additions (amplitude-phase control) in a row of \
-           its own; sensitivity rows run the paper's own estimator as the paper did; the verdict says whether the paper's figure is reproduced, under \
-           which other conditions, or why not.\n\n";
+           notches alone), then each of our additions (amplitude-phase control, iteration) in \
+           a row of its own. Sensitivity rows run the paper's own estimator as the paper did, \
+           the readings of eq 35 that could give the paper's bare 40 Hz error, and the notch \
+           shaped from the identified damping. The verdict says whether the paper's figure is \
+           reproduced, under which other conditions, or why not.\n\n";
     md += "| figure | result | paper | ours | difference | why | verdict |\n|---|---|---|---|---|---|---|\n";
     for row in &r.rows {
         md += &format!(
@@ -318,6 +381,7 @@ pub fn markdown(r: &Reproduction, outcomes: &[Outcome]) -> String {
            ![Fig. 7, LMS](identify-eq35-lms-far/estimates.png)\n\n\
            Fig. 8, eq 35's amplitude-phase characteristic without and with notches (model \
            lines, lockstep points):\n\n![Fig. 8](margins-eq35.png)\n\n\
+           Fig. 11, estimates converging on `hydraulic`:\n\n![Fig. 11](identify-hydraulic/estimates.png)\n\n\
            Figs. 8–9, the sweep with notches:\n\n![Figs. 8-9](sweep-paper-eq35-notches/tracking.png)\n\n\
            Fig. 10, 40 Hz sine with notches and APC:\n\n![Fig. 10](sine40-eq35-notches-apc/tracking.png)\n\n\
            Fig. 12, the `hydraulic` loop's margins:\n\n![Fig. 12](margins.png)\n\n\

@@ -483,6 +483,8 @@ pub fn all(outcomes: &[Outcome], margins: &margins::Report, eq35: &margins::Repo
     }
     rows.push(bandwidth_row(eq35));
     rows.extend(sine_rows(outcomes));
+    rows.extend(super::sensitivity::reading_rows(outcomes));
+    rows.extend(super::sensitivity::shaped_rows(outcomes));
     if let Some(o) = find(outcomes, "identify-eq35-lms-far") {
         rows.extend(lms_rows(o));
     }

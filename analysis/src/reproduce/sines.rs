@@ -56,7 +56,7 @@ fn model_tracking(o: &Outcome, f_hz: f64) -> Option<Complex<f64>> {
 }
 
 /// The model's steady error of the sine, m/s².
-fn model_error(o: &Outcome, f_hz: f64) -> Option<f64> {
+pub(super) fn model_error(o: &Outcome, f_hz: f64) -> Option<f64> {
     model_tracking(o, f_hz).map(|t| AMPLITUDE_M_S2 * (1.0 - t).norm())
 }
 

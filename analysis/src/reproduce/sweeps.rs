@@ -40,7 +40,7 @@ pub fn probe_frequencies_hz(peaks_hz: &[f64]) -> Vec<f64> {
 }
 
 /// The worst gain over the band around peak `i`: (|a/a_r|, at Hz).
-fn worst_in_band(c: &Collected, i: usize) -> (f64, f64) {
+pub(super) fn worst_in_band(c: &Collected, i: usize) -> (f64, f64) {
     let (lo, hi) = band(&c.peaks_hz, i);
     c.probes
         .iter()

@@ -35,7 +35,18 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
         serde_json::from_str(&std::fs::read_to_string(out.join("reproduction.json")).unwrap())
             .unwrap();
     assert!(r.quick);
-    assert_eq!(r.experiments.len(), 21, "{:?}", r.experiments);
+    // 21 of the paper's runs, the readings of eq 35 (three where the feedback reading's loop
+    // is stable), the shaped notches (2 shapes × the sweep and the sine), the iterated record.
+    let feedback_run = r
+        .experiments
+        .iter()
+        .any(|(n, _)| n == "sine40-eq35-feedback-bare");
+    assert_eq!(
+        r.experiments.len(),
+        21 + 2 + usize::from(feedback_run) + 4 + 1,
+        "{:?}",
+        r.experiments
+    );
     // Every figure: the two Bode plots and each run's seven.
     let mut figures = Vec::new();
     pngs(&out, &mut figures);
@@ -43,13 +54,17 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
         .into_iter()
         .partition(|f| f.starts_with(out.join("compare")));
     assert_eq!(figures.len(), 2 + 7 * r.experiments.len(), "{figures:?}");
-    // The paired figures (`report A B …`): six comparisons, three figures each and the
-    // sweeps' gain, every one showing every run's colour.
-    assert_eq!(paired.len(), 6 * 3 + 2, "{paired:?}");
+    // The paired figures (`report A B …`): nine comparisons, three figures each and the
+    // three sweeps' gain and phase, every one showing every run's colour.
+    assert_eq!(paired.len(), 9 * 3 + 3, "{paired:?}");
     let md_text = std::fs::read_to_string(out.join("REPRODUCTION.md")).unwrap();
     for f in &paired {
         assert_figure_with(f, (1400, 900), true);
-        let runs = if f.to_string_lossy().contains("sine") {
+        let name = f.to_string_lossy();
+        let runs = if ["sine", "shaped", "iterated"]
+            .iter()
+            .any(|s| name.contains(s))
+        {
             3
         } else {
             2
@@ -61,21 +76,22 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
             assert!(n > 200, "{}: run {i}'s colour on {n} pixels", f.display());
         }
     }
-    // Every paired figure REPRODUCTION.md shows is there, eight of them.
+    // Every paired figure REPRODUCTION.md shows is there, eleven of them.
     let shown: Vec<&str> = md_text
         .split("](compare/")
         .skip(1)
         .filter_map(|s| s.split(')').next())
         .collect();
-    assert_eq!(shown.len(), 8, "{shown:?}");
+    assert_eq!(shown.len(), 11, "{shown:?}");
     for rel in shown {
         assert!(out.join("compare").join(rel).is_file(), "{rel}");
     }
     for f in &figures {
-        let size = if f.ends_with("margins.png") || f.ends_with("margins-eq35.png") {
+        let size = if f.ends_with("margins.png") {
             (1200, 1300)
         } else {
-            (1400, 900)
+            // Fig. 8's two panels for eq 35 (no feedback, so no loop gain to draw).
+            (1400 - 200 * u32::from(f.ends_with("margins-eq35.png")), 900)
         };
         // A run that tripped (an unstable loop without notches) may end before a series
         // begins; its page names the trip.
@@ -113,6 +129,12 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
         "fig14_hydraulic_max",
         "fig14_hydraulic_gentle_notch_max",
         "fig15_eq35_rms_pct",
+        "fig15_eq35_iterated_rms_pct",
+        "fig10_reading_third_pole_max",
+        "fig10_reading_feedback_max",
+        "fig10_reading_low_max",
+        "fig8_9_shaped_band1_worst_db",
+        "fig10_shaped_notch_max",
         "drift_worst_hz",
         "step_retrack_s",
     ] {
@@ -181,4 +203,54 @@ fn reproduce_quick_runs_every_experiment_and_fills_every_row() {
         assert!((v - m).abs() <= 0.05 * m, "{id}: measured {v}, model {m}");
     }
     assert!(py_max < 0.1, "the paper's bound: {py_max}");
+
+    // Fig. 8 for eq 35: both curves drawn (the open loop has no loop gain: the panels are
+    // the magnitude and phase of a/a_r, not empty loop-gain panels).
+    let bode = out.join("margins-eq35.png");
+    for colour in [(200, 40, 40), (30, 90, 200)] {
+        let n = pixels_of(&bode, colour);
+        assert!(n > 500, "{}: {colour:?} on {n} pixels", bode.display());
+    }
+    // The readings of eq 35 and the shaped notch, measured, against the linear model.
+    let value = |id: &str| r.rows.iter().find(|x| x.id == id).and_then(|x| x.value);
+    let model = |id: &str| r.rows.iter().find(|x| x.id == id).and_then(|x| x.model);
+    for id in [
+        "fig10_reading_third_pole_max",
+        "fig10_reading_low_max",
+        "fig10_reading_feedback_max",
+        "fig10_shaped_notch_max",
+    ] {
+        let (Some(v), Some(m)) = (value(id), model(id)) else {
+            // The feedback reading has no run where its loop is unstable; its row says so.
+            assert!(id == "fig10_reading_feedback_max" && !feedback_run, "{id}");
+            continue;
+        };
+        eprintln!("RESULT reproduce {id}: measured {v:.3} m/s2, the linear model {m:.3} m/s2");
+        assert!((v - m).abs() <= 0.05 * m, "{id}: measured {v}, model {m}");
+    }
+    // A linear loop's error scales with the amplitude: the lower excitation gives the
+    // paper's 1.8.
+    let low = value("fig10_reading_low_max").unwrap();
+    assert!((low - 1.8).abs() < 0.1, "lower excitation: {low}");
+    // The shaped notch leaves less in the band than the fixed one; iteration leaves less
+    // of El Centro than one play.
+    let fixed_db = r
+        .rows
+        .iter()
+        .find(|x| x.id == "fig8_9_band1_worst_db")
+        .map(|x| x.ours.clone())
+        .unwrap();
+    let shaped_db = value("fig8_9_shaped_band1_worst_db").unwrap();
+    eprintln!("RESULT reproduce band worst: fixed {fixed_db}; shaped {shaped_db:.1} dB");
+    assert!(
+        shaped_db < 6.0,
+        "shaped notch: worst in band {shaped_db} dB"
+    );
+    let once = value("fig15_eq35_rms_pct").unwrap();
+    let iterated = value("fig15_eq35_iterated_rms_pct").unwrap();
+    eprintln!("RESULT reproduce El Centro rms error: once {once:.2} %, iterated {iterated:.2} %");
+    assert!(
+        iterated < 0.7 * once,
+        "iterated {iterated} %, once {once} %"
+    );
 }
