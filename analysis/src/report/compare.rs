@@ -202,6 +202,7 @@ fn error(runs: &[Run], root: &Area) -> anyhow::Result<()> {
             ("sans-serif", 24),
         )
         .margin(14)
+        .margin_right(32)
         .x_label_area_size(45)
         .y_label_area_size(80)
         .build_cartesian_2d(from..t1.max(from + 1e-3), (e_lo..e_hi).log_scale())
@@ -307,6 +308,7 @@ fn spectra(runs: &[Run], root: &Area) -> anyhow::Result<()> {
             ("sans-serif", 24),
         )
         .margin(14)
+        .margin_right(32)
         .x_label_area_size(45)
         .y_label_area_size(90)
         .build_cartesian_2d((f_lo..f_hi).log_scale(), (p_lo..p_hi).log_scale())
@@ -375,6 +377,7 @@ fn sweep_gain(runs: &[Run], root: &Area) -> anyhow::Result<()> {
             ("sans-serif", 24),
         )
         .margin(14)
+        .margin_right(32)
         .x_label_area_size(45)
         .y_label_area_size(80)
         .build_cartesian_2d((f_lo..f_hi).log_scale(), g_lo..g_hi)
@@ -423,6 +426,7 @@ fn sweep_gain(runs: &[Run], root: &Area) -> anyhow::Result<()> {
             ("sans-serif", 22),
         )
         .margin(14)
+        .margin_right(32)
         .x_label_area_size(45)
         .y_label_area_size(80)
         .build_cartesian_2d((f_lo..f_hi).log_scale(), p_lo..p_hi)

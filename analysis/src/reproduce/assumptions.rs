@@ -94,6 +94,43 @@ pub fn markdown() -> String {
             tvc(&eq35),
             "eq 35 is the paper's table-with-specimen transfer function, driven open loop: no feedback",
         ),
+        (
+            "sensitivity: the third-pole reading".into(),
+            "poles 39 Hz (ζ 0.035), 60 Hz (ζ 0.01), 65 Hz (ζ 0.05), no zero, unit DC gain; a 0.3 m/s² sine".into(),
+            "the paper's text calls 60 Hz a mode; its damping is eq 35's zero's; 3 m/s² would pass the accelerometer's range on this reading",
+        ),
+        (
+            "sensitivity: the feedback reading".into(),
+            format!(
+                "K_df = k·K_dr, K_dr ← (1 + k)·K_dr, k = {:.2}",
+                super::sensitivity::feedback().1
+            ),
+            "the paper gives no loop around eq 35; k is the gain whose model error at 40 Hz is the paper's 1.8 m/s²",
+        ),
+        (
+            "sensitivity: the shaped notch".into(),
+            format!(
+                "ξ·a = ζ̂ at ξ {} and at ξ {}",
+                super::sensitivity::SHAPES[0].1,
+                super::sensitivity::SHAPES[1].1
+            ),
+            "the paper's notch has a fixed ξ, a; ours puts the notch's zeros on the identified mode's poles, once at the fixed width and once at a width whose poles leave no peak (ξ ≥ 1/√2)",
+        ),
+        (
+            "iteration (Fig. 15's last row)".into(),
+            {
+                let u = crate::iterate::twr::UpdateSettings::default();
+                format!(
+                    "{} corrections, `shaketable iterate`'s defaults (gain {}, coherence ≥ {}, regularisation {}, segments {} s)",
+                    super::iteration::corrections(false),
+                    u.gain,
+                    u.min_coherence,
+                    u.regularisation,
+                    u.segment_s
+                )
+            },
+            "our addition; the paper plays the record once",
+        ),
     ];
     let mut md = String::from(
         "\n## Assumptions\n\nWhat the rows depend on that the paper does not give, read from the \

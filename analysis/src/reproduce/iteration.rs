@@ -21,7 +21,7 @@ pub const BASE: &str = "elcentro-eq35-notches";
 pub const NAME: &str = "elcentro-eq35-notches-iterated";
 
 /// Corrections (quick: fewer).
-fn corrections(quick: bool) -> usize {
+pub fn corrections(quick: bool) -> usize {
     if quick { 2 } else { 4 }
 }
 
