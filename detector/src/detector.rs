@@ -380,9 +380,16 @@ impl Detector {
                 set.sections[slot] = notch_eq34(*lambda, self.cfg.notch.xi, 1.0);
             }
         }
+        let mut zeta = [None; protocol::MAX_NOTCHES];
+        if self.cfg.notch.depth_from_damping {
+            for (slot, t) in self.slotted() {
+                zeta[slot] = t.mode_fit().map(|m| m.zeta);
+            }
+        }
         for (slot, f_hz) in self.sections_hz() {
             let lambda = hz_to_lambda(f_hz, self.settings.period_s);
-            set.sections[slot] = notch_eq34(lambda, self.cfg.notch.xi, self.cfg.notch.notch_depth);
+            let depth = self.cfg.notch.depth_for(zeta[slot]);
+            set.sections[slot] = notch_eq34(lambda, self.cfg.notch.xi, depth);
             set.centre_hz[slot] = f_hz;
         }
         set

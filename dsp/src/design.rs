@@ -12,6 +12,12 @@ pub struct NotchDesign {
     pub xi: f64,
     /// a, depth: |H| at the centre (0 < a < 1; 0.02 is −34 dB).
     pub notch_depth: f64,
+    /// Set each notch's depth from its mode's identified damping ζ̂ (the tracker's mode
+    /// fit): a = ζ̂ / ξ, so that the notch's zeros (damping ξ·a) sit on the mode's poles and
+    /// its poles, of damping ξ, take the mode's place (with ξ ≥ 1/√2 no peak is left, where
+    /// a deep notch on a lightly damped mode leaves two side lobes). `notch_depth` is then
+    /// the deepest allowed, and the depth until a fit exists.
+    pub depth_from_damping: bool,
 }
 
 impl Default for NotchDesign {
@@ -19,6 +25,33 @@ impl Default for NotchDesign {
         Self {
             xi: 0.08,
             notch_depth: 0.02,
+            depth_from_damping: false,
+        }
+    }
+}
+
+impl NotchDesign {
+    /// The depth a of a notch on a mode of identified damping `zeta` (None: not yet fitted),
+    /// [`Self::depth_from_damping`]: ζ̂ / ξ, never deeper than `notch_depth`, at most 0.9.
+    ///
+    /// The notch's zeros then have the mode's damping: eq 22's numerator
+    /// s² + 2ξaω s + ω² with ξ·a = ζ̂.
+    /// ```
+    /// use shaketable_dsp::design::NotchDesign;
+    /// let d = NotchDesign { xi: 0.7, depth_from_damping: true, ..NotchDesign::default() };
+    /// assert!((d.depth_for(Some(0.035)) - 0.05).abs() < 1e-12);
+    /// assert!((0.7 * d.depth_for(Some(0.035)) - 0.035).abs() < 1e-12);
+    /// assert_eq!(d.depth_for(None), d.notch_depth);
+    /// assert_eq!(d.depth_for(Some(1e-4)), d.notch_depth); // never deeper than configured
+    /// let fixed = NotchDesign::default();
+    /// assert_eq!(fixed.depth_for(Some(0.035)), fixed.notch_depth);
+    /// ```
+    pub fn depth_for(&self, zeta: Option<f64>) -> f64 {
+        match zeta {
+            Some(z) if self.depth_from_damping && z.is_finite() && z > 0.0 => {
+                (z / self.xi).clamp(self.notch_depth, 0.9)
+            }
+            _ => self.notch_depth,
         }
     }
 }

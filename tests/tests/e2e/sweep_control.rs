@@ -154,3 +154,87 @@ fn the_summary_names_the_ladder_and_sine_control_where_they_ran() {
     let text = s.render();
     assert!(text.contains("sine control measured / commanded"), "{text}");
 }
+
+/// The sweep of [`sweep`] with the notches shaped from the identified damping
+/// (`[detector.notch] xi = 0.7, depth_from_damping = true`: each notch's zeros on its
+/// mode's poles, its poles at ξ 0.7, so no side lobe) and sine control first order with a
+/// 14 dB correction limit (`trend = false, max_gain_db = 14`).
+fn shaped_sweep(preset: &str, sine_control: bool) -> RunConfig {
+    let mut cfg = sweep(preset, 2.0, sine_control);
+    cfg.detector.notch.xi = 0.7;
+    cfg.detector.notch.depth_from_damping = true;
+    cfg.controller.sine_control.trend = false;
+    cfg.controller.sine_control.max_gain_db = 14.0;
+    if !sine_control {
+        cfg.safety.overshoot_margin = 0.0;
+    }
+    cfg
+}
+
+/// `preset` swept 10 → 120 Hz at 2 octaves a minute, judged from the recorded acceleration
+/// by a least-squares fit at the sweep's phase: within ±10 % from 0.5 s after the start to
+/// 55 Hz; from 55 to 120 Hz within ±3 dB wherever the controller does not report the
+/// correction or the drive at its limit, and that band, if any, inside `limited_within_hz`;
+/// no trip; no window past 1.15× its command. Without sine control the same sweep leaves
+/// ±10 %.
+fn shaped_holds(preset: &str, limited_within_hz: (f64, f64)) {
+    let cfg = shaped_sweep(preset, true);
+    let (a, s) = run(&cfg);
+    assert_eq!(s.trip, None, "{preset}");
+    let ratios = log_sweep_ratios(&cfg, &a, 0.5);
+    let sc = s.sine_control.expect("sine control ran");
+    let limited = sc.drive_limited;
+    let in_limited = |f: f64| limited.s > 0.0 && (limited.from_hz..=limited.to_hz).contains(&f);
+    let (low, at_low) = worst_up_to(&ratios, 55.0);
+    let high = ratios
+        .iter()
+        .filter(|w| w.1 > 55.0 && !in_limited(w.1))
+        .fold((1.0f64, 1.0f64), |m, w| (m.0.min(w.2), m.1.max(w.2)));
+    let peak = ratios.iter().fold(0.0f64, |m, w| m.max(w.3));
+    let reached_hz = ratios.last().map_or(0.0, |w| w.1);
+    eprintln!(
+        "RESULT {preset} sweep 2 oct/min, notches from the identified damping, sine control: \
+         worst {:.1} % (at {at_low:.1} Hz) up to 55 Hz; 55-120 Hz outside the limited band \
+         {:+.2} .. {:+.2} dB; limited {:.2} s ({:.1}-{:.1} Hz); peak {peak:.3}x; reached {reached_hz:.1} Hz; {}",
+        100.0 * low,
+        20.0 * high.0.log10(),
+        20.0 * high.1.log10(),
+        limited.s,
+        limited.from_hz,
+        limited.to_hz,
+        shaketable::summary::render_sine_control(&sc)
+    );
+    assert!(reached_hz > 119.0, "{preset}: {reached_hz}");
+    assert!(low <= 0.10, "{preset}: {low} at {at_low} Hz");
+    assert!(
+        high.0 >= 10f64.powf(-3.0 / 20.0) && high.1 <= 10f64.powf(3.0 / 20.0),
+        "{preset}: {high:?}"
+    );
+    if limited.s > 0.0 {
+        assert!(
+            limited.from_hz >= limited_within_hz.0 && limited.to_hz <= limited_within_hz.1,
+            "{preset}: limited {limited:?}"
+        );
+    }
+    assert!(peak <= 1.15, "{preset}: peak {peak}");
+
+    let off = shaped_sweep(preset, false);
+    let (a, s) = run(&off);
+    assert_eq!(s.trip, None);
+    let (uncontrolled, at) = worst_up_to(&log_sweep_ratios(&off, &a, 0.5), 55.0);
+    eprintln!(
+        "RESULT {preset} the same sweep without sine control: worst {:.1} % (at {at:.1} Hz) up to 55 Hz",
+        100.0 * uncontrolled
+    );
+    assert!(uncontrolled > 0.10, "{preset}: {uncontrolled}");
+}
+
+#[test]
+fn with_notches_shaped_from_the_identified_damping_a_sweep_holds_its_command_across_every_mode() {
+    let _machine = shaketable_tests::procs::shared();
+    // eq 35: the correction reaches its 14 dB at the 60 Hz zero (an anti-resonance |T|
+    // -30 dB deep), and the summary names that band.
+    shaped_holds("paper-eq35", (55.0, 70.0));
+    shaped_holds("hydraulic-gentle", (55.0, 120.0));
+    shaped_holds("hydraulic", (55.0, 120.0));
+}
