@@ -133,7 +133,11 @@ impl RunConfig {
             // 0.5 Hz from 0.75 s, against 1.30 s with 4 Hz).
             spacing_hz: Some(6.0),
         }];
-        c.detector.initial_amplitude = 5e-4;
+        // The tones' first drive, before a block has measured the plant: at 5e-4 the
+        // 84 Hz mode took the idle table to 0.94 m/s² at 0.14 s, past a 0.5 m/s² sweep's
+        // command; at 1e-4 it peaks at 0.37 m/s² and the estimate is within 0.5 Hz by
+        // 0.5 s as before (`shaketable sim --preset hydraulic` with the reference off).
+        c.detector.initial_amplitude = 1e-4;
         c.detector.settle_s = 0.15;
         // One broad mode, no close neighbour: the lock-in's fit leads from cold (within
         // 0.5 Hz from 0.60 s, against 0.90 s with eq 30's powers; 0.75 s against 1.05 s in
