@@ -29,6 +29,19 @@ macro_rules! upper_right_legend {
     };
 }
 
+/// Run `i`'s curve through `points`, in its colour, with its legend entry (any chart, as
+/// [`upper_right_legend`]).
+macro_rules! run_curve {
+    ($chart:expr, $i:expr, $label:expr, $points:expr) => {{
+        let colour = COLOURS[$i];
+        $chart
+            .draw_series(LineSeries::new($points, colour.stroke_width(2)))
+            .map_err(err)?
+            .label($label)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3)));
+    }};
+}
+
 /// Probes of a sweep's gain per run, log-spaced over the sweep's band.
 const SWEEP_PROBES: usize = 400;
 
@@ -216,12 +229,7 @@ fn error(runs: &[Run], root: &Area) -> anyhow::Result<()> {
         .draw()
         .map_err(err)?;
     for (i, (label, d)) in curves.into_iter().enumerate() {
-        let colour = COLOURS[i];
-        chart
-            .draw_series(LineSeries::new(d, colour.stroke_width(2)))
-            .map_err(err)?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3)));
+        run_curve!(chart, i, label, d);
     }
     upper_right_legend!(chart)
 }
@@ -323,16 +331,11 @@ fn spectra(runs: &[Run], root: &Area) -> anyhow::Result<()> {
         .draw()
         .map_err(err)?;
     for (i, (label, d)) in curves.into_iter().enumerate() {
-        let colour = COLOURS[i];
         let pts = d
             .into_iter()
             .filter(|p| p.0 <= f_hi)
             .map(|(f, p)| (f, p.max(p_lo)));
-        chart
-            .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
-            .map_err(err)?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3)));
+        run_curve!(chart, i, label, pts);
     }
     upper_right_legend!(chart)
 }
@@ -391,12 +394,7 @@ fn sweep_gain(runs: &[Run], root: &Area) -> anyhow::Result<()> {
         .draw()
         .map_err(err)?;
     for (i, (label, d)) in curves.into_iter().enumerate() {
-        let colour = COLOURS[i];
-        chart
-            .draw_series(LineSeries::new(d, colour.stroke_width(2)))
-            .map_err(err)?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3)));
+        run_curve!(chart, i, label, d);
     }
     upper_right_legend!(chart)?;
     let phases: Vec<Vec<(f64, f64)>> = runs
