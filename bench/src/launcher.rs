@@ -296,6 +296,7 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
             notch_sets_late: ctl.notch_sets_late,
             notch_sets_published: det.notch_sets_published,
             sensors_skipped: ctl.sensors_skipped,
+            sensors_lost: ctl.sensors_lost,
             apc: ctl.apc,
             detector_gaps: det.gaps,
             applied_drive_digest: plant.applied_drive_digest,

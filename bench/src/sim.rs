@@ -64,13 +64,15 @@ impl Simulation {
                 .map_err(|e| anyhow::anyhow!("the detector's initial notch set: {e:?}"))?;
         }
         let p = &cfg.pipeline;
-        let policy = DrivePolicy::new(p.max_consecutive_misses, p.ramp_down_s, cfg.rate_hz);
+        let policy = DrivePolicy::new(p.max_consecutive_misses, p.ramp_down_s, cfg.rate_hz)
+            .with_fill(plant_sim_process::fill(p, &cfg.controller, cfg.rate_hz));
         Ok(Self {
             plant,
             controller,
             detector,
             guard: Guard::new(&cfg.safety, policy, cfg.rate_hz)
                 .with_commanded_peak(peak_m_s2)
+                .with_level_watch(cfg.controller.sine_on_a_ladder())
                 .with_overshoot_from(
                     (cfg.controller.reference_start_s * cfg.rate_hz).round() as u64
                 ),

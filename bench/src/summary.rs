@@ -86,8 +86,13 @@ pub struct PipelineSummary {
     pub notch_sets_late: u64,
     /// Notch sets the detector published.
     pub notch_sets_published: u64,
-    /// Sensor samples the controller skipped to catch up (real-time).
+    /// Sensor samples the controller stepped through without a drive to catch up after a
+    /// stall (real time).
     pub sensors_skipped: u64,
+    /// Cycles the controller stepped with the feedback last seen, their samples gone from
+    /// its queue (a stall past the queue's room; real time).
+    #[serde(default)]
+    pub sensors_lost: u64,
     /// Amplitude-phase control: corrections made, predicted from the fitted ring, skipped.
     #[serde(default)]
     pub apc: shaketable_controller_process::ApcReport,

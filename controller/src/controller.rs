@@ -92,6 +92,14 @@ impl ControllerConfig {
             .ok_or_else(|| err("its record was not loaded".into()))
     }
 
+    /// Whether the reference is a sine that starts on a level ladder under APC: the valve
+    /// then watches the overshoot of the level in force as well as the test's.
+    pub fn sine_on_a_ladder(&self) -> bool {
+        matches!(&self.reference, crate::reference::ReferenceKind::Sine { levels_db, .. }
+            if levels_db.len() > 1)
+            && self.apc.enabled
+    }
+
     /// Checks every numeric field.
     pub fn validate(&self) -> Result<(), ControllerConfigError> {
         let f = &self.input_filter;

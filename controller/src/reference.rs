@@ -148,6 +148,14 @@ impl ReferenceKind {
         }
     }
 
+    /// A sine's frequency, Hz (None for the other shapes).
+    pub fn sine_hz(&self) -> Option<f64> {
+        match self {
+            Self::Sine { f_hz, .. } => Some(*f_hz),
+            _ => None,
+        }
+    }
+
     /// The start's ladder of a periodic reference (None for the others), checked: the
     /// error names `controller.reference.levels_db` or `.level_tolerance`.
     pub fn ladder(&self) -> Result<Option<LevelLadder>, crate::error::ControllerConfigError> {

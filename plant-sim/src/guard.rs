@@ -119,6 +119,14 @@ impl Guard {
         self
     }
 
+    /// With the level in force watched ([`Interlocks::with_level_watch`]) when `watch`.
+    pub fn with_level_watch(mut self, watch: bool) -> Self {
+        if watch {
+            self.interlocks = self.interlocks.with_level_watch();
+        }
+        self
+    }
+
     /// The overshoot check from cycle `k` ([`Interlocks::with_overshoot_from`]).
     pub fn with_overshoot_from(mut self, k: u64) -> Self {
         self.interlocks = self.interlocks.with_overshoot_from(k);
@@ -161,7 +169,7 @@ impl Guard {
         if self.trip.is_some() || self.stopping {
             self.policy.ramp()
         } else {
-            self.policy.on_drive(drive)
+            self.policy.on_drive(k, drive)
         }
     }
 
@@ -169,7 +177,7 @@ impl Guard {
     /// (`drive_stale`: the controller or its link is gone).
     #[inline]
     pub fn on_miss(&mut self, k: u64, max_consecutive_misses: u32) -> f64 {
-        let applied = self.policy.on_miss();
+        let applied = self.policy.on_miss(k);
         let stale = self.stale_cycles.max(max_consecutive_misses + 1);
         if self.trip.is_none() && self.policy.consecutive() >= stale {
             let misses = self.policy.consecutive() as f64;
@@ -356,5 +364,44 @@ mod tests {
         // ramp_down_s 0: at zero at once.
         assert_eq!(g.on_drive(1, 0.3, 0.0, 0.0, 0), 0.0);
         assert!(g.finished());
+    }
+
+    /// A 3 m/s² test at 40 Hz and 10 kHz held at −12 dB (0.75 m/s²) for 4 s, the table at
+    /// `ratio` × the level from 3 s on, the level watch on when `watch`: the trip.
+    fn held_ladder(ratio: f64, watch: bool) -> Option<Trip> {
+        let rate = 10_000.0;
+        let mut g = Guard::new(
+            &SafetyConfig::default(),
+            DrivePolicy::new(5, 0.01, rate),
+            rate,
+        )
+        .with_commanded_peak(3.0)
+        .with_level_watch(watch);
+        for k in 0..40_000u64 {
+            let r = 0.75 * (std::f64::consts::TAU * 40.0 * k as f64 / rate).sin();
+            let a = if k >= 30_000 { ratio * r } else { r };
+            g.measured(
+                k,
+                &Measurements {
+                    acceleration_m_s2: a,
+                    ..Measurements::default()
+                },
+            );
+            g.on_drive(k, 0.0, r, a, 0);
+        }
+        g.tripped().cloned()
+    }
+
+    #[test]
+    fn a_table_past_a_held_ladder_level_trips_overshoot_at_that_level() {
+        // The test's limit (3.75 m/s²) never sees 1.3 × 0.75 = 0.975 m/s²; the level watch,
+        // armed at 1.25 × 0.75 = 0.9375, trips within the first half periods above it.
+        assert_eq!(held_ladder(1.3, false), None);
+        let t = held_ladder(1.3, true).expect("1.3x the level in force trips");
+        assert_eq!(t.signal, "overshoot_m_s2");
+        assert!((t.limit - 0.9375).abs() < 1e-3, "{}", t.limit);
+        assert!((30_000..30_200).contains(&t.cycle), "{}", t.cycle);
+        // Within the margin of the level: no trip.
+        assert_eq!(held_ladder(1.2, true), None);
     }
 }

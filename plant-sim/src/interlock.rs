@@ -14,6 +14,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::level_watch::LevelWatch;
 use crate::sensors::Measurements;
 
 /// What to do when the detector is lost during a run.
@@ -62,6 +63,10 @@ pub struct SafetyConfig {
     pub overshoot_cycles: u32,
     /// Overshoot: the window the cycles above are counted in, s.
     pub overshoot_window_s: f64,
+    /// Overshoot of the level in force, for a sine on a level ladder: the level's envelope
+    /// steady for this long arms a limit of (1 + `overshoot_margin`) × that level
+    /// ([`crate::level_watch`]), s (≤ 0 turns it off).
+    pub overshoot_level_settle_s: f64,
 }
 
 impl Default for SafetyConfig {
@@ -86,6 +91,7 @@ impl Default for SafetyConfig {
             overshoot_margin: 0.25,
             overshoot_cycles: 3,
             overshoot_window_s: 0.05,
+            overshoot_level_settle_s: 1.0,
         }
     }
 }
@@ -115,6 +121,10 @@ impl SafetyConfig {
             ("safety.error_hold_s", self.error_hold_s),
             ("safety.frozen_sensor_s", self.frozen_sensor_s),
             ("safety.overshoot_margin", self.overshoot_margin),
+            (
+                "safety.overshoot_level_settle_s",
+                self.overshoot_level_settle_s,
+            ),
         ] {
             protocol::field::require(k, v, !v.is_nan(), "a number (<= 0 turns the check off)")?;
         }
@@ -152,6 +162,11 @@ pub struct Interlocks {
     /// The cycle of the first overshoot in the current window, and the count in it.
     overshoot_since: u64,
     overshoot_count: u32,
+    /// The test's commanded peak, m/s².
+    test_peak_m_s2: f64,
+    rate_hz: f64,
+    /// The level in force's overshoot ([`Interlocks::with_level_watch`]).
+    level: Option<LevelWatch>,
 }
 
 fn over(value: f64, limit: f64) -> bool {
@@ -176,6 +191,9 @@ impl Interlocks {
             overshoot_from: 0,
             overshoot_since: 0,
             overshoot_count: 0,
+            test_peak_m_s2: 0.0,
+            rate_hz,
+            level: None,
         }
     }
 
@@ -185,10 +203,28 @@ impl Interlocks {
     pub fn with_commanded_peak(mut self, peak_m_s2: f64) -> Self {
         let m = self.cfg.overshoot_margin;
         self.overshoot_limit_m_s2 = if m > 0.0 && peak_m_s2.is_finite() && peak_m_s2 > 0.0 {
+            self.test_peak_m_s2 = peak_m_s2;
             (1.0 + m) * peak_m_s2
         } else {
             0.0
         };
+        self
+    }
+
+    /// With the overshoot of the level in force watched as well ([`crate::level_watch`]):
+    /// for a sine that starts on a level ladder, whose held level the test's limit does not
+    /// see. After [`Self::with_commanded_peak`]; off when the overshoot check or
+    /// `overshoot_level_settle_s` is.
+    pub fn with_level_watch(mut self) -> Self {
+        let settle_s = self.cfg.overshoot_level_settle_s;
+        self.level = (self.overshoot_limit_m_s2 > 0.0 && settle_s > 0.0).then(|| {
+            LevelWatch::new(
+                self.rate_hz,
+                self.test_peak_m_s2,
+                self.cfg.overshoot_margin,
+                settle_s,
+            )
+        });
         self
     }
 
@@ -249,7 +285,10 @@ impl Interlocks {
                 self.last_acceleration_bits = bits;
             }
         }
-        let limit = self.overshoot_limit_m_s2;
+        let limit = match self.level.as_ref().map(LevelWatch::limit_m_s2) {
+            Some(level) if level > 0.0 => level.min(self.overshoot_limit_m_s2),
+            _ => self.overshoot_limit_m_s2,
+        };
         if limit > 0.0 && k >= self.overshoot_from && m.acceleration_m_s2.abs() > limit {
             if self.overshoot_count == 0 || k >= self.overshoot_since + self.overshoot_window_cycles
             {
@@ -278,6 +317,11 @@ impl Interlocks {
     ) -> Option<Trip> {
         let trip = |signal: &str, value: f64, limit: f64| Some(Trip::new(signal, value, limit, k));
         let c = &self.cfg;
+        if let Some(level) = self.level.as_mut()
+            && k >= self.overshoot_from
+        {
+            level.reference(reference_m_s2);
+        }
         if controller_flags & protocol::flags::SAFE_STOP != 0 {
             return trip("controller_fault", drive, 0.0);
         }

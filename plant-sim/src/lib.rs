@@ -16,6 +16,8 @@ pub mod faults;
 pub mod guard;
 pub mod hydraulic;
 pub mod interlock;
+pub mod level_watch;
+pub mod period_fill;
 pub mod plant;
 pub mod rng;
 pub mod schedule;

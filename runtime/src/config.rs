@@ -269,6 +269,16 @@ impl Default for ProcessConfig {
     }
 }
 
+/// `pipeline.miss_fill`: what the valve gets for a missed drive of a sine test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MissFill {
+    /// The last drive, held.
+    Hold,
+    /// The drive one period of the test's sine before, continued.
+    Period,
+}
+
 /// The `[pipeline]` table: how the processes run and talk.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -287,6 +297,10 @@ pub struct PipelineConfig {
     pub max_consecutive_misses: u32,
     /// Duration of that ramp, s.
     pub ramp_down_s: f64,
+    /// What a missed drive of a sine test gets: `period`, the drive of one period of the
+    /// test's sine before, continued from the last drive (bounded by that period's |u|), or
+    /// `hold`, the last drive. Other references always hold.
+    pub miss_fill: MissFill,
     /// The last part of each period the plant spins instead of sleeping, µs.
     pub wake_spin_us: f64,
     /// Every process must be connected within this time, s.
@@ -325,6 +339,7 @@ impl Default for PipelineConfig {
             deadline_fraction: 0.8,
             max_consecutive_misses: 10,
             ramp_down_s: 0.05,
+            miss_fill: MissFill::Period,
             wake_spin_us: 20.0,
             connect_timeout_s: 30.0,
             status_every_cycles: 100,

@@ -27,7 +27,7 @@ pub mod stop;
 pub mod topology;
 pub mod wait;
 
-pub use config::{Mode, PipelineConfig, ProcessConfig, WaitStrategy};
+pub use config::{MissFill, Mode, PipelineConfig, ProcessConfig, WaitStrategy};
 
 /// The versions of the crates the pipeline is built on, as Cargo.lock pins them (written
 /// into every recording's metadata).

@@ -66,13 +66,17 @@ const fn sub(role: Role, buffer: usize, waits: bool) -> Subscription {
 const STREAM: usize = 4096;
 /// Commands and the loop: latest value wins, a few in flight.
 const SMALL: usize = 16;
+/// The controller's sensor samples: room for a 12.8 ms stall at 10 kHz (this VM stops a
+/// process for up to 5 ms), which the controller then steps through with the feedback of
+/// every cycle.
+const CATCH_UP: usize = 128;
 
 /// The graph of a run.
 pub const TOPOLOGY: &[TopicSpec] = &[
     TopicSpec {
         topic: Topic::Sensor,
         publisher: Role::Plant,
-        subscribers: &[sub(Role::Controller, SMALL, true)],
+        subscribers: &[sub(Role::Controller, CATCH_UP, true)],
         on_loop: true,
         history: 0,
         when: When::Always,

@@ -4,8 +4,11 @@
 //! re-simulated; its recorded samples are the inputs.
 //!
 //! - **Controller.** Every recorded Drive(k) is re-computed from the recorded Sensor(k), in
-//!   the order the controller took them; a cycle without a drive is one it skipped (it took
-//!   a newer sample), an input. The notch set in force at each cycle is read from the drive
+//!   the order the controller took them. A cycle without a drive is one the controller
+//!   stepped through without publishing (it was behind after a stall; its drive would have
+//!   been late): the re-run steps it too, from its recorded sensor sample (or, where the
+//!   recording lacks it, the feedback before, as the controller steps a sample its queue
+//!   lost). The notch set in force at each cycle is read from the drive
 //!   (`notch_sequence`); an excitation plan's first cycle is the first one whose recorded
 //!   excitation it reproduces (a plan that came late starts later than the cycle it names).
 //!   Every drive, its excitation and TVC output, and the set in force compared bit for bit.
@@ -136,6 +139,22 @@ fn controller(
     let mut v = Verification::default();
     let (mut synth, mut next_plan) = (ExcitationSynth::new(period_s), 0);
     let (mut in_force, mut misses) = (0u32, MissRun::default());
+    // The controller steps from the first sample it took, published or not.
+    let mut last: Option<(u64, Feedback)> = None;
+    if let (Some(j0), Some(&k0)) = (
+        by.sensors.iter().position(Option::is_some),
+        computed.first(),
+    ) && (j0 as u64) < k0
+        && let Some(s0) = by.sensors[j0]
+    {
+        if misses.held(s0.deadline_misses) {
+            ctl.drives_held(j0 as u64);
+        }
+        let fb = feedback(&s0);
+        let _late = ctl.step(j0 as u64, &fb);
+        synth.next(j0 as u64);
+        last = Some((j0 as u64, fb));
+    }
     for (i, &k) in computed.iter().enumerate() {
         let d = by.drives[k as usize].expect("computed cycles have drives");
         let s = by.sensors[k as usize].with_context(|| {
@@ -165,6 +184,13 @@ fn controller(
             }
             in_force = d.notch_sequence;
         }
+        // The excitation's oscillators turn cycle by cycle through a catch-up, as the
+        // controller's did (a skip of n cycles rounds differently).
+        if let Some((prev, _)) = last {
+            for j in prev + 1..k {
+                synth.next(j);
+            }
+        }
         let next = computed
             .get(i + 1)
             .map(|&j| (j, by.drives[j as usize].expect("computed")));
@@ -175,15 +201,26 @@ fn controller(
             ctl.propose_excitation(&plan);
             next_plan += j + 1;
         }
+        if let Some((prev, mut fb)) = last {
+            // The catch-up after a stall: stepped, not published (with the set and the
+            // plan in force by then: the controller took them in as it caught up).
+            for j in prev + 1..k {
+                if let Some(sj) = by.sensors[j as usize] {
+                    if misses.held(sj.deadline_misses) {
+                        ctl.drives_held(j);
+                    }
+                    fb = feedback(&sj);
+                }
+                let _late = ctl.step(j, &fb);
+            }
+        }
         synth.next(k);
         if misses.held(s.deadline_misses) {
             ctl.drives_held(k);
         }
-        let fb = Feedback {
-            displacement_m: s.displacement_m,
-            acceleration_m_s2: s.acceleration_m_s2,
-        };
+        let fb = feedback(&s);
         let out = ctl.step(k, &fb);
+        last = Some((k, fb));
         for (name, recorded, rerun) in [
             ("drive", d.drive, out.drive),
             ("excitation", d.excitation, out.excitation),
@@ -211,6 +248,14 @@ fn controller(
     v.cycles = computed.len() as u64;
     v.skipped_cycles = span - v.cycles;
     Ok(v)
+}
+
+/// What the controller reads of a sensor sample.
+fn feedback(s: &Sensor) -> Feedback {
+    Feedback {
+        displacement_m: s.displacement_m,
+        acceleration_m_s2: s.acceleration_m_s2,
+    }
 }
 
 /// Which of `plans` (the next ones not yet in force) took effect at cycle k, read from the

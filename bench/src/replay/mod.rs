@@ -21,7 +21,8 @@ pub struct Verification {
     /// Whether the plant was re-simulated too (a lockstep recording), or the controller and
     /// detector re-run on their recorded inputs.
     pub resimulated: bool,
-    /// Cycles the controller skipped (it took a newer sample): inputs, not divergences.
+    /// Cycles the controller stepped through without a drive (its catch-up after a stall):
+    /// re-run from their sensors, with no drive to compare.
     pub skipped_cycles: u64,
     /// Notch sets and excitation plans found equal.
     pub notch_sets: u64,
@@ -49,7 +50,7 @@ impl Verification {
             );
         }
         let mut s = format!(
-            "{} cycles, every drive equal bit for bit (the controller re-run on the recorded sensors; {} cycles it skipped are inputs)",
+            "{} cycles, every drive equal bit for bit (the controller re-run on the recorded sensors; {} cycles it stepped through without a drive after a stall, re-run too)",
             self.cycles, self.skipped_cycles
         );
         match &self.detector_unverified {

@@ -21,6 +21,10 @@ use runtime::rt::RtReport;
 use runtime::stats::{DriveDigest, ErrorStats};
 use runtime::wait::{Waited, Waiter};
 
+/// The longest gap of lost samples the controller steps through, cycles (0.1 s at 10 kHz,
+/// `safety.drive_stale_s`: a longer stall has tripped the run).
+pub const MAX_GAP_CYCLES: u64 = 1_000;
+
 /// The controller process.
 #[derive(Debug)]
 pub struct ControllerProcess {
@@ -39,6 +43,8 @@ pub struct ControllerProcess {
     detector_delay_cycles: u64,
     /// Runs of the plant's deadline misses.
     plant_misses: MissRun,
+    /// Real time: the last cycle the controller stepped, and its feedback.
+    stepped: Option<(u64, Feedback)>,
     /// A sensor sample younger than this (half a period) is the newest there is, ns.
     fresh_ns: u64,
     report_from: u64,
@@ -73,6 +79,7 @@ impl Process for ControllerProcess {
             detector_known_through: 0,
             detector_delay_cycles: run.pipeline.lockstep_detector_delay_cycles(),
             plant_misses: MissRun::default(),
+            stepped: None,
             fresh_ns: (0.5e9 / rate_hz) as u64,
             report_from: (run.common.report_after_s * rate_hz).round() as u64,
             digest: DriveDigest::default(),
@@ -85,21 +92,12 @@ impl Process for ControllerProcess {
         // The Drive sample is taken while waiting, not between the sensor and the send.
         let slot = self.drive.loan()?;
         let lockstep = self.status.is_some();
-        let (sensor, skipped, fresh) = (
-            &self.sensor,
-            &mut self.report.sensors_skipped,
-            self.fresh_ns,
-        );
-        let got = waiter.until(None, || {
-            if lockstep {
-                sensor.next()
-            } else {
-                newest(sensor, skipped, fresh)
-            }
-        })?;
+        let sensor = &self.sensor;
+        let got = waiter.until(None, || sensor.next())?;
         let Waited::Got(s) = got else {
             return Ok(Flow::Done);
         };
+        let s = if lockstep { s } else { self.catch_up(s)? };
         let receive_ns = monotonic_ns();
         if s.flags & flags::STOP != 0 {
             let stop = Drive {
@@ -135,6 +133,7 @@ impl Process for ControllerProcess {
             acceleration_m_s2: s.acceleration_m_s2,
         };
         let out = self.ctl.step(k, &fb);
+        self.stepped = Some((k, fb));
         let d = Drive {
             cycle: k,
             publish_ns: monotonic_ns(),
@@ -211,6 +210,62 @@ impl Process for ControllerProcess {
 }
 
 impl ControllerProcess {
+    /// Real time: the newest sensor sample, from `first`. A controller that was stalled
+    /// (this VM stops a process for up to 5 ms) finds older samples queued, whose drives are
+    /// late whatever they are: it steps through each of them without publishing (counted in
+    /// `sensors_skipped`), so that its filters, its TVC and APC move one cycle per cycle
+    /// and see the feedback of every cycle. Skipping to the newest instead jumped the
+    /// reference's phase by the stall inside the input filter and the notches (40 cycles
+    /// of a 40 Hz sine are a sixth of its period) and rang the table's mode. A sample
+    /// published less than `fresh_ns` ago is the newest (the plant publishes once a period).
+    /// Cycles whose samples the queue no longer holds (a stall past its room) are stepped
+    /// with the feedback last seen, up to [`MAX_GAP_CYCLES`].
+    fn catch_up(&mut self, first: Sensor) -> Result<Sensor, PortError> {
+        let mut s = first;
+        loop {
+            if s.flags & flags::STOP != 0 {
+                return Ok(s);
+            }
+            self.step_through_gap(s.cycle);
+            if monotonic_ns().saturating_sub(s.publish_ns) < self.fresh_ns {
+                return Ok(s);
+            }
+            let Some(next) = self.sensor.next()? else {
+                return Ok(s);
+            };
+            if next.flags & flags::STOP == 0 {
+                self.note_plant_misses(s.cycle, s.deadline_misses);
+                let fb = Feedback {
+                    displacement_m: s.displacement_m,
+                    acceleration_m_s2: s.acceleration_m_s2,
+                };
+                let _late = self.ctl.step(s.cycle, &fb);
+                self.stepped = Some((s.cycle, fb));
+                self.apply_detector_output(s.cycle + 1)?;
+                self.report.sensors_skipped += 1;
+            }
+            s = next;
+        }
+    }
+
+    /// Steps the controller through the cycles before `k` it has no sample of, with the
+    /// feedback last seen (none before the first sample; a gap past [`MAX_GAP_CYCLES`] is
+    /// jumped, as a stall that long has tripped the run).
+    fn step_through_gap(&mut self, k: u64) {
+        let Some((last, fb)) = self.stepped else {
+            return;
+        };
+        let gap = k.saturating_sub(last + 1);
+        if gap == 0 || gap > MAX_GAP_CYCLES {
+            return;
+        }
+        for j in last + 1..k {
+            let _late = self.ctl.step(j, &fb);
+        }
+        self.report.sensors_lost += gap;
+        self.stepped = Some((k - 1, fb));
+    }
+
     /// Tells APC about a run of held drives (see [`MissRun`]).
     fn note_plant_misses(&mut self, k: u64, misses: u64) {
         if self.plant_misses.held(misses) {
@@ -256,28 +311,4 @@ impl MissRun {
         self.last = misses;
         self.run >= Self::MISS_RUN
     }
-}
-
-/// The newest sensor sample, counting the older ones skipped (real-time catch-up). A sample
-/// published less than `fresh_ns` ago is the newest (the plant publishes once a period), so
-/// the queue is drained only when the controller is behind.
-fn newest(sub: &In<Sensor>, skipped: &mut u64, fresh_ns: u64) -> Result<Option<Sensor>, PortError> {
-    let Some(first) = sub.next()? else {
-        return Ok(None);
-    };
-    if first.flags & flags::STOP != 0 || monotonic_ns().saturating_sub(first.publish_ns) < fresh_ns
-    {
-        return Ok(Some(first));
-    }
-    let mut last = Some(first);
-    while let Some(s) = sub.next()? {
-        if last.is_some() && s.flags & flags::STOP == 0 {
-            *skipped += 1;
-        }
-        last = Some(s);
-        if s.flags & flags::STOP != 0 {
-            break;
-        }
-    }
-    Ok(last)
 }

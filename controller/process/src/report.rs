@@ -20,8 +20,12 @@ pub struct ControllerReport {
     pub notch_rejections: NotchRejections,
     /// Notch sets that arrived after the cycle they named (applied at once).
     pub notch_sets_late: u64,
-    /// Sensor samples skipped because a newer one was waiting (real-time mode).
+    /// Sensor samples stepped through without a drive published, because a newer one was
+    /// waiting (real-time catch-up after a stall).
     pub sensors_skipped: u64,
+    /// Cycles stepped with the feedback last seen: their samples were gone from the queue.
+    #[serde(default)]
+    pub sensors_lost: u64,
     /// Largest |a_r − a_f| after `report_after_s`, m/s².
     pub tracking_error_max_m_s2: f64,
     /// RMS of a_r − a_f after `report_after_s`, m/s².

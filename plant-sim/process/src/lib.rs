@@ -450,10 +450,24 @@ pub(crate) fn guard(
     safety.validate()?;
     let ctl: controller::ControllerConfig = runtime::config::section(text, "controller")?;
     let peak_m_s2 = ctl.commanded_peak_m_s2()?;
-    let policy = DrivePolicy::new(pl.max_consecutive_misses, pl.ramp_down_s, rate_hz);
+    let policy = DrivePolicy::new(pl.max_consecutive_misses, pl.ramp_down_s, rate_hz)
+        .with_fill(fill(pl, &ctl, rate_hz));
     Ok(Guard::new(&safety, policy, rate_hz)
         .with_commanded_peak(peak_m_s2)
+        .with_level_watch(ctl.sine_on_a_ladder())
         .with_overshoot_from((ctl.reference_start_s * rate_hz).round() as u64))
+}
+
+/// The period fill of a sine test's misses (`pipeline.miss_fill`).
+pub fn fill(
+    pl: &runtime::PipelineConfig,
+    ctl: &controller::ControllerConfig,
+    rate_hz: f64,
+) -> Option<plant_sim::period_fill::PeriodFill> {
+    let f_hz = ctl.reference.sine_hz()?;
+    (pl.miss_fill == runtime::MissFill::Period)
+        .then(|| plant_sim::period_fill::PeriodFill::new(f_hz, rate_hz))
+        .flatten()
 }
 
 /// Whether a remote recorder paces the run: the gateway runs and waits for one.

@@ -26,4 +26,5 @@ mod report;
 mod reproduce;
 mod retracking;
 mod soak;
+mod stalls;
 mod sweep_control;

@@ -136,7 +136,8 @@ fn info_and_verify_on_a_lockstep_recording_and_a_tampered_copy() {
     assert_ok(&out);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
-        text.contains("20000 cycles, every drive equal") && text.contains("0 cycles it skipped"),
+        text.contains("20000 cycles, every drive equal")
+            && text.contains("0 cycles it stepped through"),
         "{text}"
     );
 
