@@ -184,6 +184,16 @@ pub struct Feedback {
     pub acceleration_m_s2: f64,
 }
 
+impl From<&protocol::Sensor> for Feedback {
+    /// What the controller reads of a sensor sample.
+    fn from(s: &protocol::Sensor) -> Self {
+        Self {
+            displacement_m: s.displacement_m,
+            acceleration_m_s2: s.acceleration_m_s2,
+        }
+    }
+}
+
 /// What the controller produces each cycle.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ControlOutput {

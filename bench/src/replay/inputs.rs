@@ -150,7 +150,7 @@ fn controller(
         if misses.held(s0.deadline_misses) {
             ctl.drives_held(j0 as u64);
         }
-        let fb = feedback(&s0);
+        let fb = Feedback::from(&s0);
         let _late = ctl.step(j0 as u64, &fb);
         synth.next(j0 as u64);
         last = Some((j0 as u64, fb));
@@ -209,7 +209,7 @@ fn controller(
                     if misses.held(sj.deadline_misses) {
                         ctl.drives_held(j);
                     }
-                    fb = feedback(&sj);
+                    fb = Feedback::from(&sj);
                 }
                 let _late = ctl.step(j, &fb);
             }
@@ -218,7 +218,7 @@ fn controller(
         if misses.held(s.deadline_misses) {
             ctl.drives_held(k);
         }
-        let fb = feedback(&s);
+        let fb = Feedback::from(&s);
         let out = ctl.step(k, &fb);
         last = Some((k, fb));
         for (name, recorded, rerun) in [
@@ -248,14 +248,6 @@ fn controller(
     v.cycles = computed.len() as u64;
     v.skipped_cycles = span - v.cycles;
     Ok(v)
-}
-
-/// What the controller reads of a sensor sample.
-fn feedback(s: &Sensor) -> Feedback {
-    Feedback {
-        displacement_m: s.displacement_m,
-        acceleration_m_s2: s.acceleration_m_s2,
-    }
 }
 
 /// Which of `plans` (the next ones not yet in force) took effect at cycle k, read from the

@@ -127,13 +127,7 @@ impl Process for ControllerProcess {
             }
             self.apply_detector_output(k)?;
         }
-        self.note_plant_misses(k, s.deadline_misses);
-        let fb = Feedback {
-            displacement_m: s.displacement_m,
-            acceleration_m_s2: s.acceleration_m_s2,
-        };
-        let out = self.ctl.step(k, &fb);
-        self.stepped = Some((k, fb));
+        let out = self.step_on(&s);
         let d = Drive {
             cycle: k,
             publish_ns: monotonic_ns(),
@@ -234,18 +228,21 @@ impl ControllerProcess {
                 return Ok(s);
             };
             if next.flags & flags::STOP == 0 {
-                self.note_plant_misses(s.cycle, s.deadline_misses);
-                let fb = Feedback {
-                    displacement_m: s.displacement_m,
-                    acceleration_m_s2: s.acceleration_m_s2,
-                };
-                let _late = self.ctl.step(s.cycle, &fb);
-                self.stepped = Some((s.cycle, fb));
+                let _late = self.step_on(&s);
                 self.apply_detector_output(s.cycle + 1)?;
                 self.report.sensors_skipped += 1;
             }
             s = next;
         }
+    }
+
+    /// One cycle on sample `s`: the plant's misses noted, the controller stepped, the cycle
+    /// and its feedback kept for a gap after it.
+    fn step_on(&mut self, s: &Sensor) -> controller::ControlOutput {
+        self.note_plant_misses(s.cycle, s.deadline_misses);
+        let fb = Feedback::from(s);
+        self.stepped = Some((s.cycle, fb));
+        self.ctl.step(s.cycle, &fb)
     }
 
     /// Steps the controller through the cycles before `k` it has no sample of, with the
