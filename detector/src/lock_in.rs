@@ -216,6 +216,41 @@ pub struct ModeFit {
     pub peak_hz: f64,
 }
 
+/// The pole pair of `mode` with unit static gain at `f_hz`:
+/// D̃(jω) = 1 − (ω/ω_n)² + 2jζω/ω_n, as eq 35 writes each factor.
+pub fn unit_factor(mode: &ModeFit, f_hz: f64) -> Complex<f64> {
+    let x = f_hz / mode.natural_hz;
+    Complex::new(1.0 - x * x, 2.0 * mode.zeta * x)
+}
+
+/// A plant near one mode: H(f) = c/D̃(f) ([`unit_factor`]), with c what the other factors
+/// make there, taken as constant across the mode's band.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModeModel {
+    /// The mode's pole pair.
+    pub mode: ModeFit,
+    /// c, in the units of the response it was fitted to.
+    pub c: Complex<f64>,
+}
+
+impl ModeModel {
+    /// The mode through two points of H ([`fit_mode`]), c the mean of H·D̃ at both.
+    pub fn through(h: [(f64, Complex<f64>); 2]) -> Option<Self> {
+        let mode = fit_mode(h)?;
+        let c = h
+            .iter()
+            .map(|(f, v)| v * unit_factor(&mode, *f))
+            .sum::<Complex<f64>>()
+            * 0.5;
+        (c.re.is_finite() && c.im.is_finite()).then_some(Self { mode, c })
+    }
+
+    /// The model's H at `f_hz`.
+    pub fn response(&self, f_hz: f64) -> Complex<f64> {
+        self.c / unit_factor(&self.mode, f_hz)
+    }
+}
+
 /// The mode through H at two frequencies (`h[i]` = (f Hz, H(j2πf))); None if no positively
 /// damped mode with a peak fits.
 pub fn fit_mode(h: [(f64, Complex<f64>); 2]) -> Option<ModeFit> {
@@ -293,6 +328,24 @@ pub fn fit_quadratic(points: &[(f64, Complex<f64>); 4], range_hz: (f64, f64)) ->
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_mode_model_through_two_points_predicts_the_response_between_and_beside_them() {
+        // One mode, H = c/D̃ with c complex (an independent closed form): the model through
+        // H at 37 and 41 Hz gives H at 40 and at 44 Hz exactly.
+        let c = Complex::new(0.3, -1.2);
+        let d = |f: f64| {
+            let x = f / 39.0;
+            Complex::new(1.0 - x * x, 2.0 * 0.035 * x)
+        };
+        let h = |f: f64| c / d(f);
+        let m = ModeModel::through([(37.0, h(37.0)), (41.0, h(41.0))]).unwrap();
+        assert!((m.mode.natural_hz - 39.0).abs() < 1e-9);
+        assert!((m.c - c).norm() < 1e-9 * c.norm());
+        for f in [40.0, 44.0] {
+            assert!((m.response(f) / h(f) - 1.0).norm() < 1e-9, "{f}");
+        }
+    }
     use super::*;
 
     /// H of one mode with a complex gain: K e^{jθ} / (ω_n² − ω² + 2jζω_nω).

@@ -25,7 +25,7 @@ use nalgebra::Complex;
 use protocol::BiquadCoeffs;
 
 use crate::fir_lms::{lambda_of_sums, lambda_to_hz};
-use crate::lock_in::ModeFit;
+use crate::lock_in::{ModeFit, unit_factor};
 
 /// Length of a hop while the sine is identified, s; once locked, the whole cycles nearest.
 pub const HOP_S: f64 = 0.05;
@@ -42,6 +42,9 @@ pub const STEADY_TOL: f64 = 0.01;
 /// The reference's amplitude stays within this relative change of the lock's (locking
 /// takes a fifth of it between two hops).
 pub const AMPLITUDE_TOL: f64 = 0.05;
+/// The followed mode's pole is annihilated only this far from the sine, Hz
+/// ([`ReferenceProbe::set_mode`]).
+pub const ANNIHILATOR_CLEARANCE_HZ: f64 = 1.0;
 /// Least reference amplitude the probe measures with, m/s² (peak).
 pub const MIN_AMPLITUDE_M_S2: f64 = 0.1;
 
@@ -79,6 +82,12 @@ pub struct ReferenceProbe {
     bandpass: BiquadCoeffs,
     bp_a: [Df1State; 2],
     bp_u: [Df1State; 2],
+    /// The followed mode's pole pair as a FIR on the acceleration, A_p(z) =
+    /// 1 + c₁z⁻¹ + c₂z⁻² ([`Self::set_mode`]; [1, 0, 0]: none), its last two inputs, and
+    /// A_p(e^{jω_r T}) at the sine, which each hop's A is divided by.
+    annihilator: [f64; 3],
+    a_past: [f64; 2],
+    annihilator_at_sine: Complex<f64>,
     /// This hop's Σ a·e^{−jωt} and Σ u·e^{−jωt}.
     hop_a: Complex<f64>,
     hop_u: Complex<f64>,
@@ -111,6 +120,9 @@ impl ReferenceProbe {
             bandpass: BiquadCoeffs::default(),
             bp_a: [Df1State::default(); 2],
             bp_u: [Df1State::default(); 2],
+            annihilator: [1.0, 0.0, 0.0],
+            a_past: [0.0; 2],
+            annihilator_at_sine: Complex::new(1.0, 0.0),
             hop_a: zero,
             hop_u: zero,
             ring: [(zero, zero); WINDOW_HOPS],
@@ -140,8 +152,11 @@ impl ReferenceProbe {
         self.sxy += mid * (reference_m_s2 + self.x[1]);
         self.x = [reference_m_s2, mid];
         if self.locked_hz.is_finite() {
+            let [_, c1, c2] = self.annihilator;
+            let a = acceleration_m_s2 + c1 * self.a_past[0] + c2 * self.a_past[1];
+            self.a_past = [acceleration_m_s2, self.a_past[0]];
             let c = &self.bandpass;
-            let a = self.bp_a[0].process(c, acceleration_m_s2);
+            let a = self.bp_a[0].process(c, a);
             let a = self.bp_a[1].process(c, a);
             let u = self.bp_u[0].process(c, drive);
             let u = self.bp_u[1].process(c, u);
@@ -160,7 +175,7 @@ impl ReferenceProbe {
     #[inline(never)]
     pub fn end_hop(&mut self) -> Option<Window> {
         let n = self.n as f64;
-        let hop = (self.hop_a, self.hop_u);
+        let hop = (self.hop_a / self.annihilator_at_sine, self.hop_u);
         let lambda = lambda_of_sums(self.sxx, self.sxy);
         let amplitude = (2.0 * self.sxx / n).sqrt();
         let (zero, one) = (Complex::new(0.0, 0.0), Complex::new(1.0, 0.0));
@@ -173,8 +188,13 @@ impl ReferenceProbe {
             (f_hz - f).abs() <= FREQ_TOL_HZ && (amplitude / a - 1.0).abs() <= tol
         };
         let locked = self.locked_hz.is_finite();
-        if !sine || (locked && !agrees(self.locked_hz, self.locked_amplitude, AMPLITUDE_TOL)) {
+        if !sine || (locked && !agrees(self.locked_hz, self.locked_amplitude, f64::INFINITY)) {
             self.unlock();
+        } else if locked && !agrees(self.locked_hz, self.locked_amplitude, AMPLITUDE_TOL) {
+            // The same sine at another level (a level ladder's step): G = A/U stays the
+            // plant's, so the lock stays and the windows go on; steadiness is judged anew.
+            self.locked_amplitude = amplitude;
+            self.recent_count = 0;
         }
         if !self.locked_hz.is_finite() {
             // Locks on two hops that agree in frequency and amplitude: not during a fade.
@@ -208,6 +228,54 @@ impl ReferenceProbe {
         Some(Window { g, steady })
     }
 
+    /// Filters the acceleration, from the next hop on, by the pole pair of `mode`,
+    /// A_p(z) = (1 − p z⁻¹)(1 − p̄ z⁻¹): the mode's free ring (after a step, an APC
+    /// correction, a new notch set), which leaks into a window at the sine two hertz away,
+    /// is annihilated, and the response at the sine is unchanged (each hop's A is divided
+    /// by A_p there; A_p·G is smooth near the mode, so a drive whose phasor moves within
+    /// the window is read as well as a steady one).
+    ///
+    /// A pole within [`ANNIHILATOR_CLEARANCE_HZ`] of the sine is put that far from it, on
+    /// its side: A_p would otherwise annihilate the sine itself, and the window's reading
+    /// would be pulled onto the pole.
+    pub fn set_mode(&mut self, mode: Option<&ModeFit>) {
+        if mode.is_some_and(|m| !(m.zeta.is_finite() && m.natural_hz.is_finite())) {
+            return;
+        }
+        let clear = mode.map(|m| {
+            let side = if m.natural_hz >= self.locked_hz {
+                1.0
+            } else {
+                -1.0
+            };
+            let natural_hz = if (m.natural_hz - self.locked_hz).abs() < ANNIHILATOR_CLEARANCE_HZ {
+                self.locked_hz + side * ANNIHILATOR_CLEARANCE_HZ
+            } else {
+                m.natural_hz
+            };
+            ModeFit { natural_hz, ..*m }
+        });
+        let mode = clear.as_ref();
+        self.annihilator = mode.map_or([1.0, 0.0, 0.0], |m| {
+            let wn = core::f64::consts::TAU * m.natural_hz;
+            let zeta = m.zeta.clamp(1e-3, 0.5);
+            let r = (-zeta * wn * self.period_s).exp();
+            let theta = wn * (1.0 - zeta * zeta).sqrt() * self.period_s;
+            [1.0, -2.0 * r * theta.cos(), r * r]
+        });
+        let z_inv = Complex::from_polar(
+            1.0,
+            -core::f64::consts::TAU * self.locked_hz * self.period_s,
+        );
+        let [c0, c1, c2] = self.annihilator;
+        let at = Complex::new(c0, 0.0) + z_inv * c1 + z_inv * z_inv * c2;
+        self.annihilator_at_sine = if at.norm() > 0.0 && at.re.is_finite() {
+            at
+        } else {
+            Complex::new(1.0, 0.0)
+        };
+    }
+
     /// Locks the lock-in to `f_hz`: hops of the whole cycles nearest [`HOP_S`].
     fn lock(&mut self, f_hz: f64, amplitude: f64) {
         (self.locked_hz, self.locked_amplitude) = (f_hz, amplitude);
@@ -220,6 +288,7 @@ impl ReferenceProbe {
         self.bp_u = [Df1State::default(); 2];
         self.ring_count = 0;
         self.recent_count = 0;
+        self.set_mode(None);
     }
 
     fn unlock(&mut self) {
@@ -230,20 +299,13 @@ impl ReferenceProbe {
     }
 }
 
-/// D̃(jω) = 1 − (ω/ω_n)² + 2jζω/ω_n: the mode's pole pair with unit static gain, as
-/// eq 35 writes each factor, at `f_hz`.
-fn factor(natural_hz: f64, zeta: f64, f_hz: f64) -> Complex<f64> {
-    let x = f_hz / natural_hz;
-    Complex::new(1.0 - x * x, 2.0 * zeta * x)
-}
-
 /// The mode after its pole pair moved: D̃' = D̃·G₀/G at `f_hz`, where `base` is the mode
 /// when the response there was `g0` and it is now `g`; D̃ is the factor of unit static
-/// gain (`factor`): the move keeps the table's static gain, as the plant's drift does.
+/// gain ([`unit_factor`]): the move keeps the table's static gain, as the plant's drift does.
 /// None if D̃' is no positively damped pole pair with a peak (what moved was not that
 /// pair alone).
 pub fn moved_mode(base: &ModeFit, g0: Complex<f64>, g: Complex<f64>, f_hz: f64) -> Option<ModeFit> {
-    let d = factor(base.natural_hz, base.zeta, f_hz) * (g0 / g);
+    let d = unit_factor(base, f_hz) * (g0 / g);
     // 1 − (f/f_n')² = Re D̃', 2ζ' f/f_n' = Im D̃'.
     let x2 = 1.0 - d.re;
     if x2.is_nan() || x2 <= 0.0 {
@@ -315,6 +377,104 @@ mod tests {
             }
         }
         (last, steady)
+    }
+
+    /// A one-mode plant (a discrete pole pair at `mode_hz`, ζ 0.035, a(n) = u(n) − a₁a(n−1)
+    /// − a₂a(n−2)) under a 40 Hz drive whose phasor steps at 0.6 s (an APC correction:
+    /// twice the amplitude, half a radian on), so the mode rings; the probe's annihilator at
+    /// `annihilate`. Returns the plant's exact response at 40 Hz and every window's G that
+    /// ends after the step.
+    fn stepped(mode_hz: f64, annihilate: Option<ModeFit>) -> (Complex<f64>, Vec<Complex<f64>>) {
+        let t_s = 1e-4;
+        let wn = core::f64::consts::TAU * mode_hz;
+        let zeta: f64 = 0.035;
+        let r = (-zeta * wn * t_s).exp();
+        let (a1, a2) = (
+            -2.0 * r * (wn * (1.0 - zeta * zeta).sqrt() * t_s).cos(),
+            r * r,
+        );
+        let z_inv = Complex::from_polar(1.0, -core::f64::consts::TAU * 40.0 * t_s);
+        let g = Complex::new(1.0, 0.0) / (1.0 + z_inv * a1 + z_inv * z_inv * a2);
+        let mut probe = ReferenceProbe::new(t_s);
+        let (mut y, mut out, mut set) = ([0.0f64; 2], Vec::new(), false);
+        for k in 0..14_000u64 {
+            let t = k as f64 * t_s;
+            let phasor = if t < 0.6 {
+                Complex::new(0.01, 0.0)
+            } else {
+                Complex::from_polar(0.02, 0.5)
+            };
+            let u = (phasor * Complex::from_polar(1.0, core::f64::consts::TAU * 40.0 * t)).im;
+            let a = u - a1 * y[0] - a2 * y[1];
+            y = [a, y[0]];
+            let reference = 3.0 * (core::f64::consts::TAU * 40.0 * t).sin();
+            if probe.step(reference, a, u) {
+                let w = probe.end_hop();
+                if !set && probe.locked_hz().is_some() {
+                    probe.set_mode(annihilate.as_ref());
+                    set = true;
+                }
+                if let Some(w) = w.filter(|_| t > 0.6) {
+                    out.push(w.g);
+                }
+            }
+        }
+        (g, out)
+    }
+
+    #[test]
+    fn the_annihilator_removes_the_modes_ring_and_leaves_the_response_at_the_sine() {
+        let at = |f: f64| ModeFit {
+            natural_hz: f,
+            zeta: 0.035,
+            peak_hz: f,
+        };
+        let worst = |(g, v): (Complex<f64>, Vec<Complex<f64>>)| {
+            v.iter().map(|w| (w / g - 1.0).norm()).fold(0.0, f64::max)
+        };
+        // The mode 2 Hz above the sine rings after the drive's step: with no annihilator the
+        // windows after it are off by 25 %; with one at the mode's pole, not at all (A_p·a is
+        // the drive through the plant's numerator), and one a hertz off takes 40 % of it
+        // away (the windows then read the mode nearer, and the next is put there).
+        let bare = worst(stepped(42.0, None));
+        let exact = worst(stepped(42.0, Some(at(42.0))));
+        let near = worst(stepped(42.0, Some(at(41.0))));
+        assert!(bare > 0.1, "{bare}");
+        assert!(exact < 1e-6, "{exact} vs {bare}");
+        assert!(near < 0.7 * bare, "{near} vs {bare}");
+        // A pole put on the sine itself is kept a clearance away (the sine is not
+        // annihilated), and the last window reads the plant within the ring's tail.
+        let (g, v) = stepped(42.0, Some(at(40.0)));
+        assert!(
+            (v[v.len() - 1] / g - 1.0).norm() < 1e-2,
+            "{:?} vs {g}",
+            v.last()
+        );
+    }
+
+    #[test]
+    fn a_level_step_of_the_same_sine_keeps_the_lock() {
+        let mut probe = ReferenceProbe::new(1e-4);
+        let g = eq35(39.0, 40.0);
+        let mut unlocked_after_lock = false;
+        let mut locked = false;
+        for k in 0..20_000u64 {
+            let t = k as f64 * 1e-4;
+            // 1.5 m/s² for 1 s, then 3 m/s² (a ladder's step; the drive doubles with it).
+            let level = if t < 1.0 { 1.5 } else { 3.0 };
+            let r = level * (core::f64::consts::TAU * 40.0 * t).sin();
+            let u = Complex::from_polar(0.005 * level, core::f64::consts::TAU * 40.0 * t);
+            if probe.step(r, (g * u).im, u.im) {
+                let w = probe.end_hop();
+                locked |= probe.locked_hz().is_some();
+                unlocked_after_lock |= locked && probe.locked_hz().is_none();
+                if t > 1.5 {
+                    let w = w.unwrap();
+                    assert!((w.g / g - 1.0).norm() < 1e-6);
+                }
+            }
+        }
+        assert!(locked && !unlocked_after_lock);
     }
 
     #[test]

@@ -78,6 +78,12 @@ impl Weighting {
         (ideal / actual).powi(self.n as i32)
     }
 
+    /// The ideal weighting (−jω_ref/ω)ⁿ at `f_hz`: a tracker's response H is this times
+    /// the plant's acceleration over drive.
+    pub fn ideal(&self, f_hz: f64) -> nalgebra::Complex<f64> {
+        nalgebra::Complex::new(0.0, -WEIGHT_REF_HZ / f_hz).powi(self.n as i32)
+    }
+
     #[inline]
     pub(crate) fn apply(&mut self, x: f64) -> f64 {
         let mut v = x;

@@ -390,7 +390,9 @@ impl Apc {
     ///
     /// Exact where the tone's drive is the command's feedforward through the notches (the
     /// loop's gain at the tone small: a notch near it); elsewhere it corrects the share of
-    /// the drive that goes through the feedforward, and the updates the rest.
+    /// the drive that goes through the feedforward, and the updates the rest. A switch that
+    /// changes the cascade at the tone by more than [`RESTART_RATIO`] restarts the update in
+    /// progress: it measures from the switch on.
     pub fn notches_switched(&mut self, k: u64, ratio: impl Fn(f64) -> C) {
         if !self.cfg.carry_over_notches || k < self.active_cycle {
             return;
@@ -410,6 +412,21 @@ impl Apc {
             };
             s.command = clamp(s.command * r);
             s.previous = clamp(s.previous * r);
+            // The update in progress restarts at the switch, from its cross-fade block (the
+            // command is constant through it, and the switch's ring is not measured): its
+            // blocks before the switch measured the loop with the old notches, and an update
+            // fitted across the switch corrected by a wrong error. A 3 Hz step of eq 35's
+            // first mode across the default bench's sine, followed by the reference probe,
+            // went from 5.6 to 27 m/s² of error one update after the notch crossed the
+            // sine; restarted, 5.2–5.8 m/s², what the step costs with the notch left alone.
+            // (Restarted measuring at once, the drift across the sine made 8.0 m/s², against
+            // 5.1 from the cross-fade block.)
+            if (r - C::new(1.0, 0.0)).norm() > RESTART_RATIO {
+                s.origin = k;
+                s.previous = s.command;
+                s.clean_from = 0;
+                s.acc = C::new(0.0, 0.0);
+            }
         }
     }
 
@@ -434,6 +451,10 @@ impl Apc {
         self.tones.iter().map(|s| s.command / s.desired)
     }
 }
+
+/// A notch switch whose ratio at a tone differs from 1 by more than this restarts the
+/// tone's update ([`Apc::notches_switched`]).
+pub const RESTART_RATIO: f64 = 0.01;
 
 impl ToneState {
     /// The update at the end of the measured blocks: E from the fit (or the last block),

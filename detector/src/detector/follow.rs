@@ -17,7 +17,8 @@
 use protocol::MAX_NOTCHES;
 
 use super::{Detector, DetectorOutput};
-use crate::lock_in::ModeFit;
+use crate::lock_in::{ModeFit, ModeModel, unit_factor};
+use crate::weighting::Weighting;
 use nalgebra::Complex;
 
 use crate::reference_probe::{FREQ_TOL_HZ, ReferenceProbe, Window, moved_mode};
@@ -48,6 +49,10 @@ pub const SLEW_HZ_PER_HOP: f64 = 0.5;
 /// error against a 3 m/s² sine; flip-flopping across it, 4.9 m/s²).
 pub const SINE_CLEARANCE_HZ: f64 = 1.0;
 
+/// A window that reads the mode within this of the model's pole pair, when the follow
+/// begins, says the model was off, not the mode, Hz.
+pub const MODEL_TOL_HZ: f64 = 0.3;
+
 /// The mode the probe follows: tracker `tracker`, whose pole pair was `base` when the
 /// response at the sine was `g0`.
 #[derive(Debug, Clone, Copy)]
@@ -62,6 +67,9 @@ struct Following {
     base: ModeFit,
     /// The tracker's estimate less the fit's peak then, Hz (its calibrated bias).
     offset_hz: f64,
+    /// `g0` was measured, or checked against the first steady window: until then it is
+    /// the model's prediction ([`Follower::confirm`]).
+    confirmed: bool,
 }
 
 /// The probe and what it follows.
@@ -73,9 +81,9 @@ pub(super) struct Follower {
     target_hz: Option<f64>,
     /// The mode's peak through the last windows, Hz, newest last (NaN: none read).
     recent_hz: [f64; WINDOWS],
-    /// Each tracker's pole pair as last known: its tones' fit, then where the probe moved
-    /// it (None: not yet taken).
-    modes: [Option<ModeFit>; MAX_NOTCHES],
+    /// Each tracker's plant model as last known, in its tones' units: their fit, then its
+    /// pole pair where the probe moved it (None: not yet taken).
+    modes: [Option<ModeModel>; MAX_NOTCHES],
 }
 
 impl Follower {
@@ -94,11 +102,31 @@ impl Follower {
         self.following.map(|f| (f.tracker, f.f_hz))
     }
 
+    /// The first steady window after the follow began from the model: one that reads the
+    /// mode within [`MODEL_TOL_HZ`] of the model's pole pair says the model's prediction of
+    /// the response at the sine was off by its own error, and the window becomes the
+    /// baseline (the model's c with it); one that reads it farther says it moved before
+    /// the probe settled, and the model stays the baseline, so the move is followed.
+    fn confirm(&mut self, follow: &mut Following, w: &Window, weighting: &Weighting) {
+        let read = moved_mode(&follow.base, follow.g0, w.g, follow.f_hz);
+        follow.confirmed = true;
+        if read.is_some_and(|m| (m.peak_hz - follow.base.peak_hz).abs() <= MODEL_TOL_HZ) {
+            follow.g0 = w.g;
+            if let Some(model) = self.modes[follow.tracker].as_mut() {
+                model.c =
+                    w.g * weighting.ideal(follow.f_hz) * unit_factor(&model.mode, follow.f_hz);
+            }
+        }
+    }
+
     /// Reads window `w` through the followed mode and returns where the estimate, now at
     /// `estimate_hz`, should go (None: stay).
     fn target(&mut self, follow: &Following, w: &Window, estimate_hz: f64) -> Option<f64> {
         let moved = moved_mode(&follow.base, follow.g0, w.g, follow.f_hz);
         let f = moved.map_or(f64::NAN, |m| m.peak_hz + follow.offset_hz);
+        if moved.is_some() {
+            self.probe.set_mode(moved.as_ref());
+        }
         self.recent_hz.rotate_left(1);
         self.recent_hz[WINDOWS - 1] = f;
         let spread = |v: &[f64]| {
@@ -109,15 +137,34 @@ impl Follower {
         let all_read = self.recent_hz.iter().all(|f| f.is_finite());
         let target = self.target_hz.unwrap_or(estimate_hz);
         let fine = &self.recent_hz[WINDOWS - FINE_WINDOWS..];
-        let agreed = (w.steady && fine.iter().all(|f| f.is_finite()) && spread(fine) <= AGREE_HZ)
-            || (all_read && spread(&self.recent_hz) <= DRIFT_AGREE_HZ);
-        if agreed && (f - target).abs() > FOLLOW_MIN_HZ {
-            self.modes[follow.tracker] = moved;
+        let median = |v: [f64; WINDOWS]| {
+            let mut sorted = v;
+            sorted.sort_by(f64::total_cmp);
+            sorted[WINDOWS / 2]
+        };
+        // Three steady windows that agree: the newest; five that agree while the loop
+        // rings: their median, and only a move larger than their spread (the windows of a
+        // ringing loop scatter by that much: taking the newest moved the notch 0.4 Hz for
+        // nothing beside the sine, and the switch cost 23 m/s² of error).
+        let steady_move =
+            w.steady && fine.iter().all(|f| f.is_finite()) && spread(fine) <= AGREE_HZ;
+        let ringing = all_read && spread(&self.recent_hz) <= DRIFT_AGREE_HZ;
+        let fine_move = if steady_move {
+            Some((f, FOLLOW_MIN_HZ))
+        } else if ringing {
+            Some((median(self.recent_hz), DRIFT_AGREE_HZ))
+        } else {
+            None
+        };
+        if let Some((f, min_hz)) = fine_move
+            && (f - target).abs() > min_hz
+        {
+            if let (Some(model), Some(mode)) = (self.modes[follow.tracker].as_mut(), moved) {
+                model.mode = mode;
+            }
             self.target_hz = Some(f);
         } else if all_read && spread(&self.recent_hz) <= JUMP_SPREAD_HZ {
-            let mut sorted = self.recent_hz;
-            sorted.sort_by(f64::total_cmp);
-            let median = sorted[WINDOWS / 2];
+            let median = median(self.recent_hz);
             if (median - target).abs() > JUMP_HZ {
                 self.target_hz = Some(median);
             }
@@ -158,9 +205,10 @@ impl Detector {
         let Some(w) = window else {
             return DetectorOutput::default();
         };
-        let Some(follow) = fw.following else {
-            // From a steady response: the tracker nearest the sine whose band holds it,
-            // with its mode as last known.
+        let Some(mut follow) = fw.following else {
+            // The tracker nearest the sine whose band holds it, from its plant model as last
+            // known: the response the model predicts at the sine is the baseline, so a move
+            // made before the probe settled is still a move ([`Follower::confirm`]).
             let nearest = self
                 .trackers
                 .iter()
@@ -170,22 +218,28 @@ impl Detector {
                     let d = |t: &crate::tracker::Tracker| (t.estimate_hz() - f_r).abs();
                     d(a.1).total_cmp(&d(b.1))
                 });
-            if let Some((i, t)) = nearest.filter(|_| w.steady)
-                && let Some(base) = fw.modes[i].or_else(|| t.mode_fit())
+            if let Some((i, t)) = nearest
+                && let Some(model) = fw.modes[i].or_else(|| t.mode_model())
             {
-                fw.modes[i] = Some(base);
+                fw.modes[i] = Some(model);
+                fw.probe.set_mode(Some(&model.mode));
                 fw.recent_hz = [f64::NAN; WINDOWS];
                 fw.target_hz = None;
                 fw.following = Some(Following {
                     tracker: i,
                     f_hz: f_r,
-                    g0: w.g,
-                    base,
-                    offset_hz: t.estimate_hz() - base.peak_hz,
+                    g0: model.response(f_r) / self.settings.weighting.ideal(f_r),
+                    base: model.mode,
+                    offset_hz: t.estimate_hz() - model.mode.peak_hz,
+                    confirmed: false,
                 });
             }
             return DetectorOutput::default();
         };
+        if !follow.confirmed && w.steady {
+            fw.confirm(&mut follow, &w, &self.settings.weighting);
+            fw.following = Some(follow);
+        }
         let t = &mut self.trackers[follow.tracker];
         let estimate = t.estimate_hz();
         let Some(target) = fw.target(&follow, &w, estimate).filter(|f| t.in_band(*f)) else {

@@ -185,6 +185,14 @@ impl Tracker {
         fit_mode([self.cpoints[k], self.cpoints[k + 1]])
     }
 
+    /// The plant model near the mode, from the newest pair of the tones' complex response:
+    /// H(f) ≈ c/D̃(f), D̃ the fitted pole pair of unit static gain
+    /// ([`crate::lock_in::ModeModel`]; None before a fit).
+    pub fn mode_model(&self) -> Option<crate::lock_in::ModeModel> {
+        let k = self.cpoint_count.checked_sub(2)?;
+        crate::lock_in::ModeModel::through([self.cpoints[k], self.cpoints[k + 1]])
+    }
+
     /// Puts the estimate at `f_hz` (within the search band), measured by something other
     /// than the tones ([`crate::reference_probe`]); a drift line is dropped.
     pub fn follow(&mut self, f_hz: f64) {

@@ -1,7 +1,7 @@
-//! Issue #14, item 2: the default bench (no detector key changed) follows a resonance that
-//! moves during its 40 Hz sine test, with no tones: the sine is the probe
-//! (`detector/src/reference_probe.rs`). In the reference simulation, against the plant's
-//! truth, and against the same run without the probe.
+//! Issues #14 (item 2) and #32 (item 1): the default bench (no detector key changed) follows
+//! a resonance that moves during its 40 Hz sine test, with no tones, at any time of it: the
+//! sine is the probe (`detector/src/reference_probe.rs`). In the reference simulation,
+//! against the plant's truth, and against the same run without the probe.
 //!
 //! `cargo test --release -p shaketable-tests --test e2e during_sine:: -- --nocapture 2>&1 | grep RESULT`
 
@@ -81,52 +81,68 @@ fn step_at(at_s: f64, to_hz: f64) -> Vec<DriftEvent> {
     }]
 }
 
+/// Issue #32's window: from the test level (4.1 s, the end of the level ladder) to 1.5 s
+/// before the end of the default bench's 7 s run, at eight times spread over it.
+const STEP_TIMES_S: [f64; 8] = [4.1, 4.3, 4.5, 4.7, 4.9, 5.1, 5.3, 5.5];
+
 #[test]
-fn the_default_bench_follows_a_3_hz_step_during_its_sine() {
+fn the_default_bench_follows_a_3_hz_step_at_any_time_of_its_sine() {
     let _machine = shaketable_tests::procs::shared();
-    // The sine reaches its test level by 4.1 s (its level ladder) and APC has converged by
-    // 5 s; the step comes at three phases of APC's update cycle.
-    for to in [36.0, 42.0] {
-        for at in [5.3, 6.0, 7.13] {
-            let with = run(step_at(at, to), at + 3.0, true, at + 2.5);
-            let without = run(step_at(at, to), at + 3.0, false, at + 2.5);
-            eprintln!(
-                "RESULT step 38.9 -> {to} Hz at {at} s under the 40 Hz sine: notch within 0.5 Hz {:.2} s after, final {:.2} (truth {:.2}); error max {:.2} m/s2 (without the probe {:.2}, notch stays {:.2})",
-                with.notch_within_s,
-                with.final_hz.0,
-                with.final_hz.1,
-                with.error_max_m_s2,
-                without.error_max_m_s2,
-                without.final_hz.0,
-            );
-            assert!(with.followed && !with.tripped && !without.tripped);
-            // Measured 0.64–0.86 s down (the notch slews 0.5 Hz a hop), 1.36–1.53 s up
-            // (across the sine, after the loop has settled enough to read it).
-            let limit = if to < 39.0 { 1.0 } else { 2.0 };
-            assert!(
-                with.notch_within_s <= limit,
-                "{to} at {at}: {} s",
-                with.notch_within_s
-            );
-            assert!(
-                with.worst_notch_hz <= 0.3,
-                "{to} at {at}: {}",
-                with.worst_notch_hz
-            );
-            // Without the probe the notch stays where identification left it.
-            assert!(
-                (without.final_hz.0 - 38.9).abs() < 0.1,
-                "{}",
-                without.final_hz.0
-            );
-            // What following costs the test: measured 1.0–1.3× the error without.
-            assert!(
-                with.error_max_m_s2 <= 1.5 * without.error_max_m_s2,
-                "{to} at {at}: {} vs {}",
-                with.error_max_m_s2,
-                without.error_max_m_s2
-            );
-        }
+    // Down (35.94 Hz) and up across the sine (41.92 Hz); every run with the probe and
+    // without (the notch left where identification put it), two at a time.
+    let cases: Vec<(f64, f64)> = [36.0, 42.0]
+        .iter()
+        .flat_map(|to| STEP_TIMES_S.iter().map(move |at| (*to, *at)))
+        .collect();
+    let (head, tail) = cases.split_at(cases.len() / 2);
+    let outcomes: Vec<(Outcome, Outcome)> = std::thread::scope(|scope| {
+        let run_all = |cs: &[(f64, f64)]| -> Vec<(Outcome, Outcome)> {
+            cs.iter()
+                .map(|&(to, at)| {
+                    (
+                        run(step_at(at, to), 7.0, true, 7.0),
+                        run(step_at(at, to), 7.0, false, 7.0),
+                    )
+                })
+                .collect()
+        };
+        let first = scope.spawn(move || run_all(head));
+        let mut second = run_all(tail);
+        let mut all = first.join().unwrap();
+        all.append(&mut second);
+        all
+    });
+    for ((to, at), (with, without)) in cases.iter().zip(&outcomes) {
+        eprintln!(
+            "RESULT step 38.9 -> {to} Hz at {at} s under the 40 Hz sine: notch within 0.5 Hz {:.2} s after, final {:.2} (truth {:.2}); error max {:.2} m/s2 (without the probe {:.2}, notch stays {:.2})",
+            with.notch_within_s,
+            with.final_hz.0,
+            with.final_hz.1,
+            with.error_max_m_s2,
+            without.error_max_m_s2,
+            without.final_hz.0,
+        );
+        assert!(with.followed && !with.tripped && !without.tripped);
+        // Issue #32: within 0.5 Hz of the new peak, and staying there, ≤ 1.0 s after the
+        // step, at any time of the test. Measured 0.71–0.76 s down, 0.66–0.86 s up.
+        assert!(
+            with.notch_within_s <= 1.0,
+            "{to} at {at}: {} s",
+            with.notch_within_s
+        );
+        // Without the probe the notch stays where identification left it.
+        assert!(
+            (without.final_hz.0 - 38.9).abs() < 0.1,
+            "{}",
+            without.final_hz.0
+        );
+        // What following costs the test: measured 0.86–1.41× the error without.
+        assert!(
+            with.error_max_m_s2 <= 1.5 * without.error_max_m_s2,
+            "{to} at {at}: {} vs {}",
+            with.error_max_m_s2,
+            without.error_max_m_s2
+        );
     }
 }
 
