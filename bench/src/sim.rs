@@ -185,6 +185,11 @@ impl Simulation {
                 .map(|r| r.f_hz)
                 .collect(),
             resonances_estimated_hz: self.detector.estimates_hz().collect(),
+            resonances_found: self
+                .detector
+                .findings()
+                .map(|f| f.name().to_owned())
+                .collect(),
             notches_enabled: self.cfg.controller.notches_enabled,
             notch_sets_applied: self.controller.notches().applied(),
             notch_sets_rejected: self.controller.notches().rejected(),

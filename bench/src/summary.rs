@@ -19,6 +19,10 @@ pub struct Summary {
     pub resonances_natural_hz: Vec<f64>,
     /// The detector's estimates at the end, Hz.
     pub resonances_estimated_hz: Vec<f64>,
+    /// What each tracker found in its search band, in the order of the estimates:
+    /// `found`, `nothing` (no notch is published for it) or `undecided`.
+    #[serde(default)]
+    pub resonances_found: Vec<String>,
     /// Whether the controller applied notch sets.
     pub notches_enabled: bool,
     /// Notch sets applied by the controller.
@@ -170,7 +174,7 @@ impl Summary {
         format!(
             "mode {} | plant {} | {} cycles at {} Hz\n\
              resonances  true (peak) [{}] Hz, natural [{}] Hz\n\
-             estimated               [{}] Hz\n\
+             estimated               [{}] Hz{}\n\
              notches     {} | sets applied {} rejected {}\n\
              tracking    max |a_r - a| {:.4} m/s2, rms {:.4} m/s2 (from {:.2} s)\n\
              whole run   {}\n\
@@ -183,6 +187,7 @@ impl Summary {
             hz(&self.resonances_true_hz),
             hz(&self.resonances_natural_hz),
             hz(&self.resonances_estimated_hz),
+            found_nothing(&self.resonances_found),
             if self.notches_enabled { "on" } else { "off" },
             self.notch_sets_applied,
             self.notch_sets_rejected,
@@ -197,6 +202,21 @@ impl Summary {
             self.loop_s,
             self.cycles as f64 / self.loop_s.max(1e-9),
         )
+    }
+}
+
+/// ` (found nothing: tracker 1, 2; no notch)` for the trackers that found no resonance.
+fn found_nothing(found: &[String]) -> String {
+    let nothing: Vec<String> = found
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| f.as_str() == "nothing")
+        .map(|(i, _)| (i + 1).to_string())
+        .collect();
+    if nothing.is_empty() {
+        String::new()
+    } else {
+        format!(" (found nothing: tracker {}; no notch)", nothing.join(", "))
     }
 }
 

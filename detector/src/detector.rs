@@ -14,7 +14,7 @@ pub use crate::config::{DetectorConfig, DetectorConfigError};
 use crate::design::notch_eq34;
 use crate::fir_lms::hz_to_lambda;
 use crate::scout::{Judgement, Scout};
-use crate::tracker::{CASCADE_XI, SCOUT_TONE_XI, Tracker, TrackerSettings};
+use crate::tracker::{CASCADE_XI, Finding, SCOUT_TONE_XI, Tracker, TrackerSettings};
 pub use crate::weighting::{InputWeighting, Weighting};
 
 mod follow;
@@ -92,6 +92,8 @@ pub struct Detector {
     next_fault: usize,
     /// The reference probe, once the tones stop (None: `reference_probe = false`).
     follower: Option<follow::Follower>,
+    /// Each tracker's finding as the sets last knew it.
+    findings: [Finding; MAX_NOTCHES],
 }
 
 /// Interval at which a drifting estimate is checked for publication between hops, s.
@@ -161,6 +163,7 @@ impl Detector {
             },
             next_fault: 0,
             follower: cfg.reference_probe.then(|| follow::Follower::new(period_s)),
+            findings: [Finding::Undecided; MAX_NOTCHES],
             cfg: cfg.clone(),
         };
         d.rest_scouts();
@@ -215,11 +218,46 @@ impl Detector {
             .map_or(0, |s| s + 1)
     }
 
-    /// Every notch section in use with its centre: (section, Hz).
+    /// Every notch section in use with its centre: (section, Hz). A tracker's, once it
+    /// found a resonance in its band (with `initial_notches`, also while it is undecided:
+    /// the set of cycle 0 put a notch at its expected frequency); one that found nothing has
+    /// none ([`Finding`]).
     fn sections_hz(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let initial = self.cfg.initial_notches;
         self.slotted()
+            .filter(move |(_, t)| match t.finding() {
+                Finding::Found => true,
+                Finding::Undecided => initial,
+                Finding::Nothing => false,
+            })
             .map(|(slot, t)| (slot, t.estimate_hz()))
             .chain(self.found())
+    }
+
+    /// Each tracker with what it found in its band, in the order of [`Self::trackers`].
+    pub fn findings(&self) -> impl Iterator<Item = Finding> + '_ {
+        self.trackers.iter().map(Tracker::finding)
+    }
+
+    /// A tracker's finding changed: its section comes (a find) or goes. A section that
+    /// goes after a set carried its notch stays that notch at depth 1, as a released
+    /// scout's does ([`Self::notch_set`]), so that the drive does not step.
+    fn update_findings(&mut self) {
+        for (i, (slot, t)) in self.slots.iter().zip(&self.trackers).enumerate() {
+            let now = t.finding();
+            if now == self.findings[i] {
+                continue;
+            }
+            self.findings[i] = now;
+            self.slots_changed = true;
+            if now == Finding::Found {
+                self.released_lambda[*slot] = f64::NAN;
+            } else if now == Finding::Nothing && self.published_hz[*slot].is_finite() {
+                let last = self.published_hz[*slot];
+                self.released_lambda[*slot] = hz_to_lambda(last, self.settings.period_s);
+                self.published_hz[*slot] = f64::NAN;
+            }
+        }
     }
 
     /// The steady sine the reference probe is locked to, Hz, if any.
@@ -450,8 +488,15 @@ impl Detector {
                 effective_cycle: cycle + 1,
                 ..ExcitationPlan::default()
             });
+            // The tones stop: a tracker that found no resonance by now found nothing.
+            self.trackers.iter_mut().for_each(Tracker::conclude);
+            self.update_findings();
+            out.notch_set = self.publish(cycle);
         }
         if ended == 0 && scouted == 0 {
+            if out.notch_set.is_some() {
+                return out;
+            }
             // A tracker on a drift line moves its estimate between hops: its notch follows
             // at the publication interval.
             // (A countdown: a modulo per cycle costs more than the check.)
@@ -469,6 +514,9 @@ impl Detector {
         }
         if ended & 1 != 0 {
             self.blocks += 1;
+        }
+        if ended != 0 {
+            self.update_findings();
         }
         if scouted != 0 {
             moved |= self.scout(scouted);
@@ -539,9 +587,12 @@ impl Detector {
     /// cold) and wakes the others. Returns true
     /// if any changed.
     fn rest_scouts(&mut self) -> bool {
+        // A tracker that found nothing rests no scout: its band is theirs.
         let mut estimates = [f64::NAN; MAX_NOTCHES];
         for (e, t) in estimates.iter_mut().zip(&self.trackers) {
-            *e = t.estimate_hz();
+            if t.finding() != Finding::Nothing {
+                *e = t.estimate_hz();
+            }
         }
         let n = self.trackers.len();
         // The scouts start once every tracker is calibrated: a scout's tones beside a

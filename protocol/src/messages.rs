@@ -22,6 +22,9 @@ pub mod flags {
     /// The controller's sine control measured a sweep's amplitude outside its abort band
     /// (latched; the valve's interlocks trip `sine_abort`).
     pub const SINE_ABORT: u32 = 32;
+    /// DetectorStatus: the tracker of notch section 0 found no resonance in its search band
+    /// (no notch is published for it); section s is this bit shifted left by s.
+    pub const NO_RESONANCE_0: u32 = 1 << 8;
 }
 
 /// Sensor(k): the transducers at t = kT, plant → controller, detector, recorder.

@@ -151,8 +151,19 @@ impl Process for DetectorProcess {
     }
 
     fn report(self, rt: RtReport) -> DetectorReport {
+        for (t, f) in self.det.trackers().iter().zip(self.det.findings()) {
+            if f == detector::tracker::Finding::Nothing {
+                let (lo, hi) = t.search_band_hz();
+                tracing::warn!(
+                    "detector: a tracker found no resonance in {lo:.1}-{hi:.1} Hz (estimate \
+                     {:.2} Hz): no notch was published for it",
+                    t.estimate_hz()
+                );
+            }
+        }
         let report = DetectorReport {
             resonances_estimated_hz: self.det.estimates_hz().collect(),
+            resonances_found: self.det.findings().map(|f| f.name().to_owned()).collect(),
             rt,
             ..self.report
         };
@@ -213,6 +224,12 @@ impl DetectorProcess {
             s.estimate_hz[slot] = sc.held_hz().unwrap_or(f64::NAN);
             s.centre_hz[slot] = sc.tracker.centre_hz();
             s.amplitude[slot] = sc.tracker.amplitude();
+        }
+        // A tracker that found no resonance in its band: its bit in the flags.
+        for ((slot, _), f) in self.det.slotted().zip(self.det.findings()) {
+            if f == detector::tracker::Finding::Nothing && slot < MAX_NOTCHES {
+                s.flags |= flags::NO_RESONANCE_0 << slot;
+            }
         }
         s.count = count as u32;
         self.status.send(s)

@@ -12,6 +12,9 @@ pub struct DetectorReport {
     pub cycles: u64,
     /// Estimated resonance frequencies, Hz.
     pub resonances_estimated_hz: Vec<f64>,
+    /// What each tracker found in its search band (`found`, `nothing`, `undecided`).
+    #[serde(default)]
+    pub resonances_found: Vec<String>,
     /// Notch sets published.
     pub notch_sets_published: u64,
     /// Excitation plans published.

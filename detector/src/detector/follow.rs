@@ -213,7 +213,7 @@ impl Detector {
                 .trackers
                 .iter()
                 .enumerate()
-                .filter(|(_, t)| t.in_band(f_r))
+                .filter(|(_, t)| t.in_band(f_r) && t.finding() != crate::tracker::Finding::Nothing)
                 .min_by(|a, b| {
                     let d = |t: &crate::tracker::Tracker| (t.estimate_hz() - f_r).abs();
                     d(a.1).total_cmp(&d(b.1))

@@ -98,7 +98,51 @@ pub struct Tracker {
     trend: trend::Trend,
     /// A change of the cascade restarts the window (a scout's does not: [`Self::scout`]).
     settle_on_cascade: bool,
+    /// Whether a resonance was found in the search band ([`Finding`]).
+    finding: Finding,
+    /// Windows in a row whose mode fit is a resonance in the band.
+    found_windows: u32,
+    /// The peak of the last window's fit that was a resonance in the band, Hz (NaN: none).
+    last_found_hz: f64,
+    /// When the first window was judged, s.
+    first_judged_s: Option<f64>,
 }
+
+/// What a tracker found in its search band.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Finding {
+    /// Not yet judged: less than [`NOTHING_AFTER_S`] since the first window, none found.
+    Undecided,
+    /// [`FOUND_WINDOWS`] windows in a row fitted a resonance ([`Tracker::end_block`]'s mode
+    /// fit through the tones' complex response) damped at most [`FOUND_MAX_ZETA`], peaking
+    /// inside the band: its notch is published.
+    Found,
+    /// [`NOTHING_AFTER_S`] after the first window (or the tones stopped) and no such run:
+    /// no notch is published for it (until it finds one).
+    Nothing,
+}
+
+impl Finding {
+    /// The name in the summary and the log: `undecided`, `found`, `nothing`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Undecided => "undecided",
+            Self::Found => "found",
+            Self::Nothing => "nothing",
+        }
+    }
+}
+
+/// Windows in a row whose mode fit is a resonance in the band: found.
+pub const FOUND_WINDOWS: u32 = 2;
+/// A fit more damped than this is no resonance to notch (the hydraulic presets' mode in
+/// their loop fits ζ 0.19; a band with no mode fits 0.5 and more, or a peak outside it).
+pub const FOUND_MAX_ZETA: f64 = 0.35;
+/// Time from the first window judged without a find after which the band holds nothing, s
+/// (eq 35 from cold finds both modes in its second window, at 0.9 s; a band with no mode
+/// fits a lightly damped one in it by chance once, then broad ones or peaks outside it).
+pub const NOTHING_AFTER_S: f64 = 1.0;
 
 impl Tracker {
     /// A tracker starting at the mode's expected frequency with amplitude `amplitude0`.
@@ -166,6 +210,51 @@ impl Tracker {
             period_s: s.period_s,
             trend: trend::Trend::default(),
             settle_on_cascade: true,
+            finding: Finding::Undecided,
+            found_windows: 0,
+            last_found_hz: f64::NAN,
+            first_judged_s: None,
+        }
+    }
+
+    /// Whether a resonance was found in the search band.
+    pub fn finding(&self) -> Finding {
+        self.finding
+    }
+
+    /// The search band, expected ± search, Hz.
+    pub fn search_band_hz(&self) -> (f64, f64) {
+        self.band_hz()
+    }
+
+    /// Judges one window's mode fit: [`FOUND_WINDOWS`] resonances in the band in a row,
+    /// each within a spacing of the one before, are a find; [`NOTHING_AFTER_S`] from the
+    /// first window without one, nothing ([`Self::conclude`] when the tones stop first).
+    fn judge(&mut self, mode: Option<crate::lock_in::ModeFit>) {
+        let (lo, hi) = self.band_hz();
+        let resonance = mode
+            .filter(|m| m.zeta <= FOUND_MAX_ZETA && (lo..=hi).contains(&m.peak_hz))
+            .map(|m| m.peak_hz);
+        let agrees = |f: f64| (f - self.last_found_hz).abs() <= self.spacing_hz;
+        self.found_windows = match resonance {
+            Some(f) if self.found_windows > 0 && agrees(f) => self.found_windows + 1,
+            Some(_) => 1,
+            None => 0,
+        };
+        self.last_found_hz = resonance.unwrap_or(f64::NAN);
+        let now = self.now_s();
+        let first = *self.first_judged_s.get_or_insert(now);
+        if self.found_windows >= FOUND_WINDOWS {
+            self.finding = Finding::Found;
+        } else if self.finding == Finding::Undecided && now - first >= NOTHING_AFTER_S {
+            self.finding = Finding::Nothing;
+        }
+    }
+
+    /// The tones stop: a tracker still undecided found nothing.
+    pub fn conclude(&mut self) {
+        if self.finding == Finding::Undecided {
+            self.finding = Finding::Nothing;
         }
     }
 
@@ -434,8 +523,8 @@ impl Tracker {
                 [(y[0].0, ratio(0)), (y[1].0, ratio(1))]
             });
         let (lo, hi) = self.band_hz();
-        let near =
-            |f: &f64| (lo..=hi).contains(f) && (f - self.centre_hz).abs() <= 3.0 * self.spacing_hz;
+        let (centre, spacing) = (self.centre_hz, self.spacing_hz);
+        let near = |f: &f64| (lo..=hi).contains(f) && (f - centre).abs() <= 3.0 * spacing;
         let mut response = self.tone_response(&w, s);
         let mut mode = response.and_then(fit_mode);
         let changing = mode.is_some_and(|m| {
@@ -459,6 +548,7 @@ impl Tracker {
                 (response, mode) = (refined, Some(refit));
             }
         }
+        self.judge(mode);
         let pair = mode.map(|m| m.peak_hz).filter(near);
         if let Some(h) = response {
             add_pair(&mut self.cpoints, &mut self.cpoint_count, h);

@@ -18,6 +18,7 @@ mod layering;
 mod live_view;
 mod margins;
 mod new_mode;
+mod no_mode;
 mod pipeline;
 mod protocol_version;
 mod recording;
