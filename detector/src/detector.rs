@@ -218,18 +218,11 @@ impl Detector {
             .map_or(0, |s| s + 1)
     }
 
-    /// Every notch section in use with its centre: (section, Hz). A tracker's, once it
-    /// found a resonance in its band (with `initial_notches`, also while it is undecided:
-    /// the set of cycle 0 put a notch at its expected frequency); one that found nothing has
-    /// none ([`Finding`]).
+    /// Every notch section in use with its centre: (section, Hz). A tracker's unless it
+    /// found nothing in its band ([`Finding`]).
     fn sections_hz(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
-        let initial = self.cfg.initial_notches;
         self.slotted()
-            .filter(move |(_, t)| match t.finding() {
-                Finding::Found => true,
-                Finding::Undecided => initial,
-                Finding::Nothing => false,
-            })
+            .filter(|(_, t)| t.finding() != Finding::Nothing)
             .map(|(slot, t)| (slot, t.estimate_hz()))
             .chain(self.found())
     }

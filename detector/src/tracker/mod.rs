@@ -102,6 +102,8 @@ pub struct Tracker {
     finding: Finding,
     /// Windows in a row whose mode fit is a resonance in the band.
     found_windows: u32,
+    /// Windows in a row whose fit was no resonance in the band.
+    empty_windows: u32,
     /// The peak of the last window's fit that was a resonance in the band, Hz (NaN: none).
     last_found_hz: f64,
     /// When the first window was judged, s.
@@ -112,14 +114,15 @@ pub struct Tracker {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Finding {
-    /// Not yet judged: less than [`NOTHING_AFTER_S`] since the first window, none found.
+    /// Not yet judged (from cold, until its second window): its notch is published at its
+    /// estimate, as the paper's method does from the first block (a loop that only the notch
+    /// makes stable needs it: `hydraulic` without its initial notch trips at 0.3 s without).
     Undecided,
-    /// [`FOUND_WINDOWS`] windows in a row fitted a resonance ([`Tracker::end_block`]'s mode
-    /// fit through the tones' complex response) damped at most [`FOUND_MAX_ZETA`], peaking
-    /// inside the band: its notch is published.
+    /// [`FOUND_WINDOWS`] windows in a row fitted a resonance in the band
+    /// ([`Tracker::judge`]): its notch is published.
     Found,
-    /// [`NOTHING_AFTER_S`] after the first window (or the tones stopped) and no such run:
-    /// no notch is published for it (until it finds one).
+    /// As many windows in a row fitted none, or [`NOTHING_AFTER_S`] passed, or the tones
+    /// stopped, before a find: no notch is published for it (until it finds one).
     Nothing,
 }
 
@@ -141,7 +144,7 @@ pub const FOUND_WINDOWS: u32 = 2;
 pub const FOUND_MAX_ZETA: f64 = 0.35;
 /// Time from the first window judged without a find after which the band holds nothing, s
 /// (eq 35 from cold finds both modes in its second window, at 0.9 s; a band with no mode
-/// fits a lightly damped one in it by chance once, then broad ones or peaks outside it).
+/// fits broad ones, peaks outside it or far from the powers' estimate).
 pub const NOTHING_AFTER_S: f64 = 1.0;
 
 impl Tracker {
@@ -212,6 +215,7 @@ impl Tracker {
             settle_on_cascade: true,
             finding: Finding::Undecided,
             found_windows: 0,
+            empty_windows: 0,
             last_found_hz: f64::NAN,
             first_judged_s: None,
         }
@@ -227,13 +231,20 @@ impl Tracker {
         self.band_hz()
     }
 
-    /// Judges one window's mode fit: [`FOUND_WINDOWS`] resonances in the band in a row,
-    /// each within a spacing of the one before, are a find; [`NOTHING_AFTER_S`] from the
-    /// first window without one, nothing ([`Self::conclude`] when the tones stop first).
-    fn judge(&mut self, mode: Option<crate::lock_in::ModeFit>) {
+    /// Judges one window: its mode fit is a resonance when it is damped at most
+    /// [`FOUND_MAX_ZETA`], peaks inside the band and within half a spacing of the window's
+    /// estimate (`estimate_hz`; eq 30's powers lead it from cold: two estimators agree).
+    /// [`FOUND_WINDOWS`] resonances in a row, each within a spacing of the one before, are
+    /// a find; while undecided, as many windows in a row without one, or [`NOTHING_AFTER_S`]
+    /// from the first window, are nothing ([`Self::conclude`] when the tones stop first).
+    fn judge(&mut self, mode: Option<crate::lock_in::ModeFit>, estimate_hz: f64) {
         let (lo, hi) = self.band_hz();
         let resonance = mode
-            .filter(|m| m.zeta <= FOUND_MAX_ZETA && (lo..=hi).contains(&m.peak_hz))
+            .filter(|m| {
+                m.zeta <= FOUND_MAX_ZETA
+                    && (lo..=hi).contains(&m.peak_hz)
+                    && (m.peak_hz - estimate_hz).abs() <= 0.5 * self.spacing_hz
+            })
             .map(|m| m.peak_hz);
         let agrees = |f: f64| (f - self.last_found_hz).abs() <= self.spacing_hz;
         self.found_windows = match resonance {
@@ -241,12 +252,19 @@ impl Tracker {
             Some(_) => 1,
             None => 0,
         };
+        self.empty_windows = if resonance.is_some() {
+            0
+        } else {
+            self.empty_windows + 1
+        };
         self.last_found_hz = resonance.unwrap_or(f64::NAN);
         let now = self.now_s();
         let first = *self.first_judged_s.get_or_insert(now);
         if self.found_windows >= FOUND_WINDOWS {
             self.finding = Finding::Found;
-        } else if self.finding == Finding::Undecided && now - first >= NOTHING_AFTER_S {
+        } else if self.finding == Finding::Undecided
+            && (self.empty_windows >= FOUND_WINDOWS || now - first >= NOTHING_AFTER_S)
+        {
             self.finding = Finding::Nothing;
         }
     }
@@ -548,7 +566,6 @@ impl Tracker {
                 (response, mode) = (refined, Some(refit));
             }
         }
-        self.judge(mode);
         let pair = mode.map(|m| m.peak_hz).filter(near);
         if let Some(h) = response {
             add_pair(&mut self.cpoints, &mut self.cpoint_count, h);
@@ -578,6 +595,7 @@ impl Tracker {
             _ => return false,
         }
         .clamp(lo, hi);
+        self.judge(mode, estimate);
         self.recent_hz.rotate_left(1);
         self.recent_hz[STEADY_WINDOWS - 1] = estimate;
         let steady = if calibrated {
