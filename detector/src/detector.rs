@@ -484,7 +484,9 @@ impl Detector {
             // The tones stop: a tracker that found no resonance by now found nothing.
             self.trackers.iter_mut().for_each(Tracker::conclude);
             self.update_findings();
-            out.notch_set = self.publish(cycle);
+            if self.slots_changed {
+                out.notch_set = self.publish(cycle);
+            }
         }
         if ended == 0 && scouted == 0 {
             if out.notch_set.is_some() {

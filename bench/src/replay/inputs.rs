@@ -141,6 +141,8 @@ fn controller(
     let (mut in_force, mut misses) = (0u32, MissRun::default());
     // The controller steps from the first sample it took, published or not.
     let mut last: Option<(u64, Feedback)> = None;
+    // The cycle the initial plan started at, when before the first published drive.
+    let mut initial_at: Option<u64> = None;
     if let (Some(j0), Some(&k0)) = (
         by.sensors.iter().position(Option::is_some),
         computed.first(),
@@ -149,6 +151,34 @@ fn controller(
     {
         if misses.held(s0.deadline_misses) {
             ctl.drives_held(j0 as u64);
+        }
+        // The detector's initial plan came before cycle 0 (the plant starts on the
+        // detector's first status), and the controller's oscillators started it at the
+        // first sample it took, which the recording does not name when it started behind
+        // (the samples before may be lost from its queue): the cycle from which it
+        // reproduces the first published drive's excitation. Proposed at the first
+        // published drive instead, a re-run found no excitation there.
+        initial_at = plans
+            .first()
+            .filter(|p| p.effective_cycle == 0)
+            .zip(by.drives[k0 as usize])
+            .and_then(|(p0, d0)| {
+                (j0 as u64..k0).find(|&c| {
+                    let mut s = ExcitationSynth::new(period_s);
+                    for j in j0 as u64..c {
+                        s.next(j);
+                    }
+                    s.propose(p0);
+                    let v = (c..=k0).fold(0.0, |_, j| s.next(j));
+                    (v + injection(k0)).to_bits() == d0.excitation.to_bits()
+                })
+            });
+        if initial_at.is_some() {
+            next_plan = 1;
+        }
+        if initial_at == Some(j0 as u64) {
+            synth.propose(&plans[0]);
+            ctl.propose_excitation(&plans[0]);
         }
         let fb = Feedback::from(&s0);
         let _late = ctl.step(j0 as u64, &fb);
@@ -188,6 +218,9 @@ fn controller(
         // controller's did (a skip of n cycles rounds differently).
         if let Some((prev, _)) = last {
             for j in prev + 1..k {
+                if initial_at == Some(j) {
+                    synth.propose(&plans[0]);
+                }
                 synth.next(j);
             }
         }
@@ -205,6 +238,9 @@ fn controller(
             // The catch-up after a stall: stepped, not published (with the set and the
             // plan in force by then: the controller took them in as it caught up).
             for j in prev + 1..k {
+                if initial_at == Some(j) {
+                    ctl.propose_excitation(&plans[0]);
+                }
                 if let Some(sj) = by.sensors[j as usize] {
                     if misses.held(sj.deadline_misses) {
                         ctl.drives_held(j);
