@@ -191,43 +191,6 @@ fn controller(
             format!("the recording misses Sensor({k}), which the controller answered")
         })?;
         let first_after = |c: u64| computed.iter().copied().find(|&j| j >= c);
-        // The excitation's oscillators turn cycle by cycle through a catch-up, as the
-        // controller's did (a skip of n cycles rounds differently).
-        if let Some((prev, _)) = last {
-            for j in prev + 1..k {
-                if initial_at == Some(j) {
-                    synth.propose(&plans[0]);
-                }
-                synth.next(j);
-            }
-        }
-        let next = computed
-            .get(i + 1)
-            .map(|&j| (j, by.drives[j as usize].expect("computed")));
-        if let Some(j) = plan_at(&synth, &plans[next_plan..], k, &d, next, &injection) {
-            let plan = plans[next_plan + j];
-            v.late_plans += u64::from(first_after(plan.effective_cycle) != Some(k));
-            synth.propose(&plan);
-            ctl.propose_excitation(&plan);
-            next_plan += j + 1;
-        }
-        if let Some((prev, mut fb)) = last {
-            // The catch-up after a stall: stepped, not published (with the plan in force by
-            // then: the controller took plans in as it caught up, sets only after).
-            for j in prev + 1..k {
-                if initial_at == Some(j) {
-                    ctl.propose_excitation(&plans[0]);
-                }
-                if let Some(sj) = by.sensors[j as usize] {
-                    if misses.held(sj.deadline_misses) {
-                        ctl.drives_held(j);
-                    }
-                    fb = Feedback::from(&sj);
-                }
-                let _late = ctl.step(j, &fb);
-            }
-        }
-        // A set is taken in at a published cycle (the process does not during a catch-up).
         if d.notch_sequence != in_force {
             let set = sets.get(&d.notch_sequence).with_context(|| {
                 format!(
@@ -250,6 +213,42 @@ fn controller(
                 );
             }
             in_force = d.notch_sequence;
+        }
+        // The excitation's oscillators turn cycle by cycle through a catch-up, as the
+        // controller's did (a skip of n cycles rounds differently).
+        if let Some((prev, _)) = last {
+            for j in prev + 1..k {
+                if initial_at == Some(j) {
+                    synth.propose(&plans[0]);
+                }
+                synth.next(j);
+            }
+        }
+        let next = computed
+            .get(i + 1)
+            .map(|&j| (j, by.drives[j as usize].expect("computed")));
+        if let Some(j) = plan_at(&synth, &plans[next_plan..], k, &d, next, &injection) {
+            let plan = plans[next_plan + j];
+            v.late_plans += u64::from(first_after(plan.effective_cycle) != Some(k));
+            synth.propose(&plan);
+            ctl.propose_excitation(&plan);
+            next_plan += j + 1;
+        }
+        if let Some((prev, mut fb)) = last {
+            // The catch-up after a stall: stepped, not published (with the set and the
+            // plan in force by then: the controller took them in as it caught up).
+            for j in prev + 1..k {
+                if initial_at == Some(j) {
+                    ctl.propose_excitation(&plans[0]);
+                }
+                if let Some(sj) = by.sensors[j as usize] {
+                    if misses.held(sj.deadline_misses) {
+                        ctl.drives_held(j);
+                    }
+                    fb = Feedback::from(&sj);
+                }
+                let _late = ctl.step(j, &fb);
+            }
         }
         synth.next(k);
         if misses.held(s.deadline_misses) {

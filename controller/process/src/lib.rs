@@ -229,7 +229,7 @@ impl ControllerProcess {
             };
             if next.flags & flags::STOP == 0 {
                 let _late = self.step_on(&s);
-                self.apply_plans()?;
+                self.apply_detector_output(s.cycle + 1)?;
                 self.report.sensors_skipped += 1;
             }
             s = next;
@@ -270,20 +270,11 @@ impl ControllerProcess {
         }
     }
 
-    /// Proposes every plan that arrived, in order (each applies at its own cycle).
-    fn apply_plans(&mut self) -> Result<(), PortError> {
+    /// Proposes every plan and set that arrived, in order (each applies at its own cycle).
+    fn apply_detector_output(&mut self, k: u64) -> Result<(), PortError> {
         while let Some(c) = self.excitation.next()? {
             self.ctl.propose_excitation(&c.plan);
         }
-        Ok(())
-    }
-
-    /// Proposes every plan and set that arrived, in order (each applies at its own cycle).
-    /// Sets only here, at a cycle that publishes its drive: one taken in during a catch-up
-    /// would switch at a cycle no recording names (APC restarts its update at a switch, so
-    /// `replay verify` must know the cycle).
-    fn apply_detector_output(&mut self, k: u64) -> Result<(), PortError> {
-        self.apply_plans()?;
         while let Some(c) = self.notch.next()? {
             if c.set.effective_cycle < k {
                 self.report.notch_sets_late += 1;
