@@ -8,9 +8,11 @@
 //!   stepped through without publishing (it was behind after a stall; its drive would have
 //!   been late): the re-run steps it too, from its recorded sensor sample (or, where the
 //!   recording lacks it, the feedback before, as the controller steps a sample its queue
-//!   lost). The notch set in force at each cycle is read from the drive
-//!   (`notch_sequence`); an excitation plan's first cycle is the first one whose recorded
-//!   excitation it reproduces (a plan that came late starts later than the cycle it names).
+//!   lost). The controller takes in what the detector sent only at a cycle the recording
+//!   names (right after a published drive in real time, before each cycle in lockstep), so
+//!   a set or plan switches in at its own cycle or at that intake, the later: the set in
+//!   force at each cycle is read from the drive (`notch_sequence`), the plans taken at each
+//!   intake from the excitation the drives carry.
 //!   Every drive, its excitation and TVC output, and the set in force compared bit for bit.
 //! - **Detector.** Re-run on the taps the plant sent, rebuilt from the recording (Sensor(k),
 //!   Drive(k) if it came in time, the drive applied over cycle k, which Sensor(k + 1)
@@ -18,8 +20,6 @@
 //!   publishes compared bit for bit with the recorded ones. A detector that lost taps in the
 //!   run (its status counts them, not which) has its output taken as input, and the verdict
 //!   says so.
-
-use std::collections::HashMap;
 
 use anyhow::{Context, bail, ensure};
 use controller::excitation::ExcitationSynth;
@@ -93,12 +93,13 @@ pub fn verify(
     mut progress: impl FnMut(u64, u64),
 ) -> anyhow::Result<Verification> {
     let by = ByCycle::new(r)?;
-    let mut v = controller(r, cfg, &by, &mut progress).map_err(|e| match recorder_losses(r) {
-        0 => e,
-        n => e.context(format!(
-            "the recorder lost {n} messages in this run: a lost drive reads as a skipped cycle"
-        )),
-    })?;
+    let mut v =
+        controller(r, cfg, &by, lockstep, &mut progress).map_err(|e| match recorder_losses(r) {
+            0 => e,
+            n => e.context(format!(
+                "the recorder lost {n} messages in this run: a lost drive reads as a skipped cycle"
+            )),
+        })?;
     match detector_inputs(r, &by, lockstep) {
         Err(why) => v.detector_unverified = Some(why),
         Ok(taps) => detector(r, cfg, &taps, lockstep, &mut v)?,
@@ -121,28 +122,24 @@ fn controller(
     r: &Recording,
     cfg: &RunConfig,
     by: &ByCycle,
+    lockstep: bool,
     progress: &mut impl FnMut(u64, u64),
 ) -> anyhow::Result<Verification> {
     let period_s = 1.0 / cfg.rate_hz;
     let history = crate::sim::load_history(cfg)?;
     let mut ctl = Controller::new(&cfg.controller, period_s, history)?;
     let injection = |k: u64| cfg.controller.valve_injection.value(k as f64 * period_s);
-    let sets: HashMap<u32, NotchSet> = r
-        .notches
-        .iter()
-        .map(|c| (c.set.sequence as u32, c.set))
-        .collect();
+    let sets: Vec<NotchSet> = r.notches.iter().map(|c| c.set).collect();
     let plans: Vec<ExcitationPlan> = r.excitations.iter().map(|c| c.plan).collect();
     let computed: Vec<u64> = (0..by.drives.len() as u64)
         .filter(|&k| by.drives[k as usize].is_some())
         .collect();
     let mut v = Verification::default();
-    let (mut synth, mut next_plan) = (ExcitationSynth::new(period_s), 0);
+    let mut synth = ExcitationSynth::new(period_s);
+    let (mut next_set, mut next_plan) = (0usize, 0usize);
     let (mut in_force, mut misses) = (0u32, MissRun::default());
     // The controller steps from the first sample it took, published or not.
     let mut last: Option<(u64, Feedback)> = None;
-    // The cycle the initial plan started at, when before the first published drive.
-    let mut initial_at: Option<u64> = None;
     if let (Some(j0), Some(&k0)) = (
         by.sensors.iter().position(Option::is_some),
         computed.first(),
@@ -151,34 +148,6 @@ fn controller(
     {
         if misses.held(s0.deadline_misses) {
             ctl.drives_held(j0 as u64);
-        }
-        // The detector's initial plan came before cycle 0 (the plant starts on the
-        // detector's first status), and the controller's oscillators started it at the
-        // first sample it took, which the recording does not name when it started behind
-        // (the samples before may be lost from its queue): the cycle from which it
-        // reproduces the first published drive's excitation. Proposed at the first
-        // published drive instead, a re-run found no excitation there.
-        initial_at = plans
-            .first()
-            .filter(|p| p.effective_cycle == 0)
-            .zip(by.drives[k0 as usize])
-            .and_then(|(p0, d0)| {
-                (j0 as u64..k0).find(|&c| {
-                    let mut s = ExcitationSynth::new(period_s);
-                    for j in j0 as u64..c {
-                        s.next(j);
-                    }
-                    s.propose(p0);
-                    let v = (c..=k0).fold(0.0, |_, j| s.next(j));
-                    (v + injection(k0)).to_bits() == d0.excitation.to_bits()
-                })
-            });
-        if initial_at.is_some() {
-            next_plan = 1;
-        }
-        if initial_at == Some(j0 as u64) {
-            synth.propose(&plans[0]);
-            ctl.propose_excitation(&plans[0]);
         }
         let fb = Feedback::from(&s0);
         let _late = ctl.step(j0 as u64, &fb);
@@ -190,63 +159,76 @@ fn controller(
         let s = by.sensors[k as usize].with_context(|| {
             format!("the recording misses Sensor({k}), which the controller answered")
         })?;
-        let first_after = |c: u64| computed.iter().copied().find(|&j| j >= c);
+        // Where the controller took in what the detector sent (`apply_detector_output`):
+        // just before this cycle in lockstep; in real time right after the drive before,
+        // ahead of the catch-up between (nothing before the first drive). A set or plan in
+        // force by k and not before switched in at its own cycle or there, the later.
+        let intake = match (lockstep, last) {
+            (true, _) => Some(k),
+            (false, Some((prev, _))) if i > 0 => Some(prev + 1),
+            (false, _) => None,
+        };
         if d.notch_sequence != in_force {
-            let set = sets.get(&d.notch_sequence).with_context(|| {
-                format!(
-                    "Drive({k}) runs notch set {}, which the recording does not hold",
+            let Some(at) = intake else {
+                bail!(
+                    "Drive({k}), the first, runs notch set {}, which the controller takes in only after a drive",
                     d.notch_sequence
-                )
-            })?;
+                );
+            };
+            let n = sets[next_set..]
+                .iter()
+                .position(|x| x.sequence as u32 == d.notch_sequence)
+                .with_context(|| {
+                    format!(
+                        "Drive({k}) runs notch set {}, which the recording does not hold after set {in_force}",
+                        d.notch_sequence
+                    )
+                })?;
+            let set = sets[next_set + n];
             ensure!(
                 set.effective_cycle <= k,
                 "Drive({k}) runs notch set {}, which takes effect at cycle {}",
                 d.notch_sequence,
                 set.effective_cycle
             );
-            v.late_sets += u64::from(first_after(set.effective_cycle) != Some(k));
-            if let Err(e) = ctl.propose_notches(set) {
+            // The sets between came with it (a rejected one is counted, as it was).
+            for x in &sets[next_set..next_set + n] {
+                let _ = ctl.propose_notches(x);
+            }
+            if let Err(e) = ctl.propose_notches(&set) {
                 bail!(
                     "notch set {} was in force from cycle {k}, but the re-run controller rejects it: {}",
                     d.notch_sequence,
                     e.name()
                 );
             }
-            in_force = d.notch_sequence;
+            v.late_sets += u64::from(set.effective_cycle < at);
+            (next_set, in_force) = (next_set + n + 1, d.notch_sequence);
         }
-        // The excitation's oscillators turn cycle by cycle through a catch-up, as the
-        // controller's did (a skip of n cycles rounds differently).
-        if let Some((prev, _)) = last {
-            for j in prev + 1..k {
-                if initial_at == Some(j) {
-                    synth.propose(&plans[0]);
-                }
-                synth.next(j);
+        if let Some(at) = intake {
+            let next = computed
+                .get(i + 1)
+                .map(|&j| (j, by.drives[j as usize].expect("computed")));
+            let m = plans_taken(&synth, &plans[next_plan..], at, k, &d, next, &injection);
+            for p in &plans[next_plan..next_plan + m] {
+                synth.propose(p);
+                ctl.propose_excitation(p);
+                v.late_plans += u64::from(p.effective_cycle < at);
             }
-        }
-        let next = computed
-            .get(i + 1)
-            .map(|&j| (j, by.drives[j as usize].expect("computed")));
-        if let Some(j) = plan_at(&synth, &plans[next_plan..], k, &d, next, &injection) {
-            let plan = plans[next_plan + j];
-            v.late_plans += u64::from(first_after(plan.effective_cycle) != Some(k));
-            synth.propose(&plan);
-            ctl.propose_excitation(&plan);
-            next_plan += j + 1;
+            next_plan += m;
         }
         if let Some((prev, mut fb)) = last {
-            // The catch-up after a stall: stepped, not published (with the set and the
-            // plan in force by then: the controller took them in as it caught up).
+            // The catch-up after a stall: stepped, not published; the excitation's
+            // oscillators turn cycle by cycle, as the controller's did (a skip of n cycles
+            // rounds differently).
             for j in prev + 1..k {
-                if initial_at == Some(j) {
-                    ctl.propose_excitation(&plans[0]);
-                }
                 if let Some(sj) = by.sensors[j as usize] {
                     if misses.held(sj.deadline_misses) {
                         ctl.drives_held(j);
                     }
                     fb = Feedback::from(&sj);
                 }
+                synth.next(j);
                 let _late = ctl.step(j, &fb);
             }
         }
@@ -286,44 +268,48 @@ fn controller(
     Ok(v)
 }
 
-/// Which of `plans` (the next ones not yet in force) took effect at cycle k, read from the
-/// excitation Drive(k) and the next computed drive carry: the latest one whose effective
-/// cycle has come and which reproduces them, or none (a plan that has not arrived yet).
-fn plan_at(
+/// How many of `plans` (the next ones not yet in force, in the order they came) the
+/// controller took in at cycle `at`, its intake before Drive(k): the most of those whose
+/// cycles have come by k that reproduce the excitation Drive(k) and the next computed drive
+/// carry, started at their cycles or `at`, the later (0: none had arrived yet).
+fn plans_taken(
     synth: &ExcitationSynth,
     plans: &[ExcitationPlan],
+    at: u64,
     k: u64,
     d: &Drive,
     next: Option<(u64, Drive)>,
     injection: &impl Fn(u64) -> f64,
-) -> Option<usize> {
+) -> usize {
     let due = plans.iter().take_while(|p| p.effective_cycle <= k).count();
-    if due == 0 {
-        return None;
-    }
-    // A safe-stopped drive carries no excitation: nothing to read, the latest one is taken.
-    if d.flags & flags::SAFE_STOP != 0 {
-        return Some(due - 1);
+    // A safe-stopped drive carries no excitation: nothing to read, all are taken.
+    if due == 0 || d.flags & flags::SAFE_STOP != 0 {
+        return due;
     }
     let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
-    (0..due).rev().find(|&j| {
-        let mut s = synth.clone();
-        s.propose(&plans[j]);
-        if !same(s.next(k) + injection(k), d.excitation) {
-            return false;
-        }
-        // A change of frequency alone shows one cycle later; unless another plan may have
-        // taken over there.
-        match next {
-            Some((k1, d1))
-                if d1.flags & flags::SAFE_STOP == 0
-                    && plans.get(j + 1).is_none_or(|p| p.effective_cycle > k1) =>
-            {
-                same(s.next(k1) + injection(k1), d1.excitation)
+    (1..=due)
+        .rev()
+        .find(|&m| {
+            let mut s = synth.clone();
+            plans[..m].iter().for_each(|p| s.propose(p));
+            let x = (at..=k).fold(0.0, |_, j| s.next(j));
+            if !same(x + injection(k), d.excitation) {
+                return false;
             }
-            _ => true,
-        }
-    })
+            // A change of frequency alone shows one cycle later; unless another plan may
+            // have taken over by then.
+            match next {
+                Some((k1, d1))
+                    if d1.flags & flags::SAFE_STOP == 0
+                        && plans.get(m).is_none_or(|p| p.effective_cycle > k1) =>
+                {
+                    let x1 = (k + 1..=k1).fold(0.0, |_, j| s.next(j));
+                    same(x1 + injection(k1), d1.excitation)
+                }
+                _ => true,
+            }
+        })
+        .unwrap_or(0)
 }
 
 /// The taps the plant sent the detector, rebuilt from the recording; or why they cannot be.

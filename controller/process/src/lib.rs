@@ -228,8 +228,8 @@ impl ControllerProcess {
                 return Ok(s);
             };
             if next.flags & flags::STOP == 0 {
+                // Nothing the detector sent is taken in here: see `apply_detector_output`.
                 let _late = self.step_on(&s);
-                self.apply_detector_output(s.cycle + 1)?;
                 self.report.sensors_skipped += 1;
             }
             s = next;
@@ -270,7 +270,11 @@ impl ControllerProcess {
         }
     }
 
-    /// Proposes every plan and set that arrived, in order (each applies at its own cycle).
+    /// Proposes every plan and set that arrived, in order (each applies at its own cycle, or
+    /// at k if that has passed). Real time takes them in only after a published drive (never
+    /// during a catch-up or before the first drive), lockstep before each cycle: either way
+    /// at a cycle the recording names, so that `replay verify` knows where each one that
+    /// came late switched in (the drive after the last published one), bit for bit.
     fn apply_detector_output(&mut self, k: u64) -> Result<(), PortError> {
         while let Some(c) = self.excitation.next()? {
             self.ctl.propose_excitation(&c.plan);
