@@ -267,6 +267,7 @@ fn merge(cfg: &RunConfig, launch: &Launch, procs: &[Proc]) -> anyhow::Result<Sum
         resonances_natural_hz: plant.resonances_natural_hz,
         resonances_estimated_hz: det.resonances_estimated_hz,
         resonances_found: det.resonances_found,
+        resonances_searched_hz: det.resonances_searched_hz,
         notches_enabled: cfg.controller.notches_enabled,
         notch_sets_applied: ctl.notch_sets_applied,
         notch_sets_rejected: ctl.notch_sets_rejected,

@@ -190,6 +190,7 @@ impl Simulation {
                 .findings()
                 .map(|f| f.name().to_owned())
                 .collect(),
+            resonances_searched_hz: self.detector.found().map(|(_, f)| f).collect(),
             notches_enabled: self.cfg.controller.notches_enabled,
             notch_sets_applied: self.controller.notches().applied(),
             notch_sets_rejected: self.controller.notches().rejected(),

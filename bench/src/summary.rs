@@ -23,6 +23,10 @@ pub struct Summary {
     /// `found`, `nothing` (no notch is published for it) or `undecided`.
     #[serde(default)]
     pub resonances_found: Vec<String>,
+    /// The modes the scouts of `[[detector.search]]` hold at the end, Hz (each has its
+    /// notch; a tracker that found nothing hands its band to them).
+    #[serde(default)]
+    pub resonances_searched_hz: Vec<f64>,
     /// Whether the controller applied notch sets.
     pub notches_enabled: bool,
     /// Notch sets applied by the controller.
@@ -165,12 +169,6 @@ impl Summary {
     }
 
     fn render_common(&self) -> String {
-        let hz = |v: &[f64]| {
-            v.iter()
-                .map(|f| format!("{f:.2}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
         format!(
             "mode {} | plant {} | {} cycles at {} Hz\n\
              resonances  true (peak) [{}] Hz, natural [{}] Hz\n\
@@ -187,7 +185,7 @@ impl Summary {
             hz(&self.resonances_true_hz),
             hz(&self.resonances_natural_hz),
             hz(&self.resonances_estimated_hz),
-            found_nothing(&self.resonances_found),
+            found_nothing(&self.resonances_found, &self.resonances_searched_hz),
             if self.notches_enabled { "on" } else { "off" },
             self.notch_sets_applied,
             self.notch_sets_rejected,
@@ -205,8 +203,14 @@ impl Summary {
     }
 }
 
-/// ` (found nothing: tracker 1, 2; no notch)` for the trackers that found no resonance.
-fn found_nothing(found: &[String]) -> String {
+/// ` (found nothing: tracker 1, 2; no notch)` for the trackers that found no resonance, and
+/// `; search bands hold [83.43] Hz` for the modes the scouts hold.
+fn found_nothing(found: &[String], searched_hz: &[f64]) -> String {
+    let held = if searched_hz.is_empty() {
+        String::new()
+    } else {
+        format!("; search bands hold [{}] Hz", hz(searched_hz))
+    };
     let nothing: Vec<String> = found
         .iter()
         .enumerate()
@@ -214,10 +218,21 @@ fn found_nothing(found: &[String]) -> String {
         .map(|(i, _)| (i + 1).to_string())
         .collect();
     if nothing.is_empty() {
-        String::new()
+        held
     } else {
-        format!(" (found nothing: tracker {}; no notch)", nothing.join(", "))
+        format!(
+            " (found nothing: tracker {}; no notch){held}",
+            nothing.join(", ")
+        )
     }
+}
+
+/// Frequencies as `38.93, 66.09` (Hz, two decimals).
+fn hz(v: &[f64]) -> String {
+    v.iter()
+        .map(|f| format!("{f:.2}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// One line on a controlled sweep: the measured amplitude's extremes over the command, the

@@ -235,12 +235,15 @@ impl Detector {
     /// A tracker's finding changed: its section comes (a find) or goes. A section that
     /// goes after a set carried its notch stays that notch at depth 1, as a released
     /// scout's does ([`Self::notch_set`]), so that the drive does not step.
-    fn update_findings(&mut self) {
+    /// Returns true if one changed.
+    fn update_findings(&mut self) -> bool {
+        let mut any = false;
         for (i, (slot, t)) in self.slots.iter().zip(&self.trackers).enumerate() {
             let now = t.finding();
             if now == self.findings[i] {
                 continue;
             }
+            any = true;
             self.findings[i] = now;
             self.slots_changed = true;
             if now == Finding::Found {
@@ -251,6 +254,7 @@ impl Detector {
                 self.published_hz[*slot] = f64::NAN;
             }
         }
+        any
     }
 
     /// The steady sine the reference probe is locked to, Hz, if any.
@@ -305,7 +309,11 @@ impl Detector {
             return plan;
         }
         for (slot, t) in self.slotted() {
-            t.comb(&mut plan.components[2 * slot..2 * slot + 2]);
+            let tones = &mut plan.components[2 * slot..2 * slot + 2];
+            t.comb(tones);
+            if !self.scouts.is_empty() && t.finding() == Finding::Nothing {
+                tones.iter_mut().for_each(|c| c.amplitude = 0.0);
+            }
         }
         plan.count = (2 * self.section_count()) as u32;
         for (k, sc) in self.scouts.iter().enumerate() {
@@ -464,7 +472,12 @@ impl Detector {
             return DetectorOutput::default();
         }
         let mut ended = 0u32;
+        let scouting = !self.scouts.is_empty();
         for (i, t) in self.trackers.iter_mut().enumerate() {
+            // One that found nothing has handed its band to the scouts: silent, unmeasured.
+            if scouting && t.finding() == Finding::Nothing {
+                continue;
+            }
             if t.step(signal, reference, input.drive) {
                 ended |= 1 << i;
             }
@@ -483,7 +496,7 @@ impl Detector {
             });
             // The tones stop: a tracker that found no resonance by now found nothing.
             self.trackers.iter_mut().for_each(Tracker::conclude);
-            self.update_findings();
+            let _ = self.update_findings();
             if self.slots_changed {
                 out.notch_set = self.publish(cycle);
             }
@@ -511,7 +524,8 @@ impl Detector {
             self.blocks += 1;
         }
         if ended != 0 {
-            self.update_findings();
+            // A tracker that found nothing goes silent where scouts search (a new plan).
+            moved |= self.update_findings() && !self.scouts.is_empty();
         }
         if scouted != 0 {
             moved |= self.scout(scouted);
@@ -534,8 +548,29 @@ impl Detector {
     #[inline(never)]
     fn scout(&mut self, ended: u32) -> bool {
         let mut replan = false;
+        // While a tracker's band is handed over (it found nothing), a scout plays no louder
+        // than the loudest tracker did: its amplitude follows its band's response through
+        // its cascade, whose wide notches at the other scouts' centres hide most of what
+        // its tones excite, and the band may hold a resonance no notch holds yet
+        // (`hydraulic`, eq 35's trackers handing over to a 55–95 Hz band: the 60 and
+        // 70 Hz scouts climbed to 6.6e-4, 10× the trackers', and the table's 84 Hz mode
+        // rang 1.05 m/s²; capped, 0.24 m/s²).
+        let (floor, mut ceiling) = self.settings.amplitude_range;
+        if self
+            .trackers
+            .iter()
+            .any(|t| t.finding() == Finding::Nothing)
+        {
+            let loudest = self
+                .trackers
+                .iter()
+                .map(Tracker::amplitude)
+                .fold(0.0, f64::max);
+            ceiling = ceiling.min(loudest.max(floor));
+        }
         let scouting = TrackerSettings {
             target_rms_m_s2: crate::scout::TARGET_FRACTION * self.settings.target_rms_m_s2,
+            amplitude_range: (floor, ceiling),
             ..self.settings
         };
         for k in 0..self.scouts.len() {
@@ -594,7 +629,11 @@ impl Detector {
         // tracker's cold calibration skewed it (eq 35's first mode calibrated at +0.35 Hz
         // with the scouts of a 44–58 Hz band beside it, and sat 0.38 Hz low).
         // (At most for SCOUT_WAIT_S: a tracker that never moves its tones never calibrates.)
-        let cold = self.trackers.iter().any(|t| !t.calibrated())
+        // (A tracker that found nothing never calibrates, and waits for no one.)
+        let cold = self
+            .trackers
+            .iter()
+            .any(|t| !t.calibrated() && t.finding() != Finding::Nothing)
             && self
                 .trackers
                 .first()
@@ -605,14 +644,25 @@ impl Detector {
             if sc.rest_if_near(&estimates[..n], spacing, cold) {
                 changed = true;
                 if !sc.resting {
+                    // Waking, from the amplitude the nearest tracker learned, at the
+                    // scouts' fraction of its target: the ramp from the initial amplitude
+                    // (a restart per 4×) took 0.5 s, most of what is left of the tones
+                    // when a tracker hands its band over.
+                    let c = sc.tracker.centre_hz();
+                    let learned = self
+                        .trackers
+                        .iter()
+                        .min_by(|a, b| {
+                            (a.centre_hz() - c)
+                                .abs()
+                                .total_cmp(&(b.centre_hz() - c).abs())
+                        })
+                        .map_or(self.cfg.initial_amplitude, |t| {
+                            (crate::scout::TARGET_FRACTION * t.amplitude())
+                                .max(self.cfg.initial_amplitude)
+                        });
                     let band = &self.cfg.search[sc.band];
-                    *sc = Scout::new(
-                        band,
-                        sc.band,
-                        sc.position,
-                        &self.settings,
-                        self.cfg.initial_amplitude,
-                    );
+                    *sc = Scout::new(band, sc.band, sc.position, &self.settings, learned);
                 }
             }
         }

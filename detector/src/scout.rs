@@ -196,7 +196,21 @@ impl Scout {
         let Some(h) = response.filter(|h| h.iter().all(|p| finite(&p.1))) else {
             return Judgement::Nothing;
         };
-        let Some(base) = self.baseline else {
+        // A resonance there all along (a tracker that found nothing in its band hands
+        // its search to the scouts): the response itself is one mode, lightly damped,
+        // within the scout's reach and apart from every tracked one.
+        let qualifies = |f: &f64| {
+            (band.lo_hz..=band.hi_hz).contains(f)
+                && (f - c).abs() <= sp
+                && others_hz
+                    .iter()
+                    .all(|e| (e - f).abs() > APART_SPACINGS * sp)
+        };
+        let present = fit_mode([h[0], h[1]])
+            .filter(|m| m.zeta <= FOUND_MAX_ZETA)
+            .map(|m| m.peak_hz)
+            .filter(qualifies);
+        let Some(base) = self.baseline.or(present.map(|_| [h[0].1, h[1].1])) else {
             self.baseline = Some([h[0].1, h[1].1]);
             return Judgement::Nothing;
         };
@@ -215,13 +229,8 @@ impl Scout {
             .flatten()
             .filter(|m| m.zeta <= FOUND_MAX_ZETA)
             .map(|m| m.peak_hz)
-            .filter(|f| (band.lo_hz..=band.hi_hz).contains(f))
-            .filter(|f| (f - c).abs() <= sp)
-            .filter(|f| {
-                others_hz
-                    .iter()
-                    .all(|e| (e - f).abs() > APART_SPACINGS * sp)
-            })
+            .filter(qualifies)
+            .or(present)
             .unwrap_or(f64::NAN);
         self.recent_hz.rotate_left(1);
         self.recent_hz[CONFIRM_WINDOWS - 1] = peak;

@@ -164,6 +164,7 @@ impl Process for DetectorProcess {
         let report = DetectorReport {
             resonances_estimated_hz: self.det.estimates_hz().collect(),
             resonances_found: self.det.findings().map(|f| f.name().to_owned()).collect(),
+            resonances_searched_hz: self.det.found().map(|(_, f)| f).collect(),
             rt,
             ..self.report
         };

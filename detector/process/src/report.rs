@@ -15,6 +15,9 @@ pub struct DetectorReport {
     /// What each tracker found in its search band (`found`, `nothing`, `undecided`).
     #[serde(default)]
     pub resonances_found: Vec<String>,
+    /// The modes the scouts of `[[detector.search]]` hold, Hz.
+    #[serde(default)]
+    pub resonances_searched_hz: Vec<f64>,
     /// Notch sets published.
     pub notch_sets_published: u64,
     /// Excitation plans published.
