@@ -516,9 +516,22 @@ impl Detector {
             return out;
         }
         let mut moved = false;
+        let mut jumps = 0u32;
         for (i, t) in self.trackers.iter_mut().enumerate() {
             if ended & (1 << i) != 0 {
                 moved |= t.end_block(&self.settings);
+                if t.take_jump() {
+                    jumps |= 1 << i;
+                }
+            }
+        }
+        if jumps != 0 {
+            // One mode stepped: the others' windows that hold its step measured its
+            // transient, not their own modes (`tracker::neighbour`).
+            for (i, t) in self.trackers.iter_mut().enumerate() {
+                if jumps & !(1 << i) != 0 {
+                    t.neighbour_jumped();
+                }
             }
         }
         if ended & 1 != 0 {

@@ -22,6 +22,7 @@ use crate::lock_in::{LockIn, fit_mode};
 use nalgebra::Complex;
 
 mod measure;
+mod neighbour;
 mod scan;
 mod settings;
 pub mod trend;
@@ -108,6 +109,10 @@ pub struct Tracker {
     last_found_hz: f64,
     /// When the first window was judged, s.
     first_judged_s: Option<f64>,
+    /// The estimate after each of the last [`neighbour::PAST_HOPS`] hops, oldest first.
+    past_hz: [f64; neighbour::PAST_HOPS],
+    /// The last window's mode jumped from the estimate ([`Self::take_jump`]).
+    jumped: bool,
 }
 
 /// What a tracker found in its search band.
@@ -218,6 +223,8 @@ impl Tracker {
             empty_windows: 0,
             last_found_hz: f64::NAN,
             first_judged_s: None,
+            past_hz: [f64::NAN; neighbour::PAST_HOPS],
+            jumped: false,
         }
     }
 
@@ -545,6 +552,7 @@ impl Tracker {
         let near = |f: &f64| (lo..=hi).contains(f) && (f - centre).abs() <= 3.0 * spacing;
         let mut response = self.tone_response(&w, s);
         let mut mode = response.and_then(fit_mode);
+        self.note_jump(mode);
         let changing = mode.is_some_and(|m| {
             self.hold || (m.peak_hz - self.estimate_hz).abs() > CHANGE_FRACTION * self.spacing_hz
         });
@@ -637,6 +645,7 @@ impl Tracker {
         if !self.hold || self.extrapolating() {
             self.estimate_hz = self.trend.at(now).unwrap_or(estimate).clamp(lo, hi);
         }
+        self.remember_estimate();
         let offset = self.estimate_hz - self.centre_hz;
         let moved = if calibrated {
             // The tones follow once two windows agree, as far as two spacings: the lock-in's

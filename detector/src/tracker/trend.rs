@@ -126,6 +126,11 @@ impl Trend {
         self.line = None;
     }
 
+    /// Drops the line and its points (they measured a transient, not the resonance).
+    pub fn clear(&mut self) {
+        *self = Self::default();
+    }
+
     /// The line, if the estimates lie on one.
     pub fn line(&self) -> Option<Line> {
         self.line

@@ -105,7 +105,31 @@ fn a_3_hz_step_of_the_first_eq35_mode_is_retracked() {
         cfg.detector.modes[0].search_hz = 12.0;
         cfg.plant.schedule = vec![step_event(DriftParam::PoleFrequency, 0, 3.0, to)];
         step_is_retracked(&format!("eq35 step 39 -> {to} Hz at 3 s"), &cfg, 3.0);
+        the_other_mode_stays(&cfg, 3.0, to);
     }
+}
+
+/// Issue #32 item 4: a step of eq 35's first mode (reference off) does not move the second
+/// mode's estimate. Before `tracker::neighbour`, a drift line fitted through the step's
+/// transient took it 1.22 Hz (down) and 1.07 Hz (up) off its truth for 1.5 s; now the windows
+/// that hold the step are undone when the first tracker sees it jump. What stays is the
+/// second tracker's reading in those windows before the jump is seen (0.48 / 0.61 Hz for
+/// 0.15 s) and its steady bias (0.12–0.18 Hz).
+fn the_other_mode_stays(cfg: &RunConfig, at_s: f64, to: f64) {
+    let tr = trace(cfg, 1);
+    let (through, after) = (
+        tr.worst(&tr.estimate, 2.0),
+        tr.worst(&tr.estimate, at_s + 0.5),
+    );
+    eprintln!(
+        "RESULT eq35 step 39 -> {to} Hz at {at_s} s: the second estimate's worst error {through:.3} Hz through the step, {after:.3} Hz from 0.5 s after (truth {:.2} Hz)",
+        tr.truth.last().unwrap()
+    );
+    // Measured 0.481 / 0.610 Hz through, 0.182 / 0.186 Hz from 0.5 s after.
+    assert!(
+        through <= 0.7 && after <= 0.2,
+        "second mode: {through} Hz through the step, {after} Hz after"
+    );
 }
 
 #[test]
