@@ -185,7 +185,7 @@ impl Summary {
             hz(&self.resonances_true_hz),
             hz(&self.resonances_natural_hz),
             hz(&self.resonances_estimated_hz),
-            found_nothing(&self.resonances_found, &self.resonances_searched_hz),
+            findings_note(&self.resonances_found, &self.resonances_searched_hz),
             if self.notches_enabled { "on" } else { "off" },
             self.notch_sets_applied,
             self.notch_sets_rejected,
@@ -205,7 +205,7 @@ impl Summary {
 
 /// ` (found nothing: tracker 1, 2; no notch)` for the trackers that found no resonance, and
 /// `; search bands hold [83.43] Hz` for the modes the scouts hold.
-fn found_nothing(found: &[String], searched_hz: &[f64]) -> String {
+fn findings_note(found: &[String], searched_hz: &[f64]) -> String {
     let held = if searched_hz.is_empty() {
         String::new()
     } else {
