@@ -66,6 +66,11 @@ pub struct DetectorConfig {
     /// Once the tones stop (`excite_until_s`), follow the mode nearest a steady sine
     /// reference through the plant's response at it ([`crate::reference_probe`]).
     pub reference_probe: bool,
+    /// Once the tones stop, follow each mode through what any other reference (a record,
+    /// a sweep, a multi-sine) puts near it ([`crate::band_probe`]). Off by default: it
+    /// follows a multi-sine's step but costs the test more error than the notch left alone
+    /// (docs/NOTES.md, session 32).
+    pub broadband_probe: bool,
     /// Corrupted sets to publish (testing the controller's set validation).
     pub faults: Vec<crate::faults::SetFault>,
     /// Bands searched for a resonance not in `modes` (`[[detector.search]]`); a mode found
@@ -109,6 +114,7 @@ impl Default for DetectorConfig {
             initial_notches: false,
             excite_until_s: 0.0,
             reference_probe: true,
+            broadband_probe: false,
             faults: Vec::new(),
             search: Vec::new(),
         }

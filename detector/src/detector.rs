@@ -17,6 +17,7 @@ use crate::scout::Scout;
 use crate::tracker::{CASCADE_XI, Finding, SCOUT_TONE_XI, Tracker, TrackerSettings};
 pub use crate::weighting::{InputWeighting, Weighting};
 
+mod broadband;
 mod follow;
 mod horizon;
 mod scouting;
@@ -95,6 +96,8 @@ pub struct Detector {
     follower: Option<follow::Follower>,
     /// Each tracker's finding as the sets last knew it.
     findings: [Finding; MAX_NOTCHES],
+    /// The band probes, once the tones stop (`broadband_probe`).
+    bands: broadband::Bands,
 }
 
 /// Interval at which a drifting estimate is checked for publication between hops, s.
@@ -165,6 +168,7 @@ impl Detector {
             next_fault: 0,
             follower: cfg.reference_probe.then(|| follow::Follower::new(period_s)),
             findings: [Finding::Undecided; MAX_NOTCHES],
+            bands: broadband::Bands::default(),
             cfg: cfg.clone(),
         };
         d.rest_scouts();
@@ -462,15 +466,7 @@ impl Detector {
         let signal = self.weight_signal.apply(raw);
         let reference = self.weight_reference.apply(input.reference_m_s2);
         if cycle >= self.excite_until_cycle {
-            // No tones: the estimates and the notches hold, or follow the sine's probe.
-            if let Some(fw) = self.follower.as_mut()
-                && fw
-                    .probe
-                    .step(input.reference_m_s2, input.acceleration_m_s2, input.drive)
-            {
-                return self.follow_reference(cycle);
-            }
-            return DetectorOutput::default();
+            return self.step_after_tones(cycle, input);
         }
         let mut ended = 0u32;
         let scouting = !self.scouts.is_empty();

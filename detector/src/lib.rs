@@ -5,6 +5,7 @@
 //! Plain structs, configuration apart from state, no I/O and no allocation per cycle.
 
 pub mod anf;
+pub mod band_probe;
 pub mod config;
 /// The notch design of eqs 22 and 33–34 (from the shared DSP crate).
 pub use dsp::design;

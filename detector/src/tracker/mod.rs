@@ -225,6 +225,11 @@ impl Tracker {
         self.estimate_hz = f_hz.clamp(lo, hi);
     }
 
+    /// The comb spacing, Hz.
+    pub fn spacing_hz(&self) -> f64 {
+        self.spacing_hz
+    }
+
     /// True if `f_hz` is inside the search band, expected ± search.
     pub fn in_band(&self, f_hz: f64) -> bool {
         let (lo, hi) = self.band_hz();

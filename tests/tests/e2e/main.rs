@@ -3,6 +3,7 @@
 //! nineteen). Run one module with `cargo test --release -p shaketable-tests --test e2e
 //! <module>::`.
 
+mod broadband;
 mod closed_loop;
 mod contract;
 mod during_sine;

@@ -1,0 +1,274 @@
+//! The detector's side of [`crate::band_probe`]: once the tones are off and the reference
+//! is no steady sine (a record, a sweep, a multi-sine), each tracker reads its mode from
+//! what the reference puts in its band, and its notch follows (issue #32, item 3).
+//!
+//! A hop reads the mode when the band's reference is loud enough ([`MIN_RMS_M_S2`]), one
+//! tone rather than a spread ([`MAX_SPREAD_HZ`]), and near the mode ([`READ_SPACINGS`]):
+//! the model the tones left, H = c/D̃ ([`crate::lock_in::ModeModel`]), gives the moved pole
+//! pair in closed form from G at that one frequency ([`moved_mode`]), as the sine's probe
+//! does at its sine. The estimate moves as the sine follower's does (five reads that agree;
+//! [`super::follow`]'s constants), at most [`SLEW_HZ_PER_HOP`] a hop, and keeps
+//! [`SINE_CLEARANCE_HZ`] from a steady tone the reference holds there (a multi-sine's
+//! component, which APC controls).
+//!
+//! What the detector knows of each mode is said in `/status`: the share of the last
+//! [`CONFIDENCE_HOPS`] hops that read it ([`Detector::confidence`]); none of them is a
+//! reference with too little energy near the mode, and the estimate holds.
+
+use protocol::MAX_NOTCHES;
+
+use super::follow::{
+    DRIFT_AGREE_HZ, FOLLOW_MIN_HZ, JUMP_HZ, JUMP_SPREAD_HZ, SINE_CLEARANCE_HZ, SLEW_HZ_PER_HOP,
+    WINDOWS,
+};
+use super::{Detector, DetectorOutput};
+use crate::band_probe::{BandProbe, BandRead};
+use crate::lock_in::ModeModel;
+use crate::reference_probe::{FREQ_TOL_HZ, moved_mode};
+
+/// Least RMS of the band-passed reference a hop reads with, m/s²: 50× the default bench's
+/// sensor noise in the band.
+pub const MIN_RMS_M_S2: f64 = 0.01;
+/// Widest spread of the band's reference a hop reads with, Hz (one sine: 0; a record's
+/// content: several hertz).
+pub const MAX_SPREAD_HZ: f64 = 1.0;
+/// A hop reads only a frequency within this many comb spacings of the estimate: the model
+/// is the tones' (one spacing apart), and its c is taken as constant only near them. Eq 35's
+/// second mode read from 70 Hz, 3.6 Hz (0.9 spacing) above it and 10 Hz above the
+/// anti-resonance, 0.47 Hz high; its first read from 37 Hz, 1.9 Hz below, within 0.1 Hz.
+pub const READ_SPACINGS: f64 = 0.75;
+/// Hops the confidence counts over: 1 s.
+pub const CONFIDENCE_HOPS: u32 = 20;
+
+/// One tracker's band follower.
+#[derive(Debug, Clone)]
+pub(super) struct BandFollower {
+    probe: BandProbe,
+    /// The plant near the mode, as the tones left it (None: they fitted none).
+    model: Option<ModeModel>,
+    /// The tracker's estimate less the model's peak then, Hz (its calibrated bias).
+    offset_hz: f64,
+    /// The comb spacing, Hz.
+    spacing_hz: f64,
+    /// The mode's peak through the last hops, newest last (NaN: not read).
+    recent_hz: [f64; WINDOWS],
+    /// Where the estimate is going, Hz.
+    target_hz: Option<f64>,
+    /// The last read's frequency, Hz (a steady tone: the same twice).
+    last_f_hz: f64,
+    /// One bit per hop, newest lowest: it read the mode.
+    informed: u32,
+}
+
+impl BandFollower {
+    /// `tracker`'s follower, from its estimate and model when the tones stop.
+    pub(super) fn new(tracker: &crate::tracker::Tracker, period_s: f64) -> Self {
+        let model = tracker.mode_model();
+        Self {
+            probe: BandProbe::new(tracker.estimate_hz(), period_s),
+            offset_hz: model.map_or(0.0, |m| tracker.estimate_hz() - m.mode.peak_hz),
+            model,
+            spacing_hz: tracker.spacing_hz(),
+            recent_hz: [f64::NAN; WINDOWS],
+            target_hz: None,
+            last_f_hz: f64::NAN,
+            informed: 0,
+        }
+    }
+
+    /// Share of the last [`CONFIDENCE_HOPS`] hops that read the mode.
+    pub(super) fn confidence(&self) -> f64 {
+        let mask = (1u32 << CONFIDENCE_HOPS) - 1;
+        f64::from((self.informed & mask).count_ones()) / f64::from(CONFIDENCE_HOPS)
+    }
+
+    /// The mode's peak that `r` reads, Hz (None: the hop does not inform it).
+    fn read(
+        &self,
+        r: &BandRead,
+        estimate_hz: f64,
+        weighting: &crate::weighting::Weighting,
+    ) -> Option<f64> {
+        let model = self.model?;
+        let near = (r.f_hz - estimate_hz).abs() <= READ_SPACINGS * self.spacing_hz;
+        if r.rms_m_s2 < MIN_RMS_M_S2 || r.spread_hz > MAX_SPREAD_HZ || !near {
+            return None;
+        }
+        let g0 = model.response(r.f_hz) / weighting.ideal(r.f_hz);
+        let moved = moved_mode(&model.mode, g0, r.g, r.f_hz)?;
+        Some(moved.peak_hz + self.offset_hz)
+    }
+
+    /// Takes hop `r` (None: nothing measured) and returns where the estimate, now
+    /// `estimate_hz`, should go (None: stay).
+    fn take(
+        &mut self,
+        r: Option<BandRead>,
+        estimate_hz: f64,
+        weighting: &crate::weighting::Weighting,
+    ) -> Option<f64> {
+        let read = r.and_then(|r| self.read(&r, estimate_hz, weighting));
+        self.informed = (self.informed << 1) | u32::from(read.is_some());
+        self.recent_hz.rotate_left(1);
+        self.recent_hz[WINDOWS - 1] = read.unwrap_or(f64::NAN);
+        // A steady tone here (a multi-sine's component): the notch keeps clear of it.
+        let tone_hz = r
+            .map(|r| r.f_hz)
+            .filter(|f| (f - self.last_f_hz).abs() <= FREQ_TOL_HZ);
+        self.last_f_hz = r.map_or(f64::NAN, |r| r.f_hz);
+        if self.recent_hz.iter().all(|f| f.is_finite()) {
+            self.decide(estimate_hz, tone_hz.is_some());
+        }
+        let side = tone_hz.map_or(1.0, |f| (estimate_hz - f).signum());
+        self.target_hz.map(|f| match tone_hz {
+            Some(tone) if (f - tone).abs() < SINE_CLEARANCE_HZ => tone + SINE_CLEARANCE_HZ * side,
+            _ => f,
+        })
+    }
+
+    /// Five reads in a row: the estimate goes to their median if they agree within
+    /// [`DRIFT_AGREE_HZ`] and it is [`FOLLOW_MIN_HZ`] away; or, under a steady tone, if
+    /// they agree within [`JUMP_SPREAD_HZ`] and it is [`JUMP_HZ`] away. A sweep's reads
+    /// once it has crossed the mode scatter by ±0.6 Hz (the mode's ring in the window),
+    /// and a jump on them moved a steady mode by 0.5 Hz.
+    fn decide(&mut self, estimate_hz: f64, steady_tone: bool) {
+        let lo = self.recent_hz.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = self
+            .recent_hz
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        let mut sorted = self.recent_hz;
+        sorted.sort_by(f64::total_cmp);
+        let median = sorted[WINDOWS / 2];
+        let target = self.target_hz.unwrap_or(estimate_hz);
+        let agree = hi - lo <= DRIFT_AGREE_HZ && (median - target).abs() > FOLLOW_MIN_HZ;
+        let jump = steady_tone && hi - lo <= JUMP_SPREAD_HZ && (median - target).abs() > JUMP_HZ;
+        // (A read is D̃' = c/G at its frequency: it does not depend on where the model's
+        // pole pair was, so the model stays the tones'.)
+        if agree || jump {
+            self.target_hz = Some(median);
+        }
+    }
+}
+
+/// The band followers, by tracker index (created when the tones stop).
+#[derive(Debug, Clone, Default)]
+pub(super) struct Bands {
+    pub(super) followers: [Option<BandFollower>; MAX_NOTCHES],
+    /// They have been created.
+    started: bool,
+}
+
+impl Detector {
+    /// A cycle after the tones: the estimates and the notches hold, or follow what the
+    /// reference puts near them: a steady sine (its probe), anything else (the band
+    /// probes, with `broadband_probe`).
+    #[inline]
+    pub(super) fn step_after_tones(
+        &mut self,
+        cycle: u64,
+        input: &super::DetectorInput,
+    ) -> DetectorOutput {
+        let band = if self.cfg.broadband_probe {
+            self.step_bands(cycle, input)
+        } else {
+            DetectorOutput::default()
+        };
+        if let Some(fw) = self.follower.as_mut()
+            && fw
+                .probe
+                .step(input.reference_m_s2, input.acceleration_m_s2, input.drive)
+        {
+            let sine = self.follow_reference(cycle);
+            if sine.notch_set.is_some() {
+                return sine;
+            }
+        }
+        band
+    }
+
+    /// One cycle of the band probes, after the tones: a new set if a mode moved.
+    #[inline]
+    fn step_bands(&mut self, cycle: u64, input: &super::DetectorInput) -> DetectorOutput {
+        if !self.bands.started {
+            self.start_bands();
+        }
+        let mut ended = 0u32;
+        for (i, b) in self.bands.followers.iter_mut().enumerate() {
+            if let Some(b) = b
+                && b.probe
+                    .step(input.reference_m_s2, input.acceleration_m_s2, input.drive)
+            {
+                ended |= 1 << i;
+            }
+        }
+        if ended == 0 {
+            return DetectorOutput::default();
+        }
+        self.end_band_hops(cycle, ended)
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn start_bands(&mut self) {
+        self.bands.started = true;
+        let period_s = self.settings.period_s;
+        for (i, t) in self.trackers.iter().enumerate().take(MAX_NOTCHES) {
+            if t.finding() != crate::tracker::Finding::Nothing {
+                self.bands.followers[i] = Some(BandFollower::new(t, period_s));
+            }
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn end_band_hops(&mut self, cycle: u64, ended: u32) -> DetectorOutput {
+        // A steady sine is the reference probe's: its followed mode is read there.
+        let sine = self.probe_locked_hz().is_some();
+        let mut moved = false;
+        for (i, b) in self.bands.followers.iter_mut().enumerate() {
+            let Some(b) = b.as_mut().filter(|_| ended & (1 << i) != 0) else {
+                continue;
+            };
+            let r = b.probe.end_hop().filter(|_| !sine);
+            let t = &mut self.trackers[i];
+            let estimate = t.estimate_hz();
+            let Some(target) = b
+                .take(r, estimate, &self.settings.weighting)
+                .filter(|f| t.in_band(*f))
+            else {
+                continue;
+            };
+            if (target - estimate).abs() < 1e-9 {
+                continue;
+            }
+            let step = (target - estimate).clamp(-SLEW_HZ_PER_HOP, SLEW_HZ_PER_HOP);
+            t.follow(estimate + step);
+            b.probe.follow(t.estimate_hz());
+            moved = true;
+        }
+        if !moved {
+            return DetectorOutput::default();
+        }
+        DetectorOutput {
+            notch_set: self.publish(cycle),
+            plan: None,
+        }
+    }
+
+    /// How much of the last second measured each tracker's mode, in the order of
+    /// [`Self::trackers`]: 1 while the tones run or the sine's probe follows it; after the
+    /// tones, the share of the band probe's hops that read it ([`CONFIDENCE_HOPS`]); 0 says
+    /// the reference carries too little energy near the mode and the estimate holds.
+    pub fn confidence(&self, tracker: usize) -> f64 {
+        if !self.bands.started || self.following().is_some_and(|(i, _)| i == tracker) {
+            return 1.0;
+        }
+        self.bands
+            .followers
+            .get(tracker)
+            .and_then(Option::as_ref)
+            .map_or(0.0, BandFollower::confidence)
+    }
+}
