@@ -18,13 +18,12 @@
 use protocol::MAX_NOTCHES;
 
 use super::follow::{
-    DRIFT_AGREE_HZ, FOLLOW_MIN_HZ, JUMP_HZ, JUMP_SPREAD_HZ, SINE_CLEARANCE_HZ, SLEW_HZ_PER_HOP,
-    WINDOWS,
+    DRIFT_AGREE_HZ, JUMP_HZ, JUMP_SPREAD_HZ, SINE_CLEARANCE_HZ, SLEW_HZ_PER_HOP, WINDOWS,
 };
 use super::{Detector, DetectorOutput};
 use crate::band_probe::{BandProbe, BandRead};
 use crate::lock_in::ModeModel;
-use crate::reference_probe::{FREQ_TOL_HZ, moved_mode};
+use crate::reference_probe::moved_mode;
 
 /// Least RMS of the band-passed reference a hop reads with, m/s²: 50× the default bench's
 /// sensor noise in the band.
@@ -37,6 +36,9 @@ pub const MAX_SPREAD_HZ: f64 = 1.0;
 /// second mode read from 70 Hz, 3.6 Hz (0.9 spacing) above it and 10 Hz above the
 /// anti-resonance, 0.47 Hz high; its first read from 37 Hz, 1.9 Hz below, within 0.1 Hz.
 pub const READ_SPACINGS: f64 = 0.75;
+/// Two reads' frequencies within this: a steady tone, Hz. A multi-sine's component reads
+/// within ±0.01 Hz of itself (the sine probe's tolerance), its neighbours' leaks moving it.
+pub const TONE_TOL_HZ: f64 = 0.05;
 /// Hops the confidence counts over: 1 s.
 pub const CONFIDENCE_HOPS: u32 = 20;
 
@@ -58,6 +60,8 @@ pub(super) struct BandFollower {
     last_f_hz: f64,
     /// One bit per hop, newest lowest: it read the mode.
     informed: u32,
+    /// The steady tone the band's reference held at the last hop, Hz.
+    tone_hz: Option<f64>,
 }
 
 impl BandFollower {
@@ -73,6 +77,7 @@ impl BandFollower {
             target_hz: None,
             last_f_hz: f64::NAN,
             informed: 0,
+            tone_hz: None,
         }
     }
 
@@ -111,27 +116,34 @@ impl BandFollower {
         self.informed = (self.informed << 1) | u32::from(read.is_some());
         self.recent_hz.rotate_left(1);
         self.recent_hz[WINDOWS - 1] = read.unwrap_or(f64::NAN);
-        // A steady tone here (a multi-sine's component): the notch keeps clear of it.
-        let tone_hz = r
-            .map(|r| r.f_hz)
-            .filter(|f| (f - self.last_f_hz).abs() <= FREQ_TOL_HZ);
-        self.last_f_hz = r.map_or(f64::NAN, |r| r.f_hz);
-        if self.recent_hz.iter().all(|f| f.is_finite()) {
-            self.decide(estimate_hz, tone_hz.is_some());
+        // A steady tone here (a multi-sine's component): the notch keeps clear of it. A hop
+        // that measured nothing (the band-pass settling after a move) keeps what is known:
+        // forgotten there, the notch slewed onto the tone (6.0 m/s² of error).
+        if let Some(r) = r {
+            self.tone_hz = Some(r.f_hz).filter(|f| (f - self.last_f_hz).abs() <= TONE_TOL_HZ);
+            self.last_f_hz = r.f_hz;
         }
-        let side = tone_hz.map_or(1.0, |f| (estimate_hz - f).signum());
+        let tone_hz = self.tone_hz;
+        if self.recent_hz.iter().all(|f| f.is_finite()) {
+            self.decide(estimate_hz, tone_hz);
+        }
+        // Within the clearance of the tone the notch stops at it, on the side the mode is:
+        // parked on the estimate's side instead (38.0 Hz for a mode at 36.1 beside a 37 Hz
+        // component), it cost a steady 0.6–1.0 m/s² of error, more than left where it was.
         self.target_hz.map(|f| match tone_hz {
-            Some(tone) if (f - tone).abs() < SINE_CLEARANCE_HZ => tone + SINE_CLEARANCE_HZ * side,
+            Some(tone) if (f - tone).abs() < SINE_CLEARANCE_HZ => {
+                tone + SINE_CLEARANCE_HZ * (f - tone).signum()
+            }
             _ => f,
         })
     }
 
     /// Five reads in a row: the estimate goes to their median if they agree within
-    /// [`DRIFT_AGREE_HZ`] and it is [`FOLLOW_MIN_HZ`] away; or, under a steady tone, if
-    /// they agree within [`JUMP_SPREAD_HZ`] and it is [`JUMP_HZ`] away. A sweep's reads
+    /// [`DRIFT_AGREE_HZ`] and it is farther than that; or, under a steady tone it does
+    /// not cross, if they agree within [`JUMP_SPREAD_HZ`] and it is [`JUMP_HZ`] away. A sweep's reads
     /// once it has crossed the mode scatter by ±0.6 Hz (the mode's ring in the window),
     /// and a jump on them moved a steady mode by 0.5 Hz.
-    fn decide(&mut self, estimate_hz: f64, steady_tone: bool) {
+    fn decide(&mut self, estimate_hz: f64, tone_hz: Option<f64>) {
         let lo = self.recent_hz.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = self
             .recent_hz
@@ -142,8 +154,12 @@ impl BandFollower {
         sorted.sort_by(f64::total_cmp);
         let median = sorted[WINDOWS / 2];
         let target = self.target_hz.unwrap_or(estimate_hz);
-        let agree = hi - lo <= DRIFT_AGREE_HZ && (median - target).abs() > FOLLOW_MIN_HZ;
-        let jump = steady_tone && hi - lo <= JUMP_SPREAD_HZ && (median - target).abs() > JUMP_HZ;
+        let agree = hi - lo <= DRIFT_AGREE_HZ && (median - target).abs() > DRIFT_AGREE_HZ;
+        let crosses = tone_hz.is_some_and(|f| (estimate_hz - f) * (median - f) < 0.0);
+        let jump = tone_hz.is_some()
+            && !crosses
+            && hi - lo <= JUMP_SPREAD_HZ
+            && (median - target).abs() > JUMP_HZ;
         // (A read is D̃' = c/G at its frequency: it does not depend on where the model's
         // pole pair was, so the model stays the tones'.)
         if agree || jump {
@@ -243,7 +259,17 @@ impl Detector {
             if (target - estimate).abs() < 1e-9 {
                 continue;
             }
-            let step = (target - estimate).clamp(-SLEW_HZ_PER_HOP, SLEW_HZ_PER_HOP);
+            // Across a steady tone in one move, as across the sine: a notch slewed over it
+            // sits on it for a while, and APC raises the command through it.
+            let crosses = b
+                .tone_hz
+                .is_some_and(|f| (estimate - f) * (target - f) < 0.0);
+            let slew = if crosses {
+                f64::INFINITY
+            } else {
+                SLEW_HZ_PER_HOP
+            };
+            let step = (target - estimate).clamp(-slew, slew);
             t.follow(estimate + step);
             b.probe.follow(t.estimate_hz());
             moved = true;

@@ -112,14 +112,23 @@ fn a_record_carries_nothing_near_the_modes_and_the_estimates_hold_saying_so() {
 #[test]
 fn a_multi_sine_component_near_a_mode_follows_its_step() {
     let _machine = shaketable_tests::procs::shared();
-    let (step, steady, left) = std::thread::scope(|scope| {
+    // Five runs, all in the reference simulation.
+    let (step, steady, left, up, up_left) = std::thread::scope(|scope| {
         let step = scope.spawn(|| run(multi_sine(), Some(36.0), true));
         let steady = scope.spawn(|| run(multi_sine(), None, true));
+        let up = scope.spawn(|| run(multi_sine(), Some(42.0), true));
+        let up_left = scope.spawn(|| run(multi_sine(), Some(42.0), false));
         let left = run(multi_sine(), Some(36.0), false);
-        (step.join().unwrap(), steady.join().unwrap(), left)
+        let j = |h: std::thread::ScopedJoinHandle<'_, Outcome>| h.join().unwrap();
+        (j(step), j(steady), left, j(up), j(up_left))
     });
     let within = within_s(&step);
     let last = step.samples.last().unwrap();
+    let (up_within, up_last) = (within_s(&up), up.samples.last().unwrap());
+    eprintln!(
+        "RESULT multi-sine, first mode 38.94 -> 41.92 Hz at 10 s: notch within 0.5 Hz {up_within:.2} s after, final {:.2} (truth {:.2}); error max {:.2} m/s2 (notch left where it was: {:.2})",
+        up_last.1, up_last.2, up.error_max_m_s2, up_left.error_max_m_s2,
+    );
     // No step: the notch stays on the mode, once the level ladder is done (about 7.5 s);
     // on the ladder's low levels it wanders.
     let worst = |from_s: f64| {
@@ -141,10 +150,29 @@ fn a_multi_sine_component_near_a_mode_follows_its_step() {
         "RESULT multi-sine 12/25/37/70 Hz, first mode 38.94 -> 35.94 Hz at 10 s: notch within 0.5 Hz {within:.2} s after, final {:.2} (truth {:.2}); error max {:.2} m/s2 (notch left where it was: {:.2}); no step: notch within {worst_ladder:.2} Hz of the mode from 2 s, {worst_steady:.2} Hz from 8 s; the second mode's confidence {conf_second:.2} (70 Hz is too far from it to read)",
         last.1, last.2, step.error_max_m_s2, left.error_max_m_s2,
     );
-    assert!(!step.tripped && !steady.tripped);
-    // Measured 2.24 s (#32's goal is 1.5 s).
-    assert!(within <= 3.0, "{within}");
-    assert!((last.1 - last.2).abs() <= 0.3);
+    assert!(!step.tripped && !steady.tripped && !up.tripped);
+    // #32: within 0.5 Hz ≤ 1.5 s after the step; what following costs ≤ 1.5× the error of
+    // the notch left where it was. Measured 0.57 s and 1.10× down (across the 37 Hz
+    // component in one move, to 1 Hz below it).
+    for (o, w, l, name) in [
+        (&step, within, &left, "down"),
+        (&up, up_within, &up_left, "up"),
+    ] {
+        assert!(w <= 1.5, "{name}: {w} s");
+        let end = o.samples.last().unwrap();
+        assert!(
+            (end.1 - end.2).abs() <= 0.3,
+            "{name}: {} vs {}",
+            end.1,
+            end.2
+        );
+        assert!(
+            o.error_max_m_s2 <= 1.5 * l.error_max_m_s2,
+            "{name}: {} vs {}",
+            o.error_max_m_s2,
+            l.error_max_m_s2
+        );
+    }
     assert!(worst_steady <= 0.2, "{worst_steady}");
     assert!(worst_ladder <= 1.0, "{worst_ladder}");
     assert_eq!(conf_second, 0.0);
