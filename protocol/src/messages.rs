@@ -153,7 +153,7 @@ pub struct ExcitationCommand {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v3/DetectorStatus")
+    type_name("shaketable/v4/DetectorStatus")
 )]
 pub struct DetectorStatus {
     /// Cycles processed: every cycle below this one is done, its sets and plans published.
@@ -183,6 +183,11 @@ pub struct DetectorStatus {
     /// (the detector's silent horizon). Lockstep's controller runs up to here without
     /// waiting.
     pub known_through_cycle: u64,
+    /// How much of the last second measured each section's mode, 0 to 1
+    /// (`Detector::confidence`): 1 while the tones run or the sine's probe follows it; after
+    /// the tones, the share of its band probe's hops that read it; 0: nothing near the mode
+    /// informs it (a record with no energy there, or no probe), and its estimate holds.
+    pub confidence: [f64; MAX_NOTCHES],
 }
 
 impl Default for NotchSet {

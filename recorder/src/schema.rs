@@ -42,7 +42,7 @@ pub fn schema(topic: Topic) -> (&'static str, String) {
             "shaketable_msgs/msg/DetectorStatus",
             "uint64 next_cycle\nuint64 publish_ns\nuint64 drive_publish_ns\nuint64 gaps\nuint64 notch_sets\n\
              uint64 plans\nuint32 flags\nuint32 count\nfloat64[4] estimate_hz\nfloat64[4] centre_hz\nfloat64[4] amplitude\n\
-             uint64 known_through_cycle\n"
+             uint64 known_through_cycle\nfloat64[4] confidence\n"
                 .into(),
         ),
         Topic::Truth => (

@@ -10,3 +10,4 @@ float64[4] estimate_hz
 float64[4] centre_hz
 float64[4] amplitude
 uint64 known_through_cycle
+float64[4] confidence

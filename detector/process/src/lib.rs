@@ -215,7 +215,11 @@ impl DetectorProcess {
         let count = self.det.section_count().min(MAX_NOTCHES);
         s.estimate_hz[..count].fill(f64::NAN);
         s.centre_hz[..count].fill(f64::NAN);
-        for (slot, t) in self.det.slotted().filter(|(slot, _)| *slot < count) {
+        for (i, (slot, t)) in self.det.slotted().enumerate() {
+            if slot >= count {
+                continue;
+            }
+            s.confidence[slot] = self.det.confidence(i);
             s.estimate_hz[slot] = t.estimate_hz();
             s.centre_hz[slot] = t.centre_hz();
             s.amplitude[slot] = t.amplitude();
@@ -223,6 +227,7 @@ impl DetectorProcess {
         // A mode a scout found and holds: its estimate, and the scout's tones.
         for (slot, sc) in self.det.holding().filter(|(slot, _)| *slot < count) {
             s.estimate_hz[slot] = sc.held_hz().unwrap_or(f64::NAN);
+            s.confidence[slot] = if self.det.tones_running() { 1.0 } else { 0.0 };
             s.centre_hz[slot] = sc.tracker.centre_hz();
             s.amplitude[slot] = sc.tracker.amplitude();
         }

@@ -174,6 +174,8 @@ pub(super) struct Bands {
     pub(super) followers: [Option<BandFollower>; MAX_NOTCHES],
     /// They have been created.
     started: bool,
+    /// A cycle after the tones has been stepped.
+    after_tones: bool,
 }
 
 impl Detector {
@@ -186,6 +188,7 @@ impl Detector {
         cycle: u64,
         input: &super::DetectorInput,
     ) -> DetectorOutput {
+        self.bands.after_tones = true;
         let band = if self.cfg.broadband_probe {
             self.step_bands(cycle, input)
         } else {
@@ -202,6 +205,11 @@ impl Detector {
             }
         }
         band
+    }
+
+    /// The trackers' tones still run (the detector has not yet passed `excite_until_s`).
+    pub fn tones_running(&self) -> bool {
+        !self.bands.after_tones
     }
 
     /// One cycle of the band probes, after the tones: a new set if a mode moved.
@@ -288,7 +296,7 @@ impl Detector {
     /// tones, the share of the band probe's hops that read it ([`CONFIDENCE_HOPS`]); 0 says
     /// the reference carries too little energy near the mode and the estimate holds.
     pub fn confidence(&self, tracker: usize) -> f64 {
-        if !self.bands.started || self.following().is_some_and(|(i, _)| i == tracker) {
+        if self.tones_running() || self.following().is_some_and(|(i, _)| i == tracker) {
             return 1.0;
         }
         self.bands

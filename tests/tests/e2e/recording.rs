@@ -122,6 +122,14 @@ fn info_and_verify_on_a_lockstep_recording_and_a_tampered_copy() {
         assert_eq!(c.plan.effective_cycle, c.cycle + lead, "{c:?}");
     }
 
+    // `/status` says how much of the last second measured each mode: both while the tones
+    // run (to 1.5 s); after them the 66 Hz mode nothing (no band probe by default, and the
+    // sine's probe follows the mode nearest its 40 Hz).
+    let first = r.statuses.iter().find(|s| s.count == 2).unwrap();
+    assert_eq!(first.confidence[..2], [1.0, 1.0], "{first:?}");
+    let last = r.statuses.iter().rfind(|s| s.next_cycle >= 17_000).unwrap();
+    assert_eq!(last.confidence[1], 0.0, "{last:?}");
+
     // The controller and detector re-run on the recorded inputs agree with the whole
     // re-simulation.
     let out = shaketable(
