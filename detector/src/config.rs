@@ -68,8 +68,8 @@ pub struct DetectorConfig {
     pub reference_probe: bool,
     /// Once the tones stop, follow each mode through what any other reference (a record,
     /// a sweep, a multi-sine) puts near it ([`crate::band_probe`]). Off by default: it
-    /// follows a multi-sine's step but costs the test more error than the notch left alone
-    /// (docs/NOTES.md, session 32).
+    /// follows a multi-sine's step, not a sweep's, and has not been judged beside the sine's
+    /// probe (detector/README.md).
     pub broadband_probe: bool,
     /// Corrupted sets to publish (testing the controller's set validation).
     pub faults: Vec<crate::faults::SetFault>,

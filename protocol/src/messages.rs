@@ -153,7 +153,7 @@ pub struct ExcitationCommand {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("shaketable/v4/DetectorStatus")
+    type_name("shaketable/v3/DetectorStatus")
 )]
 pub struct DetectorStatus {
     /// Cycles processed: every cycle below this one is done, its sets and plans published.

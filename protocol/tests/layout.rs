@@ -48,7 +48,7 @@ fn sizes_are_sums_of_fields_without_holes() {
     );
     assert_eq!(
         size_of::<DetectorStatus>(),
-        6 * 8 + 2 * 4 + 3 * MAX_NOTCHES * 8 + 8
+        6 * 8 + 2 * 4 + 3 * MAX_NOTCHES * 8 + 8 + MAX_NOTCHES * 8
     );
     assert_eq!(
         size_of::<CycleRecord>(),
