@@ -19,13 +19,15 @@
 //!    (X/R) e^{jφ} = c + js with c = Σ x r / Σ r², s = (c cos ω − Σ x(n) r(n−1) / Σ r²) / sin ω.
 //!    G(f) = A/U is the quotient of a's and u's (Σ r² cancels).
 //!
-//! Per sample: twelve biquads, seven multiply-adds.
+//! Per sample: twelve biquads, seven multiply-adds, and the pole pair's fit
+//! ([`crate::mode_arx`], one sample in ten).
 
 use dsp::biquad::Df1State;
 use nalgebra::Complex;
 use protocol::BiquadCoeffs;
 
 use crate::fir_lms::{lambda_of_sums, lambda_to_hz};
+use crate::mode_arx::{ArxRead, ModeArx};
 
 /// Nominal hop, s; each is the whole cycles of the last hop's frequency nearest it.
 pub const HOP_S: f64 = 0.05;
@@ -71,6 +73,8 @@ pub struct BandProbe {
     /// The last [`WINDOW_HOPS`] hops' sums, and how many are in.
     ring: [Sums; WINDOW_HOPS],
     ring_count: usize,
+    /// The mode's pole pair from the same band-passed a and u ([`crate::mode_arx`]).
+    arx: ModeArx,
 }
 
 /// A hop's sums: Σ x², Σ x d, Σ d² (the middle sample lags one); Σ a r, Σ a(n) r(n−1),
@@ -115,6 +119,7 @@ impl BandProbe {
             hop: Sums::default(),
             ring: [Sums::default(); WINDOW_HOPS],
             ring_count: 0,
+            arx: ModeArx::new(period_s),
         };
         p.tune(centre_hz);
         p.hop_len = p.whole_cycles(centre_hz);
@@ -140,6 +145,13 @@ impl BandProbe {
         self.bp = [[Df1State::default(); STAGES]; 3];
         self.settle_hops = 2;
         self.ring_count = 0;
+        self.arx.restart();
+    }
+
+    /// The mode's pole pair over the last half second, once per fit hop (None: no new
+    /// window since the last call, or no mode fits).
+    pub fn take_fit(&mut self) -> Option<ArxRead> {
+        self.arx.take_read()
     }
 
     /// Samples in the whole cycles of `f_hz` nearest [`HOP_S`].
@@ -158,6 +170,7 @@ impl BandProbe {
         let r = stages(br, reference_m_s2);
         let a = stages(ba, acceleration_m_s2);
         let u = stages(bu, drive);
+        self.arx.push(a, u);
         let [r1, r2] = self.r;
         let d = r - 2.0 * r1 + r2;
         let h = &mut self.hop;

@@ -13,6 +13,7 @@ pub mod detector;
 pub mod faults;
 pub mod fir_lms;
 pub mod lock_in;
+pub mod mode_arx;
 pub mod peak_fit;
 pub mod reference_probe;
 pub mod scout;

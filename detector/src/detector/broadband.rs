@@ -23,6 +23,7 @@ use super::follow::{
 use super::{Detector, DetectorOutput};
 use crate::band_probe::{BandProbe, BandRead};
 use crate::lock_in::ModeModel;
+use crate::mode_arx::ArxRead;
 use crate::reference_probe::moved_mode;
 
 /// Least RMS of the band-passed reference a hop reads with, m/s²: 50× the default bench's
@@ -41,6 +42,23 @@ pub const READ_SPACINGS: f64 = 0.75;
 pub const TONE_TOL_HZ: f64 = 0.05;
 /// Hops the confidence counts over: 1 s.
 pub const CONFIDENCE_HOPS: u32 = 20;
+/// A pole pair fitted from a broadband band ([`crate::mode_arx`]) is the mode's only if its
+/// damping is within this fraction of the tones' model's: where the drive is weak the
+/// fit's equation error pulls it towards a lightly damped pair at whatever tone the band
+/// holds (a sweep's: ζ 0.002–0.007 for eq 35's 0.035).
+pub const FIT_ZETA_TOL: f64 = 0.35;
+/// A fitted pole pair is read within this many comb spacings of the estimate.
+pub const FIT_SPACINGS: f64 = 1.0;
+/// Least RMS of the band-passed reference a fit reads with, m/s² (reference off: none).
+pub const FIT_MIN_RMS_M_S2: f64 = 1e-3;
+/// Two fits that agree validate the fit for this band once they are within this of the
+/// estimate the tones left, Hz; until then the band holds on fits. Where the fit does not
+/// read the mode as one pole pair it never validates (eq 35's second mode reads 64.2–64.9
+/// Hz for its 66.3 Hz peak: the 60 Hz zero and the first mode's flank beside it); a sweep
+/// far below the band reads the first mode 1 Hz low, and validates it as it passes.
+pub const FIT_VALIDATE_HZ: f64 = 0.5;
+/// Fits the confidence counts over: 1 s.
+pub const CONFIDENCE_FITS: u32 = 4;
 
 /// One tracker's band follower.
 #[derive(Debug, Clone)]
@@ -62,6 +80,15 @@ pub(super) struct BandFollower {
     informed: u32,
     /// The steady tone the band's reference held at the last hop, Hz.
     tone_hz: Option<f64>,
+    /// RMS of the band-passed reference at the last hop that measured it, m/s².
+    ref_rms_m_s2: f64,
+    /// The last two fitted peaks that passed, newest last (NaN: not read), Hz.
+    fit_recent: [f64; 2],
+    /// One bit per fit, newest lowest: it read the mode.
+    fit_informed: u32,
+    /// A pair of fits has read this band's mode where the tones left it
+    /// ([`FIT_VALIDATE_HZ`]).
+    fit_valid: bool,
 }
 
 impl BandFollower {
@@ -78,13 +105,55 @@ impl BandFollower {
             last_f_hz: f64::NAN,
             informed: 0,
             tone_hz: None,
+            ref_rms_m_s2: 0.0,
+            fit_recent: [f64::NAN; 2],
+            fit_informed: 0,
+            fit_valid: false,
         }
     }
 
     /// Share of the last [`CONFIDENCE_HOPS`] hops that read the mode.
     pub(super) fn confidence(&self) -> f64 {
-        let mask = (1u32 << CONFIDENCE_HOPS) - 1;
-        f64::from((self.informed & mask).count_ones()) / f64::from(CONFIDENCE_HOPS)
+        let share =
+            |bits: u32, n: u32| f64::from((bits & ((1u32 << n) - 1)).count_ones()) / f64::from(n);
+        share(self.informed, CONFIDENCE_HOPS).max(share(self.fit_informed, CONFIDENCE_FITS))
+    }
+
+    /// The mode's peak that the fitted pole pair `f` reads, Hz (None: not the mode's): its
+    /// damping near the tones' model's, near the estimate, from a band with no steady tone
+    /// (that is the band reads') and some reference.
+    fn read_fit(&self, f: &ArxRead, estimate_hz: f64) -> Option<f64> {
+        let model = self.model?;
+        let damped = (f.zeta / model.mode.zeta - 1.0).abs() <= FIT_ZETA_TOL;
+        let near = (f.peak_hz - estimate_hz).abs() <= FIT_SPACINGS * self.spacing_hz;
+        (damped && near && self.tone_hz.is_none() && self.ref_rms_m_s2 >= FIT_MIN_RMS_M_S2)
+            .then_some(f.peak_hz)
+    }
+
+    /// Takes fit `f`: two that agree within [`DRIFT_AGREE_HZ`] and are farther than that
+    /// from where the estimate is going send it to their mean, once two that agreed
+    /// validated the fit ([`FIT_VALIDATE_HZ`]). A move before that is not taken as the
+    /// normal: the band holds on fits and says so (confidence 0).
+    fn take_fit(&mut self, f: Option<ArxRead>, estimate_hz: f64) {
+        let Some(f) = f else {
+            return;
+        };
+        let read = self.read_fit(&f, estimate_hz);
+        self.fit_informed = (self.fit_informed << 1) | u32::from(read.is_some() && self.fit_valid);
+        self.fit_recent = [self.fit_recent[1], read.unwrap_or(f64::NAN)];
+        let [a, b] = self.fit_recent;
+        let mean = 0.5 * (a + b);
+        let target = self.target_hz.unwrap_or(estimate_hz);
+        // (NaN, a fit that did not read, agrees with nothing.)
+        let agree = (a - b).abs() <= DRIFT_AGREE_HZ;
+        if !agree {
+            return;
+        }
+        if !self.fit_valid {
+            self.fit_valid = (mean - estimate_hz).abs() <= FIT_VALIDATE_HZ;
+        } else if (mean - target).abs() > DRIFT_AGREE_HZ {
+            self.target_hz = Some(mean);
+        }
     }
 
     /// The mode's peak that `r` reads, Hz (None: the hop does not inform it).
@@ -112,17 +181,24 @@ impl BandFollower {
         estimate_hz: f64,
         weighting: &crate::weighting::Weighting,
     ) -> Option<f64> {
-        let read = r.and_then(|r| self.read(&r, estimate_hz, weighting));
-        self.informed = (self.informed << 1) | u32::from(read.is_some());
-        self.recent_hz.rotate_left(1);
-        self.recent_hz[WINDOWS - 1] = read.unwrap_or(f64::NAN);
         // A steady tone here (a multi-sine's component): the notch keeps clear of it. A hop
         // that measured nothing (the band-pass settling after a move) keeps what is known:
         // forgotten there, the notch slewed onto the tone (6.0 m/s² of error).
+        let was_tone = self.tone_hz.is_some();
         if let Some(r) = r {
             self.tone_hz = Some(r.f_hz).filter(|f| (f - self.last_f_hz).abs() <= TONE_TOL_HZ);
             self.last_f_hz = r.f_hz;
+            self.ref_rms_m_s2 = r.rms_m_s2;
         }
+        // One tone's read is the band's only where the tone is steady (now or at the last
+        // hop): a sweep's moving tone is the fit's ([`Self::take_fit`]).
+        let steady = was_tone || self.tone_hz.is_some();
+        let read = r
+            .filter(|_| steady)
+            .and_then(|r| self.read(&r, estimate_hz, weighting));
+        self.informed = (self.informed << 1) | u32::from(read.is_some());
+        self.recent_hz.rotate_left(1);
+        self.recent_hz[WINDOWS - 1] = read.unwrap_or(f64::NAN);
         let tone_hz = self.tone_hz;
         if self.recent_hz.iter().all(|f| f.is_finite()) {
             self.decide(estimate_hz, tone_hz);
@@ -250,14 +326,15 @@ impl Detector {
     fn end_band_hops(&mut self, cycle: u64, ended: u32) -> DetectorOutput {
         // A steady sine is the reference probe's: its followed mode is read there.
         let sine = self.probe_locked_hz().is_some();
-        let mut moved = false;
         for (i, b) in self.bands.followers.iter_mut().enumerate() {
             let Some(b) = b.as_mut().filter(|_| ended & (1 << i) != 0) else {
                 continue;
             };
             let r = b.probe.end_hop().filter(|_| !sine);
+            let fit = b.probe.take_fit().filter(|_| !sine);
             let t = &mut self.trackers[i];
             let estimate = t.estimate_hz();
+            b.take_fit(fit, estimate);
             let Some(target) = b
                 .take(r, estimate, &self.settings.weighting)
                 .filter(|f| t.in_band(*f))
@@ -280,11 +357,9 @@ impl Detector {
             let step = (target - estimate).clamp(-slew, slew);
             t.follow(estimate + step);
             b.probe.follow(t.estimate_hz());
-            moved = true;
         }
-        if !moved {
-            return DetectorOutput::default();
-        }
+        // With no move a set still goes out if the last move's was held back by the
+        // publication interval (the notch sat 0.36 Hz from the estimate otherwise).
         DetectorOutput {
             notch_set: self.publish(cycle),
             plan: None,

@@ -1,8 +1,9 @@
-//! Issue #32, item 3, in part: the band probes (`detector/src/band_probe.rs`,
+//! Issue #32, item 3: the band probes (`detector/src/band_probe.rs`,
 //! `detector.broadband_probe`, off by default) read each mode from what a reference other
-//! than a steady sine puts near it, say how much of the last second informed each mode
-//! (`Detector::confidence`), and hold where the reference carries nothing there. In the
-//! reference simulation, against the plant's truth.
+//! than a steady sine puts near it (a multi-sine's component by its one tone; a record's or
+//! a sweep's content by the fitted pole pair, `detector/src/mode_arx.rs`), say how much of
+//! the last second informed each mode (`Detector::confidence`), and hold where nothing
+//! reads it. In the reference simulation, against the plant's truth.
 //!
 //! `cargo test --release -p shaketable-tests --test e2e broadband:: -- --nocapture 2>&1 | grep RESULT`
 
@@ -13,8 +14,9 @@ use shaketable::sim::Simulation;
 
 /// What a run did, sampled every 10 ms.
 struct Outcome {
-    /// (t s, notch of the first section Hz, its truth peak Hz, confidence of each tracker).
-    samples: Vec<(f64, f64, f64, [f64; 2])>,
+    /// (t s, notch of the first section Hz, its truth peak Hz, confidence of each tracker,
+    /// notch of the second section Hz).
+    samples: Vec<(f64, f64, f64, [f64; 2], f64)>,
     /// Largest tracking error after `at_s`, m/s².
     error_max_m_s2: f64,
     tripped: bool,
@@ -58,10 +60,15 @@ fn run(reference: ReferenceKind, to_hz: Option<f64>, band_probe: bool) -> Outcom
             o.error_max_m_s2 = o.error_max_m_s2.max(e);
         }
         let truth = sim.plant().resonance_peaks_hz(cfg.truth_derivative())[0];
-        let notch = sim.controller().notches().active().centre_hz[0];
+        let notch = sim.controller().notches().active().centre_hz;
         let d = sim.detector();
-        o.samples
-            .push((t, notch, truth, [d.confidence(0), d.confidence(1)]));
+        o.samples.push((
+            t,
+            notch[0],
+            truth,
+            [d.confidence(0), d.confidence(1)],
+            notch[1],
+        ));
     }
     o.tripped = sim.guard().tripped().is_some();
     o
@@ -71,7 +78,7 @@ fn run(reference: ReferenceKind, to_hz: Option<f64>, band_probe: bool) -> Outcom
 fn within_s(o: &Outcome) -> f64 {
     o.samples
         .iter()
-        .filter(|(t, n, tr, _)| *t > 10.0 && (n - tr).abs() > 0.5)
+        .filter(|(t, n, tr, ..)| *t > 10.0 && (n - tr).abs() > 0.5)
         .map(|(t, ..)| t + 0.01 - 10.0)
         .fold(0.0, f64::max)
 }
@@ -87,26 +94,107 @@ fn multi_sine() -> ReferenceKind {
     ReferenceKind::multi_sine(vec![c(12.0, 0.0), c(25.0, 1.0), c(37.0, 2.0), c(70.0, 3.0)])
 }
 
-#[test]
-fn a_record_carries_nothing_near_the_modes_and_the_estimates_hold_saying_so() {
-    let _machine = shaketable_tests::procs::shared();
-    // El Centro's record is sampled at 0.02 s: nothing above its 25 Hz Nyquist frequency
-    // but the resampling's images, far below the probes' 0.01 m/s² in eq 35's bands.
-    let o = run(ReferenceKind::Elcentro { pga_g: 0.3 }, Some(36.0), true);
-    let from_tones = o.samples.iter().filter(|s| s.0 >= 2.5);
-    let most = from_tones
+/// What a followed step did: s to within 0.5 Hz, the final notch less its truth, the
+/// second notch's largest move from 2.5 s, the second mode's largest confidence from 2.5 s.
+fn judged(o: &Outcome) -> (f64, f64, f64, f64) {
+    let last = o.samples.last().unwrap();
+    let from = o.samples.iter().filter(|s| s.0 >= 2.5);
+    let second0 = from.clone().next().unwrap().4;
+    let second_moved = from
         .clone()
-        .map(|s| s.3[0].max(s.3[1]))
+        .map(|s| (s.4 - second0).abs())
         .fold(0.0, f64::max);
-    let first = o.samples.iter().find(|s| s.0 >= 2.5).unwrap().1;
-    let moved = from_tones.map(|s| (s.1 - first).abs()).fold(0.0, f64::max);
+    let second_conf = from.map(|s| s.3[1]).fold(0.0, f64::max);
+    (within_s(o), last.1 - last.2, second_moved, second_conf)
+}
+
+#[test]
+fn a_records_step_is_followed_through_the_fitted_pole_pair() {
+    let _machine = shaketable_tests::procs::shared();
+    // El Centro is sampled at 0.02 s, but what the resampling leaves above 25 Hz and the
+    // loop's response to it drive the band enough for the pole pair's fit
+    // (detector/src/mode_arx.rs); the band probes' one-tone reads never qualify.
+    let rec = || ReferenceKind::Elcentro { pga_g: 0.3 };
+    let (down, up, steady, left, up_left) = std::thread::scope(|scope| {
+        let down = scope.spawn(|| run(rec(), Some(36.0), true));
+        let up = scope.spawn(|| run(rec(), Some(42.0), true));
+        let steady = scope.spawn(|| run(rec(), None, true));
+        let up_left = scope.spawn(|| run(rec(), Some(42.0), false));
+        let left = run(rec(), Some(36.0), false);
+        let j = |h: std::thread::ScopedJoinHandle<'_, Outcome>| h.join().unwrap();
+        (j(down), j(up), j(steady), left, j(up_left))
+    });
+    for (o, l, name) in [
+        (&down, &left, "38.94 -> 35.94"),
+        (&up, &up_left, "38.94 -> 41.92"),
+    ] {
+        let (within, off, second_moved, second_conf) = judged(o);
+        eprintln!(
+            "RESULT El Centro 0.3 g, first mode {name} Hz at 10 s: notch within 0.5 Hz {within:.2} s after, final {off:+.2} Hz from the peak; error max after the step {:.2} m/s2 (notch left where it was: {:.2}); second notch moved {second_moved:.3} Hz, its confidence at most {second_conf:.2}",
+            o.error_max_m_s2, l.error_max_m_s2,
+        );
+        assert!(!o.tripped, "{name}");
+        // #32: ≤ 2.0 s; measured 1.4 s (two agreeing half-second fits, then the slew).
+        assert!(within <= 2.0, "{name}: {within} s");
+        assert!(off.abs() <= 0.3, "{name}: {off}");
+        assert!(o.error_max_m_s2 <= 1.5 * l.error_max_m_s2, "{name}");
+        // The second mode's fit reads 2 Hz low (one pole pair beside the 60 Hz zero): it
+        // never validates, and that notch holds, saying so (it moves only onto its own
+        // estimate, 0.05 Hz, when the first section's set goes out).
+        assert!(second_moved < 0.1, "{name}: {second_moved}");
+        assert_eq!(second_conf, 0.0, "{name}");
+    }
+    let (_, _, second_moved, _) = judged(&steady);
+    let first0 = steady.samples.iter().find(|s| s.0 >= 2.5).unwrap().1;
+    let first_moved = steady
+        .samples
+        .iter()
+        .filter(|s| s.0 >= 2.5)
+        .map(|s| (s.1 - first0).abs())
+        .fold(0.0, f64::max);
+    let confident = steady
+        .samples
+        .iter()
+        .filter(|s| s.0 >= 5.0)
+        .map(|s| s.3[0])
+        .fold(1.0, f64::min);
     eprintln!(
-        "RESULT El Centro 0.3 g, 3 Hz step of the first mode at 10 s: confidence at most {most:.2} from 2.5 s (1 s after the tones), notch moved {moved:.3} Hz (it holds)"
+        "RESULT El Centro 0.3 g, no step: notches moved {first_moved:.3} / {second_moved:.3} Hz from 2.5 s; first mode's confidence at least {confident:.2} from 5 s"
     );
-    assert!(!o.tripped);
-    // Measured 0.05: one hop of the twenty in some second read.
-    assert!(most <= 0.1, "{most}: hops read a mode from the record");
-    assert!(moved < 1e-9);
+    assert!(first_moved < 0.3 && second_moved < 0.1);
+    assert!(confident >= 0.5, "{confident}");
+}
+
+#[test]
+fn a_sweeps_step_is_followed_where_the_table_holds_it() {
+    let _machine = shaketable_tests::procs::shared();
+    let sweep = || ReferenceKind::Sweep {
+        amplitude_m_s2: 3.0,
+        f0_hz: 10.0,
+        f1_hz: 120.0,
+        duration_s: 30.0,
+        log: false,
+    };
+    let (down, up, left, up_left) = std::thread::scope(|scope| {
+        let down = scope.spawn(|| run(sweep(), Some(36.0), true));
+        let up = scope.spawn(|| run(sweep(), Some(42.0), true));
+        let up_left = scope.spawn(|| run(sweep(), Some(42.0), false));
+        let left = run(sweep(), Some(36.0), false);
+        let j = |h: std::thread::ScopedJoinHandle<'_, Outcome>| h.join().unwrap();
+        (j(down), j(up), left, j(up_left))
+    });
+    let (within, off, second_moved, _) = judged(&down);
+    eprintln!(
+        "RESULT sweep 10-120 Hz over 30 s, 3 m/s2, first mode 38.94 -> 35.94 Hz at 10 s (the sweep at 41.3 Hz): notch within 0.5 Hz {within:.2} s after, final {off:+.2} Hz from the peak; error max after {:.2} m/s2 (notch left: {:.2}); second notch moved {second_moved:.3} Hz; step up to 41.92 Hz, onto the sweep: tripped {} (notch left: {})",
+        down.error_max_m_s2, left.error_max_m_s2, up.tripped, up_left.tripped,
+    );
+    assert!(!down.tripped);
+    assert!(within <= 2.0, "{within} s");
+    assert!(off.abs() <= 0.3, "{off}");
+    assert!(down.error_max_m_s2 <= 1.5 * left.error_max_m_s2);
+    assert!(second_moved < 0.1);
+    // The bench's sweep control, not the detector: the sweep sits on the moved mode.
+    assert_eq!(up.tripped, up_left.tripped);
 }
 
 #[test]
