@@ -81,8 +81,10 @@ fn benches(c: &mut Criterion) {
 /// The default detector once its tones stopped, locked onto a 40 Hz sine reference: the
 /// reference probe's cycle (two band-passes for each of two signals, a phasor, three sums).
 fn probe(c: &mut Criterion) {
+    // The sine's probe alone (the band probes are `band_probes`'s row).
     let cfg = DetectorConfig {
         excite_until_s: 0.1,
+        broadband_probe: false,
         ..DetectorConfig::default()
     };
     let mut det = Detector::new(&cfg, 10_000.0).unwrap();
@@ -108,5 +110,47 @@ fn probe(c: &mut Criterion) {
     });
 }
 
-criterion_group!(group, benches, probe);
+/// The default detector once its tones stopped, under a record-like reference (a sum of
+/// incommensurate tones across both bands): each of the two trackers' band probes (four
+/// band-pass stages on each of r, a and u, the one-tone sums, and the pole pair's fit one
+/// sample in ten).
+fn band_probes(c: &mut Criterion) {
+    let cfg = DetectorConfig {
+        excite_until_s: 0.1,
+        ..DetectorConfig::default()
+    };
+    let mut det = Detector::new(&cfg, 10_000.0).unwrap();
+    let input = |k: u64| {
+        let t = k as f64 * 1e-4;
+        let r: f64 = [
+            (3.1, 1.0),
+            (17.3, 0.3),
+            (37.7, 0.05),
+            (41.9, 0.05),
+            (63.1, 0.02),
+        ]
+        .iter()
+        .map(|(f, a)| a * (core::f64::consts::TAU * f * t).sin())
+        .sum();
+        DetectorInput {
+            acceleration_m_s2: 0.98 * r,
+            reference_m_s2: r,
+            drive: 1e-3 * r,
+        }
+    };
+    let mut k = 0u64;
+    for _ in 0..20_000 {
+        k += 1;
+        det.step(k, &input(k));
+    }
+    assert!(det.probe_locked_hz().is_none(), "no steady sine here");
+    c.bench_function("detector/step_band_probes", |b| {
+        b.iter(|| {
+            k += 1;
+            black_box(det.step(k, black_box(&input(k))))
+        })
+    });
+}
+
+criterion_group!(group, benches, probe, band_probes);
 criterion_main!(group);

@@ -114,7 +114,7 @@ impl Default for DetectorConfig {
             initial_notches: false,
             excite_until_s: 0.0,
             reference_probe: true,
-            broadband_probe: false,
+            broadband_probe: true,
             faults: Vec::new(),
             search: Vec::new(),
         }

@@ -50,6 +50,10 @@ pub struct ArxRead {
     pub zeta: f64,
     /// Peak of the mode's |H|, Hz.
     pub peak_hz: f64,
+    /// Standard error of `peak_hz` from the fit's residual and normal matrix, Hz: small
+    /// where the window's drive excites the band richly (a record, a sweep passing the
+    /// mode), large where one tone far from the mode carries it.
+    pub sigma_hz: f64,
 }
 
 /// A hop's sums: the normal matrix's upper triangle, Φᵀy, samples.
@@ -57,6 +61,7 @@ pub struct ArxRead {
 struct ArxSums {
     m: [f64; UPPER],
     b: [f64; P],
+    yy: f64,
     n: u32,
 }
 
@@ -64,6 +69,7 @@ impl ArxSums {
     fn add(&mut self, o: &Self) {
         self.m.iter_mut().zip(o.m).for_each(|(a, b)| *a += b);
         self.b.iter_mut().zip(o.b).for_each(|(a, b)| *a += b);
+        self.yy += o.yy;
         self.n += o.n;
     }
 }
@@ -142,6 +148,7 @@ impl ModeArx {
             }
             h.b[i] += phi[i] * a;
         }
+        h.yy += a * a;
         h.n += 1;
         if h.n >= self.hop_len {
             self.ring.rotate_left(1);
@@ -170,8 +177,27 @@ impl ModeArx {
                 k += 1;
             }
         }
-        let theta = m.cholesky()?.solve(&SVector::<f64, P>::from(w.b));
-        pole_pair(theta[0], theta[1], self.fit_period_s)
+        let b = SVector::<f64, P>::from(w.b);
+        let chol = m.cholesky()?;
+        let theta = chol.solve(&b);
+        let read = pole_pair(theta[0], theta[1], self.fit_period_s)?;
+        // Cov θ = σ² M⁻¹, σ² the residual's variance; the peak's through its gradient in
+        // (a₁, a₂), by central differences.
+        let dof = f64::from(w.n).max(P as f64 + 1.0) - P as f64;
+        let sigma2 = ((w.yy - theta.dot(&b)) / dof).max(0.0);
+        let inv = chol.inverse();
+        let peak = |d1: f64, d2: f64| {
+            pole_pair(theta[0] + d1, theta[1] + d2, self.fit_period_s).map(|r| r.peak_hz)
+        };
+        let h = 1e-7;
+        let g1 = (peak(h, 0.0)? - peak(-h, 0.0)?) / (2.0 * h);
+        let g2 = (peak(0.0, h)? - peak(0.0, -h)?) / (2.0 * h);
+        let var =
+            sigma2 * (g1 * g1 * inv[(0, 0)] + 2.0 * g1 * g2 * inv[(0, 1)] + g2 * g2 * inv[(1, 1)]);
+        Some(ArxRead {
+            sigma_hz: var.max(0.0).sqrt(),
+            ..read
+        })
     }
 }
 
@@ -194,6 +220,7 @@ pub fn pole_pair(a1: f64, a2: f64, period_s: f64) -> Option<ArxRead> {
         natural_hz,
         zeta,
         peak_hz: natural_hz * peak2.sqrt(),
+        sigma_hz: f64::NAN,
     })
 }
 
@@ -238,8 +265,9 @@ mod tests {
     fn reads(f_hz: f64, zeta: f64, band_hz: f64) -> Vec<ArxRead> {
         let u = noise(30_000, 7);
         let a = mode_response(f_hz, zeta, &u);
-        let c = crate::design::bandpass(band_hz, crate::band_probe::BAND_Q, T);
-        let mut st = [[dsp::biquad::Df1State::default(); crate::band_probe::STAGES]; 2];
+        // The band probe's four stages at Q 4 (not imported: that module imports this one).
+        let c = crate::design::bandpass(band_hz, 4.0, T);
+        let mut st = [[dsp::biquad::Df1State::default(); 4]; 2];
         let mut fit = ModeArx::new(T);
         let mut out = Vec::new();
         for (uk, ak) in u.iter().zip(&a) {

@@ -11,10 +11,12 @@ pub const LMS_START_OFF: f64 = 0.2;
 
 /// The preset `name` as the paper's method starts: the detector's first notch comes from
 /// its first estimate (`detector.initial_notches`, a set at the expected modes before
-/// cycle 0, is ours and off here).
+/// cycle 0, is ours and off here, and so are the band probes, `detector.broadband_probe`,
+/// which follow a mode through a record or a sweep).
 fn paper_start(name: &str) -> RunConfig {
     let mut c = RunConfig::preset(name).expect("a built-in preset");
     c.detector.initial_notches = false;
+    c.detector.broadband_probe = false;
     c
 }
 

@@ -47,6 +47,11 @@ pub const CONFIDENCE_HOPS: u32 = 20;
 /// fit's equation error pulls it towards a lightly damped pair at whatever tone the band
 /// holds (a sweep's: ζ 0.002–0.007 for eq 35's 0.035).
 pub const FIT_ZETA_TOL: f64 = 0.35;
+/// Largest standard error of a fitted peak that reads the mode, Hz. On the default bench a
+/// record's or a passing sweep's windows fit the first mode to 0.4–5 mHz; a sweep's single
+/// tone far from the mode, a window holding a step, or eq 35's second mode beside its zero
+/// fit to 0.02–0.27 Hz, and those are the reads 0.5–2 Hz off.
+pub const FIT_MAX_SIGMA_HZ: f64 = 0.02;
 /// A fitted pole pair is read within this many comb spacings of the estimate.
 pub const FIT_SPACINGS: f64 = 1.0;
 /// Least RMS of the band-passed reference a fit reads with, m/s² (reference off: none).
@@ -126,8 +131,9 @@ impl BandFollower {
         let model = self.model?;
         let damped = (f.zeta / model.mode.zeta - 1.0).abs() <= FIT_ZETA_TOL;
         let near = (f.peak_hz - estimate_hz).abs() <= FIT_SPACINGS * self.spacing_hz;
-        (damped && near && self.tone_hz.is_none() && self.ref_rms_m_s2 >= FIT_MIN_RMS_M_S2)
-            .then_some(f.peak_hz)
+        let sure = f.sigma_hz <= FIT_MAX_SIGMA_HZ;
+        let broad = self.tone_hz.is_none() && self.ref_rms_m_s2 >= FIT_MIN_RMS_M_S2;
+        (damped && near && sure && broad).then_some(f.peak_hz)
     }
 
     /// Takes fit `f`: two that agree within [`DRIFT_AGREE_HZ`] and are farther than that

@@ -33,6 +33,9 @@ fn run(schedule: Vec<DriftEvent>, duration_s: f64, probe: bool, worst_from_s: f6
         ..RunConfig::default()
     };
     cfg.detector.reference_probe = probe;
+    // Without the probe, without the band probes too: they follow a step under the sine
+    // as well (the sine is their steady tone), and "without" is the notch left alone.
+    cfg.detector.broadband_probe = probe;
     // What is measured is the detector following; a mode stepping 3 Hz under a running
     // sine moves the table past its command (the error's peak is in the RESULT line), which
     // the valve's overshoot interlock would trip on.
