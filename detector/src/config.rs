@@ -67,9 +67,10 @@ pub struct DetectorConfig {
     /// reference through the plant's response at it ([`crate::reference_probe`]).
     pub reference_probe: bool,
     /// Once the tones stop, follow each mode through what any other reference (a record,
-    /// a sweep, a multi-sine) puts near it ([`crate::band_probe`]). Off by default: it
-    /// follows a multi-sine's step, not a sweep's, and has not been judged beside the sine's
-    /// probe (detector/README.md).
+    /// a sweep, a multi-sine) puts near it: a steady tone's response, or the band's pole
+    /// pair fitted from the drive and acceleration ([`crate::band_probe`],
+    /// [`crate::mode_arx`]). On by default (judged beside the sine's probe:
+    /// detector/README.md).
     pub broadband_probe: bool,
     /// Corrupted sets to publish (testing the controller's set validation).
     pub faults: Vec<crate::faults::SetFault>,

@@ -185,8 +185,9 @@ pub struct DetectorStatus {
     pub known_through_cycle: u64,
     /// How much of the last second measured each section's mode, 0 to 1
     /// (`Detector::confidence`): 1 while the tones run or the sine's probe follows it; after
-    /// the tones, the share of its band probe's hops that read it; 0: nothing near the mode
-    /// informs it (a record with no energy there, or no probe), and its estimate holds.
+    /// the tones, the share of its band probe's reads (one-tone hops, or pole-pair fits)
+    /// that read it; 0: nothing near the mode informs it (too little reference there, a fit
+    /// that never validated, or no probe), and its estimate holds.
     pub confidence: [f64; MAX_NOTCHES],
 }
 
