@@ -19,8 +19,8 @@
 //!
 //! The sensor noise in a biases the equation-error fit towards lighter damping where the
 //! drive is weak; the read is judged by its damping against the tones' model
-//! ([`crate::detector`]'s band follower) and by agreement between windows. Checked against
-//! eq 35 in closed form (tests below); on the default bench under El Centro the first mode
+//! (the detector's band follower) and by agreement between windows. Checked against
+//! one mode's closed form (tests below); on the default bench under El Centro the first mode
 //! reads 38.94 ± 0.03 Hz (truth 38.94), 35.98 Hz after a 3 Hz step (truth 35.94).
 //!
 //! Per sample: a counter; per fitted sample (one in ten at 10 kHz) 21 multiply-adds.
