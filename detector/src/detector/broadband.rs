@@ -117,7 +117,8 @@ impl BandFollower {
         }
     }
 
-    /// Share of the last [`CONFIDENCE_HOPS`] hops that read the mode.
+    /// The larger of the shares of the last [`CONFIDENCE_HOPS`] hops and of the last
+    /// [`CONFIDENCE_FITS`] fits that read the mode.
     pub(super) fn confidence(&self) -> f64 {
         let share =
             |bits: u32, n: u32| f64::from((bits & ((1u32 << n) - 1)).count_ones()) / f64::from(n);
