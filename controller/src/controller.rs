@@ -13,6 +13,7 @@ use crate::input_filter::{InputFilter, InputFilterConfig, Reference3};
 use crate::notch_cascade::{NotchCascade, Rejection};
 use crate::reference::{LevelLadder, Reference, ReferenceKind};
 use crate::sine_control::SineControl;
+use crate::tone_canceller::ToneCanceller;
 use crate::tvc::{DisplacementBlend, TvcConfig, VelocityBlend, tvc_output};
 
 pub use crate::error::ControllerConfigError;
@@ -249,6 +250,8 @@ pub struct Controller {
     displacement: DisplacementBlend,
     notches: NotchCascade,
     excitation: ExcitationSynth,
+    /// The tones' share of the error APC measures ([`ToneCanceller`]).
+    tone_canceller: ToneCanceller,
     safe_stop: bool,
 }
 
@@ -307,6 +310,7 @@ impl Controller {
                 .with_band_hz(cfg.notch_band_hz[0], cfg.notch_band_hz[1], period_s)
                 .with_delay_smoothing(NOTCH_DELAY_TAU_S, period_s),
             excitation: ExcitationSynth::new(period_s),
+            tone_canceller: ToneCanceller::new(period_s),
             safe_stop: false,
             cfg: cfg.clone(),
         })
@@ -415,7 +419,14 @@ impl Controller {
             0.0
         };
         if let Some((apc, _)) = &mut self.apc {
-            apc.observe(cycle, tracking_error_m_s2);
+            // The detector's tones are no error at the reference's tones.
+            let error = if self.cfg.apc.cancel_tones {
+                self.tone_canceller
+                    .cancel(&self.excitation, tracking_error_m_s2)
+            } else {
+                tracking_error_m_s2
+            };
+            apc.observe(cycle, error);
         }
         if let Some((sine, _)) = &mut self.sine {
             sine.observe(cycle, reference.a_m_s2, tracking_error_m_s2);

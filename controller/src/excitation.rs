@@ -98,6 +98,12 @@ impl ExcitationSynth {
         out
     }
 
+    /// Each slot's (amplitude, cosine, sine) as the oscillators stand now (after
+    /// [`Self::next`]: the next cycle's phase).
+    pub fn oscillators(&self) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
+        (0..self.count).map(|i| (self.amp[i], self.c[i], self.s[i]))
+    }
+
     /// Advances every oscillator by `samples` at once (cycles that were never computed).
     #[cold]
     fn skip(&mut self, samples: u64) {

@@ -10,6 +10,7 @@
 //! | [`tvc`] | eqs 2–3, velocity blend |
 //! | [`biquad`], [`notch_cascade`] | eqs 21–22, Fig. 6 |
 //! | [`excitation`] | synthesis of eq 23 |
+//! | [`tone_canceller`] | the detector's tones out of the error APC measures |
 //! | [`injection`] | a multi-sine at the valve for measuring the loop's margins |
 //! | [`controller`] | one loop cycle, safe stop |
 //!
@@ -29,6 +30,7 @@ pub mod prony;
 pub mod reference;
 pub mod sine_control;
 pub mod staged;
+pub mod tone_canceller;
 pub mod tvc;
 
 pub use controller::{

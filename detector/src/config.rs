@@ -72,6 +72,12 @@ pub struct DetectorConfig {
     /// [`crate::mode_arx`]). On by default (judged beside the sine's probe:
     /// detector/README.md).
     pub broadband_probe: bool,
+    /// While the reference probe follows one mode at a steady sine, the other trackers
+    /// sound their tones under it at this target response (band-passed, weighted rms,
+    /// m/s²; 0: they stay silent), so every mode is followed during a sine
+    /// ([`crate::detector`]'s sounding; the controller takes the tones out of the error
+    /// its amplitude-phase control measures).
+    pub sine_tones_rms_m_s2: f64,
     /// Corrupted sets to publish (testing the controller's set validation).
     pub faults: Vec<crate::faults::SetFault>,
     /// Bands searched for a resonance not in `modes` (`[[detector.search]]`); a mode found
@@ -116,6 +122,7 @@ impl Default for DetectorConfig {
             excite_until_s: 0.0,
             reference_probe: true,
             broadband_probe: true,
+            sine_tones_rms_m_s2: 0.0,
             faults: Vec::new(),
             search: Vec::new(),
         }
@@ -169,6 +176,12 @@ impl DetectorConfig {
         check("detector.settle_s", self.settle_s, 0.0, 100.0)?;
         check("detector.bandpass_q", self.bandpass_q, 0.3, 100.0)?;
         check("detector.target_rms_m_s2", self.target_rms_m_s2, 0.0, 100.0)?;
+        check(
+            "detector.sine_tones_rms_m_s2",
+            self.sine_tones_rms_m_s2,
+            0.0,
+            100.0,
+        )?;
         check(
             "detector.initial_amplitude",
             self.initial_amplitude,

@@ -20,7 +20,9 @@ pub use crate::weighting::{InputWeighting, Weighting};
 mod broadband;
 mod follow;
 mod horizon;
+mod neighbours;
 mod scouting;
+mod sounding;
 pub use horizon::MAX_SILENT_CYCLES;
 
 /// What the detector reads each cycle.
@@ -98,6 +100,8 @@ pub struct Detector {
     findings: [Finding; MAX_NOTCHES],
     /// The band probes, once the tones stop (`broadband_probe`).
     bands: broadband::Bands,
+    /// The trackers that sound under a sine ([`sounding`]).
+    sounding: sounding::Sounding,
 }
 
 /// Interval at which a drifting estimate is checked for publication between hops, s.
@@ -169,6 +173,7 @@ impl Detector {
             follower: cfg.reference_probe.then(|| follow::Follower::new(period_s)),
             findings: [Finding::Undecided; MAX_NOTCHES],
             bands: broadband::Bands::default(),
+            sounding: sounding::Sounding::default(),
             cfg: cfg.clone(),
         };
         d.rest_scouts();
@@ -310,17 +315,24 @@ impl Detector {
             effective_cycle,
             ..ExcitationPlan::default()
         };
-        if effective_cycle >= self.excite_until_cycle {
+        // After the tones, only the trackers that sound under a sine play ([`sounding`]).
+        let after = effective_cycle >= self.excite_until_cycle;
+        if after && self.sounding.mask == 0 {
             return plan;
         }
-        for (slot, t) in self.slotted() {
+        for (i, (slot, t)) in self.slotted().enumerate() {
             let tones = &mut plan.components[2 * slot..2 * slot + 2];
             t.comb(tones);
-            if !self.scouts.is_empty() && t.finding() == Finding::Nothing {
+            let silent = (!self.scouts.is_empty() && t.finding() == Finding::Nothing)
+                || (after && self.sounding.mask & (1 << i) == 0);
+            if silent {
                 tones.iter_mut().for_each(|c| c.amplitude = 0.0);
             }
         }
         plan.count = (2 * self.section_count()) as u32;
+        if after {
+            return plan;
+        }
         for (k, sc) in self.scouts.iter().enumerate() {
             let at = 2 * (MAX_NOTCHES + k);
             let tones = &mut plan.components[at..at + 2];
@@ -398,6 +410,10 @@ impl Detector {
                     notches[q] = *tone;
                     q += 1;
                 }
+                if self.sounding.mask & (1 << i) != 0 && q < notches.len() {
+                    notches[q] = (self.sounding.sine_hz, sounding::SINE_NOTCH_XI);
+                    q += 1;
+                }
             }
             t.set_cascade(&notches[..q], period);
         }
@@ -466,7 +482,7 @@ impl Detector {
         let signal = self.weight_signal.apply(raw);
         let reference = self.weight_reference.apply(input.reference_m_s2);
         if cycle >= self.excite_until_cycle {
-            return self.step_after_tones(cycle, input);
+            return self.step_after_tones(cycle, input, signal, reference);
         }
         let mut ended = 0u32;
         let scouting = !self.scouts.is_empty();
@@ -521,15 +537,15 @@ impl Detector {
                 }
             }
         }
-        if jumps != 0 {
-            // One mode stepped: the others' windows that hold its step measured its
-            // transient, not their own modes (`tracker::neighbour`).
-            for (i, t) in self.trackers.iter_mut().enumerate() {
-                if jumps & !(1 << i) != 0 {
-                    t.neighbour_jumped();
-                }
-            }
-        }
+        // One mode stepped: the others' windows that hold its step measured its transient,
+        // not their own modes (`tracker::neighbour`, `neighbours`).
+        let measuring = self
+            .trackers
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| !(scouting && t.finding() == Finding::Nothing))
+            .fold(0u32, |m, (i, _)| m | (1 << i));
+        self.after_hops(ended, jumps, measuring);
         if ended & 1 != 0 {
             self.blocks += 1;
         }

@@ -72,6 +72,10 @@ pub struct ApcConfig {
     /// cascade's response at the tone before over after ([`Apc::notches_switched`]), so
     /// that the drive keeps its component at the tone instead of waiting for the updates.
     pub carry_over_notches: bool,
+    /// Take the detector's tones out of the error the updates measure
+    /// ([`crate::tone_canceller`]): a tone beside the reference's sounds through a short
+    /// block as an error at the reference's tone.
+    pub cancel_tones: bool,
 }
 
 impl Default for ApcConfig {
@@ -86,6 +90,7 @@ impl Default for ApcConfig {
             predict: true,
             max_ring_pole: 0.9,
             carry_over_notches: true,
+            cancel_tones: true,
         }
     }
 }

@@ -270,6 +270,8 @@ impl Detector {
         &mut self,
         cycle: u64,
         input: &super::DetectorInput,
+        signal: f64,
+        reference: f64,
     ) -> DetectorOutput {
         self.bands.after_tones = true;
         let band = if self.cfg.broadband_probe {
@@ -277,6 +279,10 @@ impl Detector {
         } else {
             DetectorOutput::default()
         };
+        let mut out = self.step_sounding(cycle, signal, reference, input.drive);
+        if out.notch_set.is_none() {
+            out.notch_set = band.notch_set;
+        }
         if let Some(fw) = self.follower.as_mut()
             && fw
                 .probe
@@ -284,10 +290,13 @@ impl Detector {
         {
             let sine = self.follow_reference(cycle);
             if sine.notch_set.is_some() {
-                return sine;
+                out.notch_set = sine.notch_set;
+            }
+            if let Some(plan) = self.update_sounding(cycle) {
+                out.plan = Some(plan);
             }
         }
-        band
+        out
     }
 
     /// The trackers' tones still run (the detector has not yet passed `excite_until_s`).

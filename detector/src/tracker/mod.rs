@@ -30,6 +30,7 @@ pub mod trend;
 
 pub use finding::{FOUND_MAX_ZETA, FOUND_WINDOWS, Finding, NOTHING_AFTER_S};
 use measure::{HopSums, add_pair};
+pub use neighbour::CHANGING_WINDOW;
 pub use scan::ScanHop;
 use settings::*;
 pub use settings::{
@@ -115,6 +116,19 @@ pub struct Tracker {
     past_hz: [f64; neighbour::PAST_HOPS],
     /// The last window's mode jumped from the estimate ([`Self::take_jump`]).
     jumped: bool,
+    /// The previous window's response at the tones (None after a restart).
+    prev_response: Option<[(f64, Complex<f64>); 2]>,
+    /// How far the last window's response at the tones moved from the previous window's,
+    /// relative ([`Self::window_change`]; 0 when not measured).
+    window_change: f64,
+    /// The estimate before the hop last ended ([`Self::hold_for_neighbour`]), Hz.
+    before_hop_hz: f64,
+    /// The drift line before the hop last ended.
+    trend_before_hop: trend::Trend,
+    /// The usual window change ([`Self::window_change_floor`]; NaN before the first).
+    change_floor: f64,
+    /// The last window's change was a burst ([`Self::window_burst`]).
+    burst: bool,
 }
 
 impl Tracker {
@@ -190,6 +204,12 @@ impl Tracker {
             first_judged_s: None,
             past_hz: [f64::NAN; neighbour::PAST_HOPS],
             jumped: false,
+            prev_response: None,
+            window_change: 0.0,
+            before_hop_hz: f64::NAN,
+            trend_before_hop: trend::Trend::default(),
+            change_floor: f64::NAN,
+            burst: false,
         }
     }
 
@@ -330,6 +350,9 @@ impl Tracker {
         self.hop = HopSums::default();
         self.hops_measured = 0;
         self.recent_hz = [f64::NAN; STEADY_WINDOWS];
+        self.prev_response = None;
+        self.window_change = 0.0;
+        self.burst = false;
         self.block.take();
         self.drive_block.take();
     }
@@ -429,6 +452,10 @@ impl Tracker {
     /// with the peak's shape known the vertex through the window's pair lands on the new
     /// peak wherever it is ([`crate::peak_fit::pair_vertex`]), and the tones follow once two windows agree.
     pub fn end_block(&mut self, s: &TrackerSettings) -> bool {
+        self.before_hop_hz = self.estimate_hz();
+        self.trend_before_hop = self.trend;
+        self.window_change = 0.0;
+        self.burst = false;
         let Some((w, fresh)) = self.close_hop() else {
             return false;
         };
@@ -466,6 +493,7 @@ impl Tracker {
         let (centre, spacing) = (self.centre_hz, self.spacing_hz);
         let near = |f: &f64| (lo..=hi).contains(f) && (f - centre).abs() <= 3.0 * spacing;
         let mut response = self.tone_response(&w, s);
+        self.note_window_change(response);
         let mut mode = response.and_then(fit_mode);
         self.note_jump(mode);
         let changing = mode.is_some_and(|m| {

@@ -14,6 +14,8 @@
 //! window after the step), its drift line and the estimates it was fitted through are dropped (a step is no ramp), and it settles and
 //! holds as after a move of its own tones, until windows wholly after the step agree.
 
+use nalgebra::Complex;
+
 use super::Tracker;
 use super::settings::HOPS;
 use crate::lock_in::ModeFit;
@@ -25,7 +27,92 @@ pub const PAST_HOPS: usize = 2 * HOPS;
 /// windows through that step move by 0.17 Hz at most from one to the next).
 pub const JUMP_FRACTION: f64 = 0.25;
 
+/// A window whose response at the tones moved this much (relative, at either tone) from the
+/// previous window's is changing: a mode in or near the band stepped. Steady windows on
+/// eq 35 move by 0.02–0.2 %; the window after a 3 Hz step of its first mode by 1.2 % (both
+/// trackers, the step one hop into the window), the next by 4.5 % in the first tracker's and
+/// 2.5 % in the second's.
+pub const CHANGING_WINDOW: f64 = 0.01;
+
+/// A window's change is a step's only if it is this many times the tracker's usual change
+/// ([`Tracker::window_change_floor`]): a tracker whose windows change steadily (a ramp, a
+/// reference beside its band) is no neighbour's step.
+pub const BURST_RATIO: f64 = 4.0;
+
+/// Hops over which the usual change follows a change that persists (an exponential mean,
+/// each hop's change counted at most [`BURST_RATIO`] times the mean).
+pub const FLOOR_HOPS: f64 = 16.0;
+
 impl Tracker {
+    /// Notes how far the window's `response` at the tones moved from the previous window's
+    /// (warm, not holding: a restart's own transient is no neighbour's step).
+    pub(super) fn note_window_change(&mut self, response: Option<[(f64, Complex<f64>); 2]>) {
+        let warm = self.bias_hz.is_finite() && !self.hold;
+        self.window_change = match (self.prev_response, response) {
+            (Some(p), Some(r)) if warm && (p[0].0 - r[0].0).abs() < 1e-9 => (0..2)
+                .map(|i| (r[i].1 - p[i].1).norm() / p[i].1.norm())
+                .filter(|d| d.is_finite())
+                .fold(0.0, f64::max),
+            _ => 0.0,
+        };
+        self.prev_response = response;
+        let (change, floor) = (self.window_change, self.change_floor);
+        self.burst = change > CHANGING_WINDOW && change > BURST_RATIO * floor;
+        if change > 0.0 {
+            self.change_floor = if floor.is_finite() {
+                floor + (change.min(BURST_RATIO * floor) - floor) / FLOOR_HOPS
+            } else {
+                change
+            };
+        }
+    }
+
+    /// How far the last window's response at the tones moved from the previous window's
+    /// (relative; 0 when not measured).
+    pub fn window_change(&self) -> f64 {
+        self.window_change
+    }
+
+    /// The last window's change if it is a burst (a step in or near the band: past
+    /// [`CHANGING_WINDOW`] and [`BURST_RATIO`] times the usual change), else 0.
+    pub fn window_burst(&self) -> f64 {
+        if self.burst { self.window_change } else { 0.0 }
+    }
+
+    /// The tracker's usual window change (NaN before the first).
+    pub fn window_change_floor(&self) -> f64 {
+        self.change_floor
+    }
+
+    /// A neighbour's window changed more than this one's: the hop just ended measured its
+    /// step, not this mode. The hop's update is undone (the estimate and the drift line go
+    /// back to where they were before the hop); the next hop measures again. Not while the
+    /// tracker holds after a restart of its own (its window's change is then not measured)
+    /// or followed a drift line before the hop (a ramp changes its windows steadily).
+    pub fn hold_for_neighbour(&mut self) {
+        let warm = self.bias_hz.is_finite() && self.before_hop_hz.is_finite();
+        if !warm || self.hold || self.trend_before_hop.line().is_some() {
+            return;
+        }
+        self.estimate_hz = self.before_hop_hz;
+        self.past_hz[PAST_HOPS - 1] = self.before_hop_hz;
+        self.trend = self.trend_before_hop;
+    }
+
+    /// Starts measuring again at `cycle` after the tones were off (the sounding under a
+    /// sine), its amplitude scaled by `amplitude_scale`: the windows start afresh and the
+    /// estimate holds until they agree; a drift line is dropped.
+    pub fn resume(&mut self, cycle: u64, amplitude_scale: f64) {
+        self.clock = cycle;
+        self.amplitude *= amplitude_scale;
+        self.trend.clear();
+        self.past_hz = [f64::NAN; PAST_HOPS];
+        if self.blocks > 0 {
+            self.settling = true;
+            self.restart_block();
+        }
+    }
+
     /// Notes whether the window's `mode` jumped from the estimate (warm, not holding after a
     /// restart, not on a drift line).
     pub(super) fn note_jump(&mut self, mode: Option<ModeFit>) {

@@ -57,7 +57,7 @@ impl Line {
 }
 
 /// The accepted estimates and the line through them, if they lie on one.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy)]
 pub struct Trend {
     points: [(f64, f64); TREND_LEN],
     count: usize,
@@ -234,7 +234,7 @@ mod tests {
         still.refit(now, 0.4);
         assert!(still.line().is_none());
         // One outlier does not break the line; two estimates off it (a step) do.
-        let mut broken = ramp.clone();
+        let mut broken = ramp;
         broken.push(now + hop, 39.0 + now + hop + 0.6);
         broken.refit(now + hop, 0.4);
         assert_eq!(broken.line().map(|l| l.t_s), Some(now));

@@ -110,11 +110,12 @@ fn a_3_hz_step_of_the_first_eq35_mode_is_retracked() {
 }
 
 /// Issue #32 item 4: a step of eq 35's first mode (reference off) does not move the second
-/// mode's estimate. Before `tracker::neighbour`, a drift line fitted through the step's
-/// transient took it 1.22 Hz (down) and 1.07 Hz (up) off its truth for 1.5 s; now the windows
-/// that hold the step are undone when the first tracker sees it jump. What stays is the
-/// second tracker's reading in those windows before the jump is seen (0.48 / 0.61 Hz for
-/// 0.15 s) and its steady bias (0.12–0.18 Hz).
+/// mode's estimate more than 0.2 Hz from its truth. Before `tracker::neighbour`, a drift line
+/// fitted through the step's transient took it 1.22 Hz (down) and 1.07 Hz (up) off its truth
+/// for 1.5 s; with the windows that hold the step undone once the first tracker sees it jump,
+/// 0.48 / 0.61 Hz for 0.15 s (the windows before the jump is seen); with each hop undone
+/// while the first tracker's window changes more than the second's (`detector::neighbours`),
+/// what stays is the second tracker's steady bias.
 fn the_other_mode_stays(cfg: &RunConfig, at_s: f64, to: f64) {
     let tr = trace(cfg, 1);
     let (through, after) = (
@@ -125,9 +126,10 @@ fn the_other_mode_stays(cfg: &RunConfig, at_s: f64, to: f64) {
         "RESULT eq35 step 39 -> {to} Hz at {at_s} s: the second estimate's worst error {through:.3} Hz through the step, {after:.3} Hz from 0.5 s after (truth {:.2} Hz)",
         tr.truth.last().unwrap()
     );
-    // Measured 0.481 / 0.610 Hz through, 0.182 / 0.186 Hz from 0.5 s after.
+    // Measured 0.182 / 0.186 Hz through and from 0.5 s after (its bias before the step
+    // 0.12 Hz; the truth moves 0.04 / -0.05 Hz with the step, the estimate does not).
     assert!(
-        through <= 0.7 && after <= 0.2,
+        through <= 0.2 && after <= 0.2,
         "second mode: {through} Hz through the step, {after} Hz after"
     );
 }
@@ -202,12 +204,18 @@ fn a_notch_set_switching_under_a_running_sine_makes_no_step_in_the_drive() {
     cfg.controller.reference = controller::reference::ReferenceKind::sine(3.0, 3.0);
     cfg.controller.reference_start_s = 0.5;
     cfg.controller.reference_fade_s = 0.5;
+    // What is measured is the switching: the 1 Hz/s ramp under this sine moves the table
+    // past its command at times (by 1.26x at 5.1 s or 7.4 s, depending on where the notch
+    // is), which the overshoot interlock trips on, and the cascade then ramps to zero.
+    cfg.safety.overshoot_margin = 0.0;
     let mut sim = Simulation::new(&cfg).unwrap();
     let from = (2.0 * cfg.rate_hz) as u64;
     let (mut shaped, mut switched) = (Vec::new(), Vec::new());
     let mut applied = 0;
+    let mut error_max: f64 = 0.0;
     for _ in 0..cfg.cycles() {
         let rec = sim.step();
+        error_max = error_max.max(rec.output.tracking_error_m_s2.abs());
         shaped.push(rec.output.drive - rec.output.excitation);
         let now = sim.controller().notches().applied();
         switched.push(now != applied);
@@ -228,9 +236,11 @@ fn a_notch_set_switching_under_a_running_sine_makes_no_step_in_the_drive() {
         .iter()
         .fold(0.0f64, |m, v| m.max(v.abs()));
     eprintln!(
-        "RESULT notch switching: {switches} sets switched under a 3 Hz sine (drive amplitude {amplitude:.4}); largest second difference of the cascade output at a switch {at_switch:.3e}, elsewhere {elsewhere:.3e} ({:.2}x)",
-        at_switch / elsewhere
+        "RESULT notch switching: {switches} sets switched under a 3 Hz sine (drive amplitude {amplitude:.4}); largest second difference of the cascade output at a switch {at_switch:.3e}, elsewhere {elsewhere:.3e} ({:.2}x); error max {error_max:.2} m/s2, trip {:?}",
+        at_switch / elsewhere,
+        sim.guard().tripped().map(|t| t.signal.clone())
     );
+    assert!(sim.guard().tripped().is_none(), "the run tripped");
     assert!(switches >= 10, "only {switches} switches");
     assert!(
         at_switch <= 2.0 * elsewhere,

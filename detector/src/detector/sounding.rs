@@ -1,0 +1,152 @@
+//! The other modes during a sine: their trackers sound their tones, quietly, under it.
+//!
+//! The reference probe follows the mode nearest a steady sine through the response at the
+//! sine ([`super::follow`]); a mode elsewhere sees only the sine's leak, a steady tone with
+//! nothing to fit. So while the probe follows, every other tracker that found its mode
+//! (and whose band does not hold the sine) plays its two tones again, at
+//! `sine_tones_rms_m_s2` of band-passed response instead of `target_rms_m_s2`, with the
+//! reference guard off (the sine is not in its band) and a narrow notch at the sine in its
+//! cascade (the drive's sine, hundreds of times the tones, would leak into the lock-in).
+//! Its windows start afresh, its estimate holds until they agree, and its notch follows as
+//! during the identification. The controller takes the tones out of the error its
+//! amplitude-phase control measures (`shaketable_controller::tone_canceller`).
+
+use protocol::ExcitationPlan;
+
+use super::{Detector, DetectorOutput};
+use crate::reference_probe::FREQ_TOL_HZ;
+use crate::tracker::{Finding, TrackerSettings};
+
+/// The notch at the sine in a sounding tracker's cascade (ξ of eq 34; as narrow as a
+/// scout's tones': the tracker's own tones pass).
+pub const SINE_NOTCH_XI: f64 = 0.02;
+
+/// Which trackers sound under which sine.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Sounding {
+    /// Bit i: tracker i sounds.
+    pub(super) mask: u32,
+    /// The sine, Hz (NaN: none).
+    pub(super) sine_hz: f64,
+}
+
+impl Default for Sounding {
+    fn default() -> Self {
+        Self {
+            mask: 0,
+            sine_hz: f64::NAN,
+        }
+    }
+}
+
+impl Detector {
+    /// The trackers that should sound now, and the sine: with the probe following one mode
+    /// at a steady sine, every other that found its mode and whose band does not hold it.
+    fn wanted_sounding(&self) -> Sounding {
+        let quiet = Sounding::default();
+        if self.cfg.sine_tones_rms_m_s2 <= 0.0 {
+            return quiet;
+        }
+        let Some((followed, f_hz)) = self.following() else {
+            return quiet;
+        };
+        let mask = self
+            .trackers
+            .iter()
+            .enumerate()
+            .filter(|(i, t)| *i != followed && t.finding() == Finding::Found && !t.in_band(f_hz))
+            .fold(0u32, |m, (i, _)| m | (1 << i));
+        Sounding {
+            mask,
+            sine_hz: f_hz,
+        }
+    }
+
+    /// After a probe hop: starts or stops the sounding; the plan if it changed.
+    #[cold]
+    #[inline(never)]
+    pub(super) fn update_sounding(&mut self, cycle: u64) -> Option<ExcitationPlan> {
+        let want = self.wanted_sounding();
+        let now = self.sounding;
+        let same_sine = (want.sine_hz - now.sine_hz).abs() <= FREQ_TOL_HZ;
+        if want.mask == now.mask && (want.mask == 0 || same_sine) {
+            return None;
+        }
+        // A tracker that starts (or whose sine changed) measures afresh.
+        let restart = if same_sine {
+            want.mask & !now.mask
+        } else {
+            want.mask
+        };
+        self.sounding = want;
+        let scale = self.cfg.sine_tones_rms_m_s2 / self.cfg.target_rms_m_s2.max(1e-12);
+        for (i, t) in self.trackers.iter_mut().enumerate() {
+            if restart & (1 << i) != 0 {
+                t.resume(
+                    cycle + 1,
+                    if now.mask & (1 << i) != 0 { 1.0 } else { scale },
+                );
+            }
+        }
+        self.update_cascade();
+        Some(self.plan(cycle + 1))
+    }
+
+    /// The settings a sounding tracker measures with.
+    fn sounding_settings(&self) -> TrackerSettings {
+        TrackerSettings {
+            target_rms_m_s2: self.cfg.sine_tones_rms_m_s2,
+            reference_guard_m_s2: f64::INFINITY,
+            ..self.settings
+        }
+    }
+
+    /// One cycle of the sounding trackers: as during the identification, among themselves.
+    #[inline]
+    pub(super) fn step_sounding(
+        &mut self,
+        cycle: u64,
+        signal: f64,
+        reference: f64,
+        drive: f64,
+    ) -> DetectorOutput {
+        let mask = self.sounding.mask;
+        if mask == 0 {
+            return DetectorOutput::default();
+        }
+        let mut ended = 0u32;
+        for (i, t) in self.trackers.iter_mut().enumerate() {
+            if mask & (1 << i) != 0 && t.step(signal, reference, drive) {
+                ended |= 1 << i;
+            }
+        }
+        if ended == 0 {
+            return DetectorOutput::default();
+        }
+        self.end_sounding_hops(cycle, ended)
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn end_sounding_hops(&mut self, cycle: u64, ended: u32) -> DetectorOutput {
+        let settings = self.sounding_settings();
+        let mask = self.sounding.mask;
+        let (mut moved, mut jumps) = (false, 0u32);
+        for (i, t) in self.trackers.iter_mut().enumerate() {
+            if ended & (1 << i) != 0 {
+                moved |= t.end_block(&settings);
+                if t.take_jump() {
+                    jumps |= 1 << i;
+                }
+            }
+        }
+        self.after_hops(ended, jumps, mask);
+        if moved {
+            self.update_cascade();
+        }
+        DetectorOutput {
+            plan: moved.then(|| self.plan(cycle + 1)),
+            notch_set: self.publish(cycle),
+        }
+    }
+}
