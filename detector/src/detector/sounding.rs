@@ -28,6 +28,10 @@ pub(super) struct Sounding {
     pub(super) mask: u32,
     /// The sine, Hz (NaN: none).
     pub(super) sine_hz: f64,
+    /// Bit i: tracker i's amplitude was scaled to the sounding's target.
+    pub(super) scaled: u32,
+    /// The cycle the probe began following (None: it does not).
+    pub(super) following_since: Option<u64>,
 }
 
 impl Default for Sounding {
@@ -35,21 +39,40 @@ impl Default for Sounding {
         Self {
             mask: 0,
             sine_hz: f64::NAN,
+            scaled: 0,
+            following_since: None,
         }
     }
 }
 
+/// The sounding starts once the probe has followed the sine this long, s: a sine test's
+/// level ladder holds each level for about 0.4 s, and the probe's lock stays through the
+/// ladder's last steps (the default bench: from 3.2 s, the test level at 4.1 s); tones
+/// started during the ladder slowed APC's convergence on its last levels.
+pub const SOUND_AFTER_S: f64 = 1.0;
+
 impl Detector {
-    /// The trackers that should sound now, and the sine: with the probe following one mode
-    /// at a steady sine, every other that found its mode and whose band does not hold it.
-    fn wanted_sounding(&self) -> Sounding {
-        let quiet = Sounding::default();
+    /// The trackers that should sound at `cycle`, and the sine: with the probe following
+    /// one mode at a steady sine for [`SOUND_AFTER_S`], every other that found its mode and
+    /// whose band does not hold the sine.
+    fn wanted_sounding(&self, cycle: u64) -> Sounding {
+        let quiet = Sounding {
+            scaled: self.sounding.scaled,
+            following_since: self.sounding.following_since,
+            ..Sounding::default()
+        };
         if self.cfg.sine_tones_rms_m_s2 <= 0.0 {
             return quiet;
         }
         let Some((followed, f_hz)) = self.following() else {
             return quiet;
         };
+        let long_enough = self.sounding.following_since.is_some_and(|c| {
+            cycle.saturating_sub(c) as f64 * self.settings.period_s >= SOUND_AFTER_S
+        });
+        if !long_enough {
+            return quiet;
+        }
         let mask = self
             .trackers
             .iter()
@@ -59,6 +82,7 @@ impl Detector {
         Sounding {
             mask,
             sine_hz: f_hz,
+            ..quiet
         }
     }
 
@@ -66,7 +90,14 @@ impl Detector {
     #[cold]
     #[inline(never)]
     pub(super) fn update_sounding(&mut self, cycle: u64) -> Option<ExcitationPlan> {
-        let want = self.wanted_sounding();
+        // How long the probe has followed this sine.
+        let following = self.following().map(|(_, f)| f);
+        self.sounding.following_since = match (following, self.sounding.following_since) {
+            (None, _) => None,
+            (Some(_), Some(c)) => Some(c),
+            (Some(_), None) => Some(cycle),
+        };
+        let want = self.wanted_sounding(cycle);
         let now = self.sounding;
         let same_sine = (want.sine_hz - now.sine_hz).abs() <= FREQ_TOL_HZ;
         if want.mask == now.mask && (want.mask == 0 || same_sine) {
@@ -78,16 +109,19 @@ impl Detector {
         } else {
             want.mask
         };
-        self.sounding = want;
+        // The first time a tracker sounds, its amplitude goes from the identification's
+        // target to the sounding's; afterwards its amplitude control keeps it.
         let scale = self.cfg.sine_tones_rms_m_s2 / self.cfg.target_rms_m_s2.max(1e-12);
         for (i, t) in self.trackers.iter_mut().enumerate() {
             if restart & (1 << i) != 0 {
-                t.resume(
-                    cycle + 1,
-                    if now.mask & (1 << i) != 0 { 1.0 } else { scale },
-                );
+                let first = now.scaled & (1 << i) == 0;
+                t.resume(cycle + 1, if first { scale } else { 1.0 });
             }
         }
+        self.sounding = Sounding {
+            scaled: now.scaled | restart,
+            ..want
+        };
         self.update_cascade();
         Some(self.plan(cycle + 1))
     }
