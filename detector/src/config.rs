@@ -74,9 +74,10 @@ pub struct DetectorConfig {
     pub broadband_probe: bool,
     /// While the reference probe follows one mode at a steady sine, the other trackers
     /// sound their tones under it at this target response (band-passed, weighted rms,
-    /// m/s²; 0: they stay silent), so every mode is followed during a sine
-    /// ([`crate::detector`]'s sounding; the controller takes the tones out of the error
-    /// its amplitude-phase control measures).
+    /// m/s²; 0, the default: they stay silent), so every mode is followed during a sine
+    /// (the detector's sounding, `detector/src/detector/sounding.rs`; the controller
+    /// takes the tones out of the error its amplitude-phase control measures;
+    /// detector/README.md gives 0.004 and its figures).
     pub sine_tones_rms_m_s2: f64,
     /// Corrupted sets to publish (testing the controller's set validation).
     pub faults: Vec<crate::faults::SetFault>,
