@@ -172,6 +172,15 @@ impl Detector {
                 if t.take_jump() {
                     jumps |= 1 << i;
                 }
+                // Under the sine the tones are quiet and the windows read a step of their own
+                // mode the wrong way first (eq 35's second, a step up at 5.1 s: 65.66 and
+                // 64.69 Hz for 0.5 s): while its own windows change in a burst the tracker
+                // keeps its estimate. And no drift line: one fitted through a step's reads
+                // carried the notch 1 Hz past the new peak (a step at 4.3 s).
+                if t.window_burst() > 0.0 {
+                    t.hold_for_neighbour();
+                }
+                t.drop_trend();
             }
         }
         self.after_hops(ended, jumps, mask);

@@ -99,6 +99,11 @@ impl Tracker {
         self.trend = self.trend_before_hop;
     }
 
+    /// Drops the drift line and the estimates it was fitted through.
+    pub fn drop_trend(&mut self) {
+        self.trend.clear();
+    }
+
     /// Starts measuring again at `cycle` after the tones were off (the sounding under a
     /// sine), its amplitude scaled by `amplitude_scale`: the windows start afresh and the
     /// estimate holds until they agree; a drift line is dropped.

@@ -213,9 +213,10 @@ fn sounding_tones_follow_a_step_of_the_second_mode_under_the_sine() {
             "{}",
             without.final_hz.0
         );
-        // Issue #32 asks 1.0 s; measured 0.36-1.59 s over the eight times (the note).
+        // Issue #32 asks 1.0 s; measured 0.36-1.09 s over the eight times (1.09 s at 4.1 s:
+        // the step comes before the sounding starts, 1 s after the lock; the note).
         assert!(
-            with.notch_within_s <= 2.0,
+            with.notch_within_s <= 1.3,
             "at {at}: {} s",
             with.notch_within_s
         );
