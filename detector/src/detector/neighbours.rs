@@ -34,7 +34,7 @@ impl Detector {
 
     /// For each tracker that ended a hop (bits of `ended`): if another tracker of `among`
     /// has a window changing more than its own, the hop measured that neighbour's step,
-    /// not this mode ([`crate::tracker::Tracker::hold_for_neighbour`]).
+    /// not this mode ([`crate::tracker::Tracker::undo_hop`]).
     fn hold_for_changing_neighbours(&mut self, ended: u32, among: u32) {
         let n = self.trackers.len();
         for i in (0..n).filter(|i| ended & (1 << i) != 0) {
@@ -44,7 +44,7 @@ impl Detector {
                 .map(|j| self.trackers[j].window_burst())
                 .fold(0.0, f64::max);
             if neighbour > own {
-                self.trackers[i].hold_for_neighbour();
+                self.trackers[i].undo_hop();
             }
         }
     }

@@ -91,12 +91,8 @@ impl Detector {
     #[inline(never)]
     pub(super) fn update_sounding(&mut self, cycle: u64) -> Option<ExcitationPlan> {
         // How long the probe has followed this sine.
-        let following = self.following().map(|(_, f)| f);
-        self.sounding.following_since = match (following, self.sounding.following_since) {
-            (None, _) => None,
-            (Some(_), Some(c)) => Some(c),
-            (Some(_), None) => Some(cycle),
-        };
+        let since = self.sounding.following_since;
+        self.sounding.following_since = self.following().map(|_| since.unwrap_or(cycle));
         let want = self.wanted_sounding(cycle);
         let now = self.sounding;
         let same_sine = (want.sine_hz - now.sine_hz).abs() <= FREQ_TOL_HZ;
@@ -178,7 +174,7 @@ impl Detector {
                 // keeps its estimate. And no drift line: one fitted through a step's reads
                 // carried the notch 1 Hz past the new peak (a step at 4.3 s).
                 if t.window_burst() > 0.0 {
-                    t.hold_for_neighbour();
+                    t.undo_hop();
                 }
                 t.drop_trend();
             }

@@ -121,11 +121,12 @@ pub struct Tracker {
     /// How far the last window's response at the tones moved from the previous window's,
     /// relative ([`Self::window_change`]; 0 when not measured).
     window_change: f64,
-    /// The estimate before the hop last ended ([`Self::hold_for_neighbour`]), Hz.
+    /// The estimate before the hop last ended ([`Self::undo_hop`]), Hz.
     before_hop_hz: f64,
     /// The drift line before the hop last ended.
     trend_before_hop: trend::Trend,
-    /// The usual window change ([`Self::window_change_floor`]; NaN before the first).
+    /// The usual window change: an exponential mean over [`neighbour::FLOOR_HOPS`] hops (NaN
+    /// before the first).
     change_floor: f64,
     /// The last window's change was a burst ([`Self::window_burst`]).
     burst: bool,

@@ -35,7 +35,7 @@ pub const JUMP_FRACTION: f64 = 0.25;
 pub const CHANGING_WINDOW: f64 = 0.01;
 
 /// A window's change is a step's only if it is this many times the tracker's usual change
-/// ([`Tracker::window_change_floor`]): a tracker whose windows change steadily (a ramp, a
+/// (`change_floor`, an exponential mean): a tracker whose windows change steadily (a ramp, a
 /// reference beside its band) is no neighbour's step.
 pub const BURST_RATIO: f64 = 4.0;
 
@@ -79,17 +79,13 @@ impl Tracker {
         if self.burst { self.window_change } else { 0.0 }
     }
 
-    /// The tracker's usual window change (NaN before the first).
-    pub fn window_change_floor(&self) -> f64 {
-        self.change_floor
-    }
-
-    /// A neighbour's window changed more than this one's: the hop just ended measured its
-    /// step, not this mode. The hop's update is undone (the estimate and the drift line go
+    /// The hop just ended measured a step, not this mode (a neighbour's window changed more
+    /// than this one's, or, sounding under a sine, its own window is in a burst): the hop's
+    /// update is undone (the estimate and the drift line go
     /// back to where they were before the hop); the next hop measures again. Not while the
     /// tracker holds after a restart of its own (its window's change is then not measured)
     /// or followed a drift line before the hop (a ramp changes its windows steadily).
-    pub fn hold_for_neighbour(&mut self) {
+    pub fn undo_hop(&mut self) {
         let warm = self.bias_hz.is_finite() && self.before_hop_hz.is_finite();
         if !warm || self.hold || self.trend_before_hop.line().is_some() {
             return;
