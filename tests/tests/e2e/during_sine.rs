@@ -164,7 +164,7 @@ fn the_default_bench_follows_a_3_hz_step_at_any_time_of_its_sine() {
 
 /// Issue #32 item 2, opt-in: the second mode followed during the sine by its tracker's
 /// tones sounding under it (`detector.sine_tones_rms_m_s2`, the detector's `sounding`), a
-/// step of its pole 66 -> 69 Hz (its peak 66.31 -> 69.68 Hz: eq 35's 60 Hz zero makes a
+/// step of its pole 65 -> 69 Hz (its peak 66.31 -> 69.68 Hz: eq 35's 60 Hz zero makes a
 /// step down of the pole move the peak by 15 Hz) at the eight times, against the same run
 /// with the tones off (the notch left).
 #[test]
@@ -189,13 +189,27 @@ fn sounding_tones_follow_a_step_of_the_second_mode_under_the_sine() {
         all.append(&mut second);
         all
     });
-    let steady = run(Vec::new(), 7.0, true, 5.0, SOUNDING_RMS_M_S2);
-    let quiet = run(Vec::new(), 7.0, true, 5.0, 0.0);
+    // No step: the pole "moved" to where it is at the test level, so that the error max
+    // is measured from there on.
+    let steady = run(step_of(1, 4.5, 65.0), 7.0, true, 5.0, SOUNDING_RMS_M_S2);
+    let quiet = run(step_of(1, 4.5, 65.0), 7.0, true, 5.0, 0.0);
     eprintln!(
-        "RESULT sounding at {SOUNDING_RMS_M_S2} m/s2, no step: second notch worst {:.2} Hz from 5 s (silent {:.2})",
-        steady.worst_notch_hz, quiet.worst_notch_hz
+        "RESULT sounding at {SOUNDING_RMS_M_S2} m/s2, no step: second notch worst {:.2} Hz from 5 s (silent {:.2}); error max from 4.5 s {:.3} m/s2 (silent {:.3}, {:.2}x)",
+        steady.worst_notch_hz,
+        quiet.worst_notch_hz,
+        steady.error_max_m_s2,
+        quiet.error_max_m_s2,
+        steady.error_max_m_s2 / quiet.error_max_m_s2
     );
     assert!(!steady.tripped && steady.worst_notch_hz <= 0.5);
+    // The tones' own share of the error (their rms in the acceleration 0.009 m/s²):
+    // measured 1.15x.
+    assert!(
+        steady.error_max_m_s2 <= 1.3 * quiet.error_max_m_s2,
+        "{} vs {}",
+        steady.error_max_m_s2,
+        quiet.error_max_m_s2
+    );
     for (at, (with, without)) in STEP_TIMES_S.iter().zip(&outcomes) {
         eprintln!(
             "RESULT second mode 66.31 -> 69.68 Hz at {at} s under the 40 Hz sine, sounding at {SOUNDING_RMS_M_S2} m/s2: notch within 0.5 Hz {:.2} s after, final {:.2} (truth {:.2}); error max {:.3} m/s2 (silent, notch left: {:.3}, {:.2}x)",
