@@ -426,6 +426,10 @@ impl Controller {
             } else {
                 tracking_error_m_s2
             };
+            if self.cfg.apc.cancel_tones && self.tone_canceller.settling() {
+                // A tone that has just started is not learnt yet: no block of it is fitted.
+                apc.disturbed(cycle);
+            }
             apc.observe(cycle, error);
         }
         if let Some((sine, _)) = &mut self.sine {

@@ -26,12 +26,18 @@ use protocol::MAX_EXCITATION;
 /// The gains' time constant, s (μ = 2T/τ).
 pub const CANCEL_TAU_S: f64 = 0.5;
 
+/// How long a tone that starts keeps APC's blocks out of its fits, s
+/// ([`ToneCanceller::settling`]).
+pub const SETTLE_S: f64 = 0.2;
+
 /// The learnt gains, one (cosine, sine) pair per excitation slot.
 #[derive(Debug, Clone)]
 pub struct ToneCanceller {
     mu: f64,
     g_c: [f64; MAX_EXCITATION],
     g_s: [f64; MAX_EXCITATION],
+    age: [u32; MAX_EXCITATION],
+    young: u32,
 }
 
 impl ToneCanceller {
@@ -41,7 +47,20 @@ impl ToneCanceller {
             mu: 2.0 * period_s / CANCEL_TAU_S,
             g_c: [0.0; MAX_EXCITATION],
             g_s: [0.0; MAX_EXCITATION],
+            age: [0; MAX_EXCITATION],
+            young: (SETTLE_S / period_s) as u32,
         }
+    }
+
+    /// A tone started less than [`SETTLE_S`] ago (from silence: a slot that was not
+    /// sounding, or not in the plan). Its share is not learnt yet, and what is left of it
+    /// in the error turns APC's ring fit at the ladder's end (measured on the default bench
+    /// with the tones starting 0.1 s after the test level: the update's fit rejected,
+    /// corrected from its last block at half gain, the error max over the next second
+    /// 0.117 against 0.062 m/s² silent; with the blocks of the first 0.2 s left out,
+    /// 0.079, the tones' own share). The controller marks those cycles disturbed for APC.
+    pub fn settling(&self) -> bool {
+        self.age.iter().any(|&a| a > 0 && a < self.young)
     }
 
     /// `error` less the share of it the sounding components of `synth` make, learnt so far;
@@ -59,12 +78,20 @@ impl ToneCanceller {
         if !clean.is_finite() {
             return error;
         }
+        let mut seen = 0;
         for (i, (a, c, s)) in synth.oscillators().enumerate() {
-            if a != 0.0 {
+            if a == 0.0 {
+                self.age[i] = 0;
+            } else {
+                self.age[i] = self.age[i].saturating_add(1);
                 let k = self.mu * clean / a;
                 self.g_c[i] += k * c;
                 self.g_s[i] += k * s;
             }
+            seen = i + 1;
+        }
+        for a in &mut self.age[seen..] {
+            *a = 0;
         }
         clean
     }
@@ -158,6 +185,33 @@ mod tests {
         eprintln!("worst 25 ms block at 40 Hz: {with:.4} with the canceller, {without:.4} without");
         assert!(with < 0.03, "with the canceller {with}");
         assert!(without > 0.1, "without {without}");
+    }
+
+    /// A tone that starts settles for [`SETTLE_S`]; one that stops and starts again
+    /// settles again, also when the plan dropped its slot in between.
+    #[test]
+    fn a_tone_that_starts_settles_for_its_time() {
+        let mut synth = ExcitationSynth::new(T);
+        let mut canceller = ToneCanceller::new(T);
+        let young = (SETTLE_S / T) as u64;
+        let mut k = 0u64;
+        let mut run = |synth: &mut ExcitationSynth, canceller: &mut ToneCanceller, n: u64| {
+            let mut settling = 0;
+            for _ in 0..n {
+                synth.next(k);
+                canceller.cancel(synth, 0.001);
+                settling += u64::from(canceller.settling());
+                k += 1;
+            }
+            settling
+        };
+        assert_eq!(run(&mut synth, &mut canceller, 100), 0, "silent");
+        synth.propose(&plan(&[(64.7, 0.02), (68.0, 0.02)]));
+        assert_eq!(run(&mut synth, &mut canceller, 2 * young), young - 1);
+        synth.propose(&plan(&[]));
+        assert_eq!(run(&mut synth, &mut canceller, 100), 0, "dropped");
+        synth.propose(&plan(&[(64.7, 0.02)]));
+        assert_eq!(run(&mut synth, &mut canceller, 2 * young), young - 1);
     }
 
     /// Nothing sounding: the error passes bit for bit.

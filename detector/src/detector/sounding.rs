@@ -48,8 +48,11 @@ impl Default for Sounding {
 /// The sounding starts once the probe has followed the sine this long, s: a sine test's
 /// level ladder holds each level for about 0.4 s, and the probe's lock stays through the
 /// ladder's last steps (the default bench: from 3.2 s, the test level at 4.1 s); tones
-/// started during the ladder slowed APC's convergence on its last levels.
-pub const SOUND_AFTER_S: f64 = 1.0;
+/// started during the ladder slowed APC's convergence on its last levels. 0.8 s starts
+/// them at 4.0 s there, with APC's blocks of a tone's first 0.2 s left out of its fits
+/// (`shaketable_controller::tone_canceller::SETTLE_S`; 1.0 s without that: a step at
+/// 4.1 s, before the tones, was followed in 1.09 s).
+pub const SOUND_AFTER_S: f64 = 0.8;
 
 impl Detector {
     /// The trackers that should sound at `cycle`, and the sine: with the probe following

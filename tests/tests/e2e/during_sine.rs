@@ -203,7 +203,7 @@ fn sounding_tones_follow_a_step_of_the_second_mode_under_the_sine() {
     );
     assert!(!steady.tripped && steady.worst_notch_hz <= 0.5);
     // The tones' own share of the error (their rms in the acceleration 0.009 m/s²):
-    // measured 1.15x.
+    // measured 1.28x.
     assert!(
         steady.error_max_m_s2 <= 1.3 * quiet.error_max_m_s2,
         "{} vs {}",
@@ -227,15 +227,16 @@ fn sounding_tones_follow_a_step_of_the_second_mode_under_the_sine() {
             "{}",
             without.final_hz.0
         );
-        // Issue #32 asks 1.0 s; measured 0.36-1.09 s over the eight times (1.09 s at 4.1 s:
-        // the step comes before the sounding starts, 1 s after the lock; the note).
+        // Issue #32: within 0.5 Hz, and staying, 1.0 s after the step (measured 0.40-0.89 s
+        // over the eight times); the error after it at most 1.5x the notch left's (item 6;
+        // measured 0.81-1.46x).
         assert!(
-            with.notch_within_s <= 1.3,
+            with.notch_within_s <= 1.0,
             "at {at}: {} s",
             with.notch_within_s
         );
         assert!(
-            with.error_max_m_s2 <= 2.0 * without.error_max_m_s2,
+            with.error_max_m_s2 <= 1.5 * without.error_max_m_s2,
             "at {at}: {} vs {}",
             with.error_max_m_s2,
             without.error_max_m_s2
