@@ -156,8 +156,7 @@ impl BandProbe {
 
     /// Samples in the whole cycles of `f_hz` nearest [`HOP_S`].
     fn whole_cycles(&self, f_hz: f64) -> u64 {
-        let cycles = (HOP_S * f_hz).round().max(1.0);
-        ((cycles / (f_hz * self.period_s)).round() as u64).max(8)
+        crate::reference_probe::whole_cycles_len(HOP_S, f_hz, self.period_s)
     }
 
     /// One sample. Returns true at the end of a hop ([`Self::end_hop`] is due).

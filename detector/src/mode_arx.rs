@@ -82,8 +82,6 @@ pub struct ModeArx {
     /// Samples per fitted sample, and the count since the last.
     decimate: u32,
     count: u32,
-    /// Period of the fitted samples, s.
-    fit_period_s: f64,
     /// a(n−1), a(n−2); u(n−1), u(n−2).
     a_past: [f64; 2],
     u_past: [f64; 2],
@@ -98,6 +96,11 @@ pub struct ModeArx {
 }
 
 impl ModeArx {
+    /// Period of the fitted samples, s.
+    fn fit_period_s(&self) -> f64 {
+        f64::from(self.decimate) * self.period_s
+    }
+
     /// A fit for signals sampled at `period_s`.
     pub fn new(period_s: f64) -> Self {
         let decimate = ((1.0 / (FIT_RATE_HZ * period_s)).round() as u32).max(1);
@@ -106,7 +109,6 @@ impl ModeArx {
             period_s,
             decimate,
             count: 0,
-            fit_period_s,
             a_past: [0.0; 2],
             u_past: [0.0; 2],
             warm: ((SETTLE_S / fit_period_s).round() as u32).max(2),
@@ -180,14 +182,14 @@ impl ModeArx {
         let b = SVector::<f64, P>::from(w.b);
         let chol = m.cholesky()?;
         let theta = chol.solve(&b);
-        let read = pole_pair(theta[0], theta[1], self.fit_period_s)?;
+        let read = pole_pair(theta[0], theta[1], self.fit_period_s())?;
         // Cov θ = σ² M⁻¹, σ² the residual's variance; the peak's through its gradient in
         // (a₁, a₂), by central differences.
         let dof = f64::from(w.n).max(P as f64 + 1.0) - P as f64;
         let sigma2 = ((w.yy - theta.dot(&b)) / dof).max(0.0);
         let inv = chol.inverse();
         let peak = |d1: f64, d2: f64| {
-            pole_pair(theta[0] + d1, theta[1] + d2, self.fit_period_s).map(|r| r.peak_hz)
+            pole_pair(theta[0] + d1, theta[1] + d2, self.fit_period_s()).map(|r| r.peak_hz)
         };
         let h = 1e-7;
         let g1 = (peak(h, 0.0)? - peak(-h, 0.0)?) / (2.0 * h);

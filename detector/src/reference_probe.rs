@@ -279,8 +279,7 @@ impl ReferenceProbe {
     /// Locks the lock-in to `f_hz`: hops of the whole cycles nearest [`HOP_S`].
     fn lock(&mut self, f_hz: f64, amplitude: f64) {
         (self.locked_hz, self.locked_amplitude) = (f_hz, amplitude);
-        let cycles = (HOP_S * f_hz).round().max(1.0);
-        self.hop_len = ((cycles / (f_hz * self.period_s)).round() as u64).max(8);
+        self.hop_len = whole_cycles_len(HOP_S, f_hz, self.period_s);
         self.rotation = Complex::from_polar(1.0, core::f64::consts::TAU * f_hz * self.period_s);
         self.phasor = Complex::new(1.0, 0.0);
         self.bandpass = crate::design::bandpass(f_hz, BANDPASS_Q, self.period_s);
@@ -297,6 +296,13 @@ impl ReferenceProbe {
         self.ring_count = 0;
         self.recent_count = 0;
     }
+}
+
+/// Samples in the whole cycles of `f_hz` nearest `hop_s` (at least 8), at `period_s`: a
+/// hop over which a sine at `f_hz` demodulates without a remainder.
+pub(crate) fn whole_cycles_len(hop_s: f64, f_hz: f64, period_s: f64) -> u64 {
+    let cycles = (hop_s * f_hz).round().max(1.0);
+    ((cycles / (f_hz * period_s)).round() as u64).max(8)
 }
 
 /// The mode after its pole pair moved: D̃' = D̃·G₀/G at `f_hz`, where `base` is the mode
