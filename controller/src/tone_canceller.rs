@@ -54,7 +54,7 @@ impl ToneCanceller {
 
     /// A tone started less than [`SETTLE_S`] ago (from silence: a slot that was not
     /// sounding, or not in the plan). Its share is not learnt yet, and what is left of it
-    /// in the error turns APC's ring fit at the ladder's end (measured on the default bench
+    /// in the error spoils APC's ring fit at the ladder's end (measured on the default bench
     /// with the tones starting 0.1 s after the test level: the update's fit rejected,
     /// corrected from its last block at half gain, the error max over the next second
     /// 0.117 against 0.062 m/s² silent; with the blocks of the first 0.2 s left out,
