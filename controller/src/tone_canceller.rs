@@ -38,6 +38,8 @@ pub struct ToneCanceller {
     g_s: [f64; MAX_EXCITATION],
     age: [u32; MAX_EXCITATION],
     young: u32,
+    /// Some slot's age is within (0, `young`) after the last [`Self::cancel`].
+    settling: bool,
 }
 
 impl ToneCanceller {
@@ -49,6 +51,7 @@ impl ToneCanceller {
             g_s: [0.0; MAX_EXCITATION],
             age: [0; MAX_EXCITATION],
             young: (SETTLE_S / period_s) as u32,
+            settling: false,
         }
     }
 
@@ -60,7 +63,7 @@ impl ToneCanceller {
     /// 0.117 against 0.062 m/s² silent; with the blocks of the first 0.2 s left out,
     /// 0.079, the tones' own share). The controller marks those cycles disturbed for APC.
     pub fn settling(&self) -> bool {
-        self.age.iter().any(|&a| a > 0 && a < self.young)
+        self.settling
     }
 
     /// `error` less the share of it the sounding components of `synth` make, learnt so far;
@@ -78,12 +81,13 @@ impl ToneCanceller {
         if !clean.is_finite() {
             return error;
         }
-        let mut seen = 0;
+        let (mut seen, mut settling) = (0, false);
         for (i, (a, c, s)) in synth.oscillators().enumerate() {
             if a == 0.0 {
                 self.age[i] = 0;
             } else {
                 self.age[i] = self.age[i].saturating_add(1);
+                settling |= self.age[i] < self.young;
                 let k = self.mu * clean / a;
                 self.g_c[i] += k * c;
                 self.g_s[i] += k * s;
@@ -93,6 +97,7 @@ impl ToneCanceller {
         for a in &mut self.age[seen..] {
             *a = 0;
         }
+        self.settling = settling;
         clean
     }
 }
