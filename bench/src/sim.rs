@@ -134,6 +134,7 @@ impl Simulation {
                     acceleration_m_s2: m.acceleration_m_s2,
                     reference_m_s2: out.reference.a_m_s2,
                     drive: applied,
+                    test_level: out.test_level,
                 },
             )
             .delayed(self.detector_delay_cycles);

@@ -34,6 +34,7 @@
 #define SHAKETABLE_IO_FLAG_RAMP_DOWN 0x8u /* Sensor: the valve ramps to zero (too many consecutive misses, or a fault). */
 #define SHAKETABLE_IO_FLAG_FAULT 0x10u /* Sensor: a fault is latched (non-finite or out-of-range drive, an interlock). */
 #define SHAKETABLE_IO_FLAG_SINE_ABORT 0x20u /* Drive: sine control measured a sweep outside its abort band (latched). */
+#define SHAKETABLE_IO_FLAG_TEST_LEVEL 0x40u /* Drive: the reference is on its way to its test level or at it (no level ladder, or the ladder's last step taken). */
 
 #pragma pack(push, 1)
 

@@ -215,13 +215,20 @@ pub struct ControlOutput {
     pub safe_stop: bool,
     /// Sine control measured the sweep's amplitude outside its abort band (latched).
     pub sine_abort: bool,
+    /// The reference is on its way to its test level or at it: no level ladder, or the
+    /// ladder's last step taken (the drive's `TEST_LEVEL` flag).
+    pub test_level: bool,
 }
 
 impl ControlOutput {
-    /// The drive message's [`protocol::flags`] this output sets: `SAFE_STOP`, `SINE_ABORT`.
+    /// The drive message's [`protocol::flags`] this output sets: `SAFE_STOP`, `SINE_ABORT`,
+    /// `TEST_LEVEL`.
     #[inline]
     pub fn flags(&self) -> u32 {
         let mut f = 0;
+        if self.test_level {
+            f |= protocol::flags::TEST_LEVEL;
+        }
         if self.safe_stop {
             f |= protocol::flags::SAFE_STOP;
         }
@@ -369,6 +376,10 @@ impl Controller {
         let t_s = cycle as f64 * self.period_s;
         // A periodic reference under APC starts on its level ladder.
         let level = self.apc.as_ref().map_or(1.0, |(apc, _)| apc.level(cycle));
+        let test_level = self
+            .apc
+            .as_ref()
+            .is_none_or(|(apc, _)| apc.full_level_cycle().is_some());
         let r = self.reference.value(t_s) * level;
         let reference = self.input_filter.step(r);
         // What the TVC's feedforward follows: the reference, or APC's corrected command.
@@ -406,6 +417,7 @@ impl Controller {
                 tracking_error_m_s2,
                 safe_stop: true,
                 sine_abort,
+                test_level,
                 ..ControlOutput::default()
             };
         }
@@ -458,6 +470,7 @@ impl Controller {
             tvc,
             safe_stop: false,
             sine_abort,
+            test_level,
         }
     }
 }

@@ -28,7 +28,7 @@ pub const CANCEL_TAU_S: f64 = 0.5;
 
 /// How long a tone that starts keeps APC's blocks out of its fits, s
 /// ([`ToneCanceller::settling`]).
-pub const SETTLE_S: f64 = 0.2;
+pub const SETTLE_S: f64 = 0.1;
 
 /// The learnt gains, one (cosine, sine) pair per excitation slot.
 #[derive(Debug, Clone)]
@@ -58,10 +58,11 @@ impl ToneCanceller {
     /// A tone started less than [`SETTLE_S`] ago (from silence: a slot that was not
     /// sounding, or not in the plan). Its share is not learnt yet, and what is left of it
     /// in the error spoils APC's ring fit at the ladder's end (measured on the default bench
-    /// with the tones starting 0.1 s after the test level: the update's fit rejected,
-    /// corrected from its last block at half gain, the error max over the next second
-    /// 0.117 against 0.062 m/s² silent; with the blocks of the first 0.2 s left out,
-    /// 0.079, the tones' own share). The controller marks those cycles disturbed for APC.
+    /// with the tones starting with the ladder's last step: the update's fit rejected,
+    /// corrected from its last block at half gain, the error max from 4.5 s 0.117 against
+    /// 0.062 m/s² silent; with the blocks of the first 0.1 s left out, and so the update in
+    /// progress skipped, 0.070, the tones' own share; 0.2 s: 0.079). The controller marks
+    /// those cycles disturbed for APC.
     pub fn settling(&self) -> bool {
         self.settling
     }

@@ -28,6 +28,7 @@ fn benches(c: &mut Criterion) {
             acceleration_m_s2: (251.0 * t).sin() + 0.3 * (400.0 * t).sin(),
             reference_m_s2: 0.0,
             drive: 1e-3 * (251.0 * t).cos(),
+            test_level: true,
         }
     };
     // n trackers, and with `scouts`, a search band 80–96 Hz of two scouts beside them.
@@ -94,6 +95,7 @@ fn probe(c: &mut Criterion) {
             acceleration_m_s2: 3.1 * (w + 0.2).sin(),
             reference_m_s2: 3.0 * w.sin(),
             drive: 6e-5 * (w - 0.6).sin(),
+            test_level: true,
         }
     };
     let mut k = 0u64;
@@ -136,6 +138,7 @@ fn band_probes(c: &mut Criterion) {
             acceleration_m_s2: 0.98 * r,
             reference_m_s2: r,
             drive: 1e-3 * r,
+            test_level: true,
         }
     };
     let mut k = 0u64;

@@ -159,6 +159,11 @@ impl BandProbe {
         crate::reference_probe::whole_cycles_len(HOP_S, f_hz, self.period_s)
     }
 
+    /// How many more [`Self::step`]s until one returns true (at least 1).
+    pub fn steps_to_hop_end(&self) -> u64 {
+        self.hop_len.saturating_sub(self.n).max(1)
+    }
+
     /// One sample. Returns true at the end of a hop ([`Self::end_hop`] is due).
     #[inline]
     pub fn step(&mut self, reference_m_s2: f64, acceleration_m_s2: f64, drive: f64) -> bool {

@@ -34,6 +34,10 @@ pub struct DetectorInput {
     pub reference_m_s2: f64,
     /// The drive sent to the valve at this cycle (normalised), excitation included.
     pub drive: f64,
+    /// The reference is on its way to its test level or at it (the drive's `TEST_LEVEL`
+    /// flag: no level ladder, or the ladder's last step taken); the sounding under a sine
+    /// waits for it.
+    pub test_level: bool,
 }
 
 /// New outputs of one cycle (usually none).

@@ -190,6 +190,7 @@ fn the_initial_set_notches_the_expected_modes_from_cycle_0() {
                 acceleration_m_s2: 0.1 * (TAU * 39.0 * t).sin(),
                 reference_m_s2: 0.0,
                 drive: 0.01 * (TAU * 39.0 * t).sin(),
+                test_level: true,
             };
             det.step(k, &x).notch_set
         })

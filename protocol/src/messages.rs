@@ -22,6 +22,9 @@ pub mod flags {
     /// The controller's sine control measured a sweep's amplitude outside its abort band
     /// (latched; the valve's interlocks trip `sine_abort`).
     pub const SINE_ABORT: u32 = 32;
+    /// Drive: the reference is on its way to its test level or at it (no level ladder, or
+    /// the ladder's last step taken). The detector's sounding under a sine waits for it.
+    pub const TEST_LEVEL: u32 = 64;
     /// DetectorStatus: the tracker of notch section 0 found no resonance in its search band
     /// (no notch is published for it); section s is this bit shifted left by s.
     pub const NO_RESONANCE_0: u32 = 1 << 8;

@@ -12,11 +12,13 @@ pub const LMS_START_OFF: f64 = 0.2;
 /// The preset `name` as the paper's method starts: the detector's first notch comes from
 /// its first estimate (`detector.initial_notches`, a set at the expected modes before
 /// cycle 0, is ours and off here, and so are the band probes, `detector.broadband_probe`,
-/// which follow a mode through a record or a sweep).
+/// which follow a mode through a record or a sweep, and the sounding,
+/// `detector.sine_tones_rms_m_s2`, which follows the other modes under a sine).
 fn paper_start(name: &str) -> RunConfig {
     let mut c = RunConfig::preset(name).expect("a built-in preset");
     c.detector.initial_notches = false;
     c.detector.broadband_probe = false;
+    c.detector.sine_tones_rms_m_s2 = 0.0;
     c
 }
 

@@ -259,6 +259,7 @@ pub struct Step {
 pub struct Inputs {
     next: Option<u64>,
     reference_m_s2: f64,
+    test_level: bool,
     drive_ns: u64,
 }
 
@@ -277,12 +278,14 @@ impl Inputs {
         self.next = Some(r.cycle + 1);
         if r.contents & contents::DRIVE != 0 {
             self.reference_m_s2 = r.drive.reference_m_s2;
+            self.test_level = r.drive.flags & flags::TEST_LEVEL != 0;
             self.drive_ns = r.drive.publish_ns;
         }
         let x = DetectorInput {
             acceleration_m_s2: r.sensor.acceleration_m_s2,
             reference_m_s2: self.reference_m_s2,
             drive: r.applied_drive,
+            test_level: self.test_level,
         };
         Step {
             input: Some((r.cycle, x, self.drive_ns)),

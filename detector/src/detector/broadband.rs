@@ -261,6 +261,21 @@ pub(super) struct Bands {
     after_tones: bool,
 }
 
+impl Bands {
+    /// The steps until a band probe may end a hop (None: none runs), for the silent
+    /// horizon; 1 before they are created (the next step creates and steps them).
+    pub(super) fn steps_to_hop_end(&self) -> Option<u64> {
+        if !self.started {
+            return Some(1);
+        }
+        self.followers
+            .iter()
+            .flatten()
+            .map(|b| b.probe.steps_to_hop_end())
+            .min()
+    }
+}
+
 impl Detector {
     /// A cycle after the tones: the estimates and the notches hold, or follow what the
     /// reference puts near them: a steady sine (its probe), anything else (the band
@@ -292,7 +307,7 @@ impl Detector {
             if sine.notch_set.is_some() {
                 out.notch_set = sine.notch_set;
             }
-            if let Some(plan) = self.update_sounding(cycle) {
+            if let Some(plan) = self.update_sounding(cycle, input.test_level) {
                 out.plan = Some(plan);
             }
         }

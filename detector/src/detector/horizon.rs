@@ -3,8 +3,8 @@
 //!
 //! Everything [`Detector::step`] publishes comes from a counter running out: a tracker's or
 //! a scout's block ([`Tracker::steps_to_block_end`]), the drift check of a tracker on a
-//! drift line, the end of the excitation, the reference probe's hop, an injected fault's
-//! time. Each counts down one per step and only the step that empties it can publish, so
+//! drift line, the end of the excitation, the reference probe's hop, a sounding tracker's
+//! block, a band probe's hop, an injected fault's time. Each counts down one per step and only the step that empties it can publish, so
 //! the smallest count bounds the steps that publish nothing. Lockstep uses it: a set from
 //! cycle j takes effect at j + 1, so while the detector is silent the controller may run
 //! ahead of it with every set that takes effect already in its queue, bit for bit as if it
@@ -42,8 +42,21 @@ impl Detector {
             if self.trackers.iter().any(Tracker::extrapolating) {
                 silent = silent.min(before(self.drift_check_left));
             }
-        } else if let Some(fw) = &self.follower {
-            silent = silent.min(before(fw.probe.steps_to_hop_end()));
+        } else {
+            if let Some(fw) = &self.follower {
+                silent = silent.min(before(fw.probe.steps_to_hop_end()));
+            }
+            // A sounding tracker's block and a band probe's hop can publish too (the
+            // pipeline's lockstep run, whose bench sounds under its sine, equals `sim`'s
+            // bit for bit only with them).
+            if let Some(n) = self.sounding_steps_to_block_end() {
+                silent = silent.min(before(n));
+            }
+            if self.cfg.broadband_probe
+                && let Some(n) = self.bands.steps_to_hop_end()
+            {
+                silent = silent.min(before(n));
+            }
         }
         silent
     }
@@ -88,6 +101,7 @@ mod tests {
                     acceleration_m_s2: reference + y,
                     reference_m_s2: reference,
                     drive,
+                    test_level: true,
                 },
             );
             let emitted = out.notch_set.is_some() || out.plan.is_some();

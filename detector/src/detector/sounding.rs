@@ -45,26 +45,29 @@ impl Default for Sounding {
     }
 }
 
-/// The sounding starts once the probe has followed the sine this long, s: a sine test's
-/// level ladder holds each level for about 0.4 s, and the probe's lock stays through the
-/// ladder's last steps (the default bench: from 3.2 s, the test level at 4.1 s); tones
-/// started during the ladder slowed APC's convergence on its last levels. 0.8 s starts
-/// them at 4.0 s there, with APC's blocks of a tone's first 0.2 s left out of its fits
-/// (`shaketable_controller::tone_canceller::SETTLE_S`; 1.0 s without that: a step at
-/// 4.1 s, before the tones, was followed in 1.09 s).
+/// The sounding starts once the probe has followed the sine this long, s, and the
+/// reference is on its way to its test level (the drive's `TEST_LEVEL`: a level ladder's
+/// last step taken). A sine test's level ladder holds each level for about 0.4 s, and the
+/// probe's lock stays through the ladder's last steps (the default bench: from 3.2 s, the
+/// last step at 3.95 s); tones started during the ladder slowed APC's convergence on its
+/// last levels (eq 35 in `closed_loop`: its test level at 5.375 s against 4.85). 0.8 s
+/// starts them at 4.0 s on the default bench, with APC's blocks of a tone's first 0.1 s
+/// left out of its fits (`shaketable_controller::tone_canceller::SETTLE_S`); 0.3 s, with
+/// the last step: error max from 4.5 s 2.3× the silent run's.
 pub const SOUND_AFTER_S: f64 = 0.8;
 
 impl Detector {
-    /// The trackers that should sound at `cycle`, and the sine: with the probe following
-    /// one mode at a steady sine for [`SOUND_AFTER_S`], every other that found its mode and
-    /// whose band does not hold the sine.
-    fn wanted_sounding(&self, cycle: u64) -> Sounding {
+    /// The trackers that should sound at `cycle`, and the sine: with the reference on its
+    /// way to its test level or at it (`test_level`: a level ladder's last step taken, or
+    /// no ladder) and the probe following one mode at a steady sine for [`SOUND_AFTER_S`],
+    /// every other that found its mode and whose band does not hold the sine.
+    fn wanted_sounding(&self, cycle: u64, test_level: bool) -> Sounding {
         let quiet = Sounding {
             scaled: self.sounding.scaled,
             following_since: self.sounding.following_since,
             ..Sounding::default()
         };
-        if self.cfg.sine_tones_rms_m_s2 <= 0.0 {
+        if self.cfg.sine_tones_rms_m_s2 <= 0.0 || !test_level {
             return quiet;
         }
         let Some((followed, f_hz)) = self.following() else {
@@ -92,11 +95,15 @@ impl Detector {
     /// After a probe hop: starts or stops the sounding; the plan if it changed.
     #[cold]
     #[inline(never)]
-    pub(super) fn update_sounding(&mut self, cycle: u64) -> Option<ExcitationPlan> {
+    pub(super) fn update_sounding(
+        &mut self,
+        cycle: u64,
+        test_level: bool,
+    ) -> Option<ExcitationPlan> {
         // How long the probe has followed this sine.
         let since = self.sounding.following_since;
         self.sounding.following_since = self.following().map(|_| since.unwrap_or(cycle));
-        let want = self.wanted_sounding(cycle);
+        let want = self.wanted_sounding(cycle, test_level);
         let now = self.sounding;
         let same_sine = (want.sine_hz - now.sine_hz).abs() <= FREQ_TOL_HZ;
         if want.mask == now.mask && (want.mask == 0 || same_sine) {
@@ -132,6 +139,18 @@ impl Detector {
             reference_guard_m_s2: f64::INFINITY,
             ..self.settings
         }
+    }
+
+    /// The steps until a sounding tracker may end a block (None: none sounds), for the
+    /// silent horizon.
+    pub(super) fn sounding_steps_to_block_end(&self) -> Option<u64> {
+        let mask = self.sounding.mask;
+        self.trackers
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| mask & (1 << i) != 0)
+            .map(|(_, t)| t.steps_to_block_end())
+            .min()
     }
 
     /// One cycle of the sounding trackers: as during the identification, among themselves.

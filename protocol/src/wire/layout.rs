@@ -214,7 +214,7 @@ pub struct Bit {
 }
 
 /// The `flags` bits of Sensor and Drive ([`crate::flags`]).
-pub const FLAG_BITS: [Bit; 6] = {
+pub const FLAG_BITS: [Bit; 7] = {
     use crate::flags::*;
     [
         Bit {
@@ -246,6 +246,11 @@ pub const FLAG_BITS: [Bit; 6] = {
             name: "SINE_ABORT",
             value: SINE_ABORT,
             doc: "Drive: sine control measured a sweep outside its abort band (latched).",
+        },
+        Bit {
+            name: "TEST_LEVEL",
+            value: TEST_LEVEL,
+            doc: "Drive: the reference is on its way to its test level or at it (no level ladder, or the ladder's last step taken).",
         },
     ]
 };

@@ -160,6 +160,12 @@ fn preset(name: &str) -> RunConfig {
 /// every new command instead of waiting it out). With APC, the whole run's peak |a| is
 /// within 1.10 of the commanded amplitude, from the first cycle.
 fn max_error(name: &str, f_hz: f64, notches: bool, apc: bool) -> f64 {
+    max_error_sounding(name, f_hz, notches, apc, false)
+}
+
+/// [`max_error`], with the detector's sounding of the other modes under the sine
+/// (`detector.sine_tones_rms_m_s2` at the tests' 0.004, opt-in) or without it.
+fn max_error_sounding(name: &str, f_hz: f64, notches: bool, apc: bool, sounding: bool) -> f64 {
     let sine = ReferenceKind::sine(3.0, f_hz);
     // A 3 Hz tone's APC blocks are whole half periods (0.17 s): its ladder takes longer.
     let report_s = if f_hz < 10.0 { 7.0 } else { 6.0 };
@@ -170,6 +176,11 @@ fn max_error(name: &str, f_hz: f64, notches: bool, apc: bool) -> f64 {
     cfg.detector = DetectorConfig {
         excite_until_s: 2.0,
         ..base.detector
+    };
+    cfg.detector.sine_tones_rms_m_s2 = if sounding {
+        crate::during_sine::SOUNDING_RMS_M_S2
+    } else {
+        0.0
     };
     cfg.safety = base.safety;
     cfg.controller.apc.enabled = apc;
@@ -208,11 +219,16 @@ fn sine_40_hz_tracks_to_a_tenth_with_notches_and_apc() {
         let no_apc = max_error(name, 40.0, true, false);
         let unstable = name == "hydraulic";
         let no_notch = (!unstable).then(|| max_error(name, 40.0, false, true));
+        // Opt-in: the other modes' tones sound under the sine, and their own motion is in
+        // the error (issue #32 item 2); they start with the ladder's last step (the
+        // controller's `TEST_LEVEL` drive flag), so the ladder reaches its top as silent.
+        let sounding = max_error_sounding(name, 40.0, true, true, true);
         eprintln!(
-            "RESULT 40 Hz 3 m/s2 max error, {name}: notches + APC {with:.3}, notches only {no_apc:.3}, APC only {} m/s2",
+            "RESULT 40 Hz 3 m/s2 max error, {name}: notches + APC {with:.3}, notches only {no_apc:.3}, APC only {} m/s2; notches + APC with the sounding (opt-in) {sounding:.3}",
             no_notch.map_or("(unstable)".to_owned(), |e| format!("{e:.3}"))
         );
         assert!(with <= 0.1, "{name}: 40 Hz {with:.3} m/s2");
+        assert!(sounding <= 0.1, "{name}: 40 Hz sounding {sounding:.3} m/s2");
     }
 }
 

@@ -27,20 +27,22 @@ struct Outcome {
 
 /// The default bench, `duration_s` long, the mode `schedule` names (the first without one)
 /// moved by it, with or without the probe, the other trackers sounding under the sine at
-/// `sine_tones_rms_m_s2` (0: silent).
+/// `sine_tones_rms_m_s2` (None: the default, silent).
 fn run(
     schedule: Vec<DriftEvent>,
     duration_s: f64,
     probe: bool,
     worst_from_s: f64,
-    sine_tones_rms_m_s2: f64,
+    sine_tones_rms_m_s2: Option<f64>,
 ) -> Outcome {
     let mut cfg = RunConfig {
         duration_s,
         ..RunConfig::default()
     };
     cfg.detector.reference_probe = probe;
-    cfg.detector.sine_tones_rms_m_s2 = sine_tones_rms_m_s2;
+    if let Some(rms) = sine_tones_rms_m_s2 {
+        cfg.detector.sine_tones_rms_m_s2 = rms;
+    }
     let mode = schedule.first().map_or(0, |e| e.index);
     // Without the probe, without the band probes too: they follow a step under the sine
     // as well (the sine is their steady tone), and "without" is the notch left alone.
@@ -116,8 +118,8 @@ fn the_default_bench_follows_a_3_hz_step_at_any_time_of_its_sine() {
             cs.iter()
                 .map(|&(to, at)| {
                     (
-                        run(step_at(at, to), 7.0, true, 7.0, 0.0),
-                        run(step_at(at, to), 7.0, false, 7.0, 0.0),
+                        run(step_at(at, to), 7.0, true, 7.0, None),
+                        run(step_at(at, to), 7.0, false, 7.0, None),
                     )
                 })
                 .collect()
@@ -170,14 +172,21 @@ fn the_default_bench_follows_a_3_hz_step_at_any_time_of_its_sine() {
 #[test]
 fn sounding_tones_follow_a_step_of_the_second_mode_under_the_sine() {
     let _machine = shaketable_tests::procs::shared();
+    let tones_rms = SOUNDING_RMS_M_S2;
     let (head, tail) = STEP_TIMES_S.split_at(STEP_TIMES_S.len() / 2);
     let run_all = |times: &[f64]| -> Vec<(Outcome, Outcome)> {
         times
             .iter()
             .map(|&at| {
                 (
-                    run(step_of(1, at, 69.0), 7.0, true, 7.0, SOUNDING_RMS_M_S2),
-                    run(step_of(1, at, 69.0), 7.0, true, 7.0, 0.0),
+                    run(
+                        step_of(1, at, 69.0),
+                        7.0,
+                        true,
+                        7.0,
+                        Some(SOUNDING_RMS_M_S2),
+                    ),
+                    run(step_of(1, at, 69.0), 7.0, true, 7.0, SILENT),
                 )
             })
             .collect()
@@ -191,10 +200,16 @@ fn sounding_tones_follow_a_step_of_the_second_mode_under_the_sine() {
     });
     // No step: the pole "moved" to where it is at the test level, so that the error max
     // is measured from there on.
-    let steady = run(step_of(1, 4.5, 65.0), 7.0, true, 5.0, SOUNDING_RMS_M_S2);
-    let quiet = run(step_of(1, 4.5, 65.0), 7.0, true, 5.0, 0.0);
+    let steady = run(
+        step_of(1, 4.5, 65.0),
+        7.0,
+        true,
+        5.0,
+        Some(SOUNDING_RMS_M_S2),
+    );
+    let quiet = run(step_of(1, 4.5, 65.0), 7.0, true, 5.0, SILENT);
     eprintln!(
-        "RESULT sounding at {SOUNDING_RMS_M_S2} m/s2, no step: second notch worst {:.2} Hz from 5 s (silent {:.2}); error max from 4.5 s {:.3} m/s2 (silent {:.3}, {:.2}x)",
+        "RESULT sounding at {tones_rms} m/s2, no step: second notch worst {:.2} Hz from 5 s (silent {:.2}); error max from 4.5 s {:.3} m/s2 (silent {:.3}, {:.2}x)",
         steady.worst_notch_hz,
         quiet.worst_notch_hz,
         steady.error_max_m_s2,
@@ -212,7 +227,7 @@ fn sounding_tones_follow_a_step_of_the_second_mode_under_the_sine() {
     );
     for (at, (with, without)) in STEP_TIMES_S.iter().zip(&outcomes) {
         eprintln!(
-            "RESULT second mode 66.31 -> 69.68 Hz at {at} s under the 40 Hz sine, sounding at {SOUNDING_RMS_M_S2} m/s2: notch within 0.5 Hz {:.2} s after, final {:.2} (truth {:.2}); error max {:.3} m/s2 (silent, notch left: {:.3}, {:.2}x)",
+            "RESULT second mode 66.31 -> 69.68 Hz at {at} s under the 40 Hz sine, sounding at {tones_rms} m/s2: notch within 0.5 Hz {:.2} s after, final {:.2} (truth {:.2}); error max {:.3} m/s2 (silent, notch left: {:.3}, {:.2}x)",
             with.notch_within_s,
             with.final_hz.0,
             with.final_hz.1,
@@ -244,9 +259,12 @@ fn sounding_tones_follow_a_step_of_the_second_mode_under_the_sine() {
     }
 }
 
+/// The sounding off (`detector.sine_tones_rms_m_s2 = 0`, the default).
+const SILENT: Option<f64> = Some(0.0);
+
 /// The sounding's target in the tests (band-passed, weighted): the tones' rms in the
 /// acceleration about 0.4 % of the 3 m/s² sine's.
-const SOUNDING_RMS_M_S2: f64 = 0.004;
+pub const SOUNDING_RMS_M_S2: f64 = 0.004;
 
 #[test]
 fn the_default_bench_follows_a_drift_across_its_sine() {
@@ -260,8 +278,8 @@ fn the_default_bench_follows_a_drift_across_its_sine() {
             ramp_s: 10.0,
         }]
     };
-    let with = run(drift(), 18.0, true, 6.5, 0.0);
-    let without = run(drift(), 18.0, false, 6.5, 0.0);
+    let with = run(drift(), 18.0, true, 6.5, None);
+    let without = run(drift(), 18.0, false, 6.5, None);
     eprintln!(
         "RESULT drift 39 -> 45 Hz over 10 s under the 40 Hz sine: notch worst {:.2} Hz, final {:.2} (truth {:.2}); error max {:.2} m/s2 (without the probe: notch worst {:.2} Hz, error max {:.2})",
         with.worst_notch_hz,
@@ -282,7 +300,7 @@ fn the_default_bench_follows_a_drift_across_its_sine() {
 fn the_probe_leaves_a_steady_plant_and_a_record_alone() {
     let _machine = shaketable_tests::procs::shared();
     // The default bench as it is: the notch stays where identification left it.
-    let steady = run(Vec::new(), 8.0, true, 2.0, 0.0);
+    let steady = run(Vec::new(), 8.0, true, 2.0, None);
     assert!(
         steady.followed,
         "the probe never locked onto the default sine"

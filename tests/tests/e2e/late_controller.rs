@@ -45,6 +45,7 @@ fn identify_with_skips(every: u64, run: u64) -> (Vec<f64>, Vec<f64>, u64) {
             acceleration_m_s2: m.acceleration_m_s2,
             reference_m_s2: reference,
             drive,
+            test_level: true,
         };
         let out = det.step(k, &input);
         if let Some(set) = out.notch_set {

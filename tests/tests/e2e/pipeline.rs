@@ -11,6 +11,9 @@ fn lockstep_cfg(cycles: u64) -> RunConfig {
     cfg.duration_s = cycles as f64 / cfg.rate_hz;
     cfg.pipeline.mode = Mode::Lockstep;
     cfg.pipeline.record = false;
+    // The other modes sounding under the sine (opt-in): their blocks publish inside the
+    // detector's silent horizon only as `sim` has them.
+    cfg.detector.sine_tones_rms_m_s2 = crate::during_sine::SOUNDING_RMS_M_S2;
     polite(&mut cfg);
     cfg
 }
@@ -43,6 +46,14 @@ fn lockstep_100k_cycles_equal_the_reference_simulation_bit_for_bit() {
     );
     assert_ok(&out);
     let sim = summary(&sim_json);
+    // APC's updates skipped in the reference simulation: those whose blocks a starting
+    // tone of the sounding left out (`ToneCanceller::settling`); lockstep misses no cycle,
+    // so it skips just these.
+    let sim_skipped = {
+        let mut s = shaketable::sim::Simulation::new(&cfg).unwrap();
+        s.run(cfg.cycles(), |_| {});
+        s.controller().apc().map_or(0, |a| a.skipped_updates())
+    };
     // The second run parks at SCHED_FIFO 1 (lockstep's opt-in for a busy machine): the
     // same drives, bit for bit.
     let mut at_fifo = cfg.clone();
@@ -86,8 +97,8 @@ fn lockstep_100k_cycles_equal_the_reference_simulation_bit_for_bit() {
         // APC corrected the 40 Hz sine from fitted rings; lockstep skips no cycle.
         let apc = s.pipeline.as_ref().expect("a process-set summary").apc;
         assert!(
-            apc.updates > 0 && apc.predicted > 0 && apc.skipped == 0,
-            "{apc:?}"
+            apc.updates > 0 && apc.predicted > 0 && apc.skipped == sim_skipped,
+            "{apc:?}, the simulation skipped {sim_skipped}"
         );
         digests.push(s.drive_digest);
     }
