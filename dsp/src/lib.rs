@@ -5,7 +5,9 @@
 //!   frequency response and DC group delay;
 //! - [`design`]: the notch of eq 22 from Ω_c, of eq 34 from the detector's λ*, eq 33, and
 //!   the band-pass the detector measures its tones through;
-//! - [`fit`]: the least-squares phasor of a sine at known phases (judging a sweep).
+//! - [`fit`]: the least-squares phasor of a sine at known phases (judging a sweep);
+//! - [`response_spectrum`]: the pseudo-acceleration response spectrum of a motion
+//!   (single-degree-of-freedom oscillators, exact over each linear step).
 //!
 //! The coefficient type itself, [`protocol::BiquadCoeffs`], is a protocol message field
 //! (the detector publishes it), so it lives in `protocol`.
@@ -13,3 +15,4 @@
 pub mod biquad;
 pub mod design;
 pub mod fit;
+pub mod response_spectrum;
