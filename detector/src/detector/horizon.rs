@@ -4,8 +4,9 @@
 //! Everything [`Detector::step`] publishes comes from a counter running out: a tracker's or
 //! a scout's block ([`Tracker::steps_to_block_end`]), the drift check of a tracker on a
 //! drift line, the end of the excitation, the reference probe's hop, a sounding tracker's
-//! block, a band probe's hop, an injected fault's time. Each counts down one per step and only the step that empties it can publish, so
-//! the smallest count bounds the steps that publish nothing. Lockstep uses it: a set from
+//! block, a band probe's hop, an injected fault's time. Each counts down one per step and
+//! only the step that empties it can publish, so the smallest count bounds the steps that
+//! publish nothing. Lockstep uses it: a set from
 //! cycle j takes effect at j + 1, so while the detector is silent the controller may run
 //! ahead of it with every set that takes effect already in its queue, bit for bit as if it
 //! waited each cycle.

@@ -11,8 +11,9 @@ fn lockstep_cfg(cycles: u64) -> RunConfig {
     cfg.duration_s = cycles as f64 / cfg.rate_hz;
     cfg.pipeline.mode = Mode::Lockstep;
     cfg.pipeline.record = false;
-    // The other modes sounding under the sine (opt-in): their blocks publish inside the
-    // detector's silent horizon only as `sim` has them.
+    // The other modes sounding under the sine (opt-in): a sounding tracker's blocks can
+    // publish, and the detector's silent horizon must count them for lockstep to equal
+    // `sim`.
     cfg.detector.sine_tones_rms_m_s2 = crate::during_sine::SOUNDING_RMS_M_S2;
     polite(&mut cfg);
     cfg
