@@ -8,6 +8,7 @@
 //! | [`reproduce`] | the paper's section 5 through the process set, `REPRODUCTION.md` |
 //! | [`margins`] | gain/phase margins and bandwidths, linearised and measured |
 //! | [`iterate`] | time-waveform replication of a time-history reference |
+//! | [`response_spectrum`] | `shaketable spectrum`: the response spectrum of a motion |
 //! | [`latency`] | per-hop latency against an iceoryx2 ping-pong floor |
 //! | [`spectral`] | FFT, windows, Welch: the spectral estimates the others share |
 //! | [`plot`] | the plotting pieces the figures share |
@@ -18,4 +19,5 @@ pub mod margins;
 pub mod plot;
 pub mod report;
 pub mod reproduce;
+pub mod response_spectrum;
 pub mod spectral;

@@ -58,6 +58,9 @@ enum Command {
     /// MTS RPC and Moog replication do): run, estimate the command → acceleration response,
     /// correct the command, repeat; every command written as a file `run` accepts.
     Iterate(cli::iterate::Args),
+    /// The pseudo-acceleration response spectrum (SDOF oscillators at a damping, 1/6-octave
+    /// points) of a recording's table motion or of a record; a table, --json, --png.
+    Spectrum(cli::spectrum::Args),
     /// Record a target's run from this host over Zenoh (`run --zenoh-listen` on the
     /// target): the same MCAP file a local recorder writes; waits for the run, ends with it.
     Record(shaketable::cli::remote::RecordArgs),
@@ -88,6 +91,7 @@ fn dispatch(command: Command) -> anyhow::Result<u8> {
         Command::Replay(a) => done(cli::replay::main(&a)),
         Command::Plant(a) => done(cli::plant::main(&a)),
         Command::Margins(a) => done(cli::margins::main(&a)),
+        Command::Spectrum(a) => done(cli::spectrum::main(&a)),
         Command::Record(a) => done(shaketable::cli::remote::record(&a).map(|_| ())),
         Command::Monitor(a) => done(shaketable::cli::remote::monitor(&a)),
         Command::Stop(a) => done(shaketable::cli::remote::stop(&a)),

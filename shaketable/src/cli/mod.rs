@@ -15,6 +15,7 @@ pub mod report;
 pub mod reproduce;
 pub mod run;
 pub mod sim;
+pub mod spectrum;
 pub mod throughput;
 pub mod wake_jitter;
 

@@ -6,3 +6,4 @@ mod cli;
 mod layers;
 mod margins_closed_form;
 mod process_cli;
+mod spectrum;
