@@ -87,6 +87,41 @@ pub enum ReferenceKind {
         /// Peak ground acceleration to scale to, g (the record's own is 0.319 g).
         pga_g: f64,
     },
+    /// A motion synthesised to meet a required response spectrum (RRS): an iterated sum of
+    /// sines with a rise, a strong motion and a decay (`shaketable_dsp::spectral_matching`),
+    /// made when the run is configured (the same seed gives the same motion in every
+    /// process), played as a time history; the report judges the TRS of the measured motion
+    /// against the RRS within [`tolerance_low`, `tolerance_high`].
+    Rrs {
+        /// The RRS: (frequency Hz, pseudo-acceleration g) pairs, ascending in frequency,
+        /// interpolated log–log between them.
+        points: Vec<[f64; 2]>,
+        /// Damping ratio of the RRS.
+        #[serde(default = "default_rrs_damping")]
+        damping: f64,
+        /// Strong motion (the envelope at 1), s.
+        #[serde(default = "default_strong_motion_s")]
+        strong_motion_s: f64,
+        /// Rise of the envelope (quadratic), s.
+        #[serde(default = "default_rise_s")]
+        rise_s: f64,
+        /// Decay of the envelope (half-cosine), s.
+        #[serde(default = "default_decay_s")]
+        decay_s: f64,
+        /// Seed of the components' phases.
+        #[serde(default = "default_seed")]
+        seed: u64,
+        /// The spectrum synthesised, as a share of the RRS (room for the table's own error
+        /// within the band).
+        #[serde(default = "default_target_ratio")]
+        target_ratio: f64,
+        /// The TRS passes at a point at or above this share of the RRS.
+        #[serde(default = "default_tolerance_low")]
+        tolerance_low: f64,
+        /// … and at or below this one.
+        #[serde(default = "default_tolerance_high")]
+        tolerance_high: f64,
+    },
     /// A recorded time history: a PEER NGA `.AT2` record (its header gives the sample
     /// interval and the unit, g), or one value per line at `dt_s`. The file is read when the
     /// run is configured, never in the loop.
@@ -106,6 +141,38 @@ pub enum ReferenceKind {
 
 fn one() -> f64 {
     1.0
+}
+
+fn default_rrs_damping() -> f64 {
+    dsp::spectral_matching::MatchSettings::default().zeta
+}
+
+fn default_strong_motion_s() -> f64 {
+    dsp::spectral_matching::MatchSettings::default().strong_motion_s
+}
+
+fn default_rise_s() -> f64 {
+    dsp::spectral_matching::MatchSettings::default().rise_s
+}
+
+fn default_decay_s() -> f64 {
+    dsp::spectral_matching::MatchSettings::default().decay_s
+}
+
+fn default_seed() -> u64 {
+    dsp::spectral_matching::MatchSettings::default().seed
+}
+
+fn default_target_ratio() -> f64 {
+    dsp::spectral_matching::MatchSettings::default().target_ratio
+}
+
+fn default_tolerance_low() -> f64 {
+    0.9
+}
+
+fn default_tolerance_high() -> f64 {
+    1.3
 }
 
 fn default_levels_db() -> Vec<f64> {
@@ -145,6 +212,34 @@ impl ReferenceKind {
             levels_db: default_levels_db(),
             level_tolerance: DEFAULT_LEVEL_TOLERANCE,
             level_ramp_s: DEFAULT_LEVEL_RAMP_S,
+        }
+    }
+
+    /// An `rrs` reference's table, (frequency Hz, g), and its synthesis settings.
+    pub fn rrs_settings(&self) -> Option<(Vec<(f64, f64)>, dsp::spectral_matching::MatchSettings)> {
+        match self {
+            Self::Rrs {
+                points,
+                damping,
+                strong_motion_s,
+                rise_s,
+                decay_s,
+                seed,
+                target_ratio,
+                ..
+            } => Some((
+                points.iter().map(|p| (p[0], p[1])).collect(),
+                dsp::spectral_matching::MatchSettings {
+                    zeta: *damping,
+                    rise_s: *rise_s,
+                    strong_motion_s: *strong_motion_s,
+                    decay_s: *decay_s,
+                    seed: *seed,
+                    target_ratio: *target_ratio,
+                    ..Default::default()
+                },
+            )),
+            _ => None,
         }
     }
 
@@ -196,14 +291,28 @@ impl ReferenceKind {
                 let peak = h.samples.iter().fold(0.0f64, |m, v| m.max(v.abs()));
                 peak * h.unit_m_s2 * scale.abs()
             }
+            Self::Rrs { .. } => {
+                let h = history?;
+                h.samples.iter().fold(0.0f64, |m, v| m.max(v.abs())) * h.unit_m_s2
+            }
         })
     }
 }
 
-/// Reads a `file` reference's record, if `kind` is one (at start-up, never in the loop);
-/// the error names the key and the file.
+/// Reads a `file` reference's record, or synthesises an `rrs` reference's motion, if `kind`
+/// is one (at start-up, never in the loop); the error names the key (and the file).
 pub fn load_history(kind: &ReferenceKind) -> Result<Option<crate::history::History>, String> {
     match kind {
+        ReferenceKind::Rrs { .. } => {
+            let (points, settings) = kind.rrs_settings().unwrap_or_default();
+            let m = dsp::spectral_matching::synthesize(&points, &settings)
+                .map_err(|e| format!("controller.reference.{e}"))?;
+            Ok(Some(crate::history::History {
+                samples: m.samples,
+                dt_s: Some(m.dt_s),
+                unit_m_s2: G_M_S2,
+            }))
+        }
         ReferenceKind::File { path, .. } => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| format!("controller.reference.path: cannot read {path}: {e}"))?;
@@ -325,6 +434,15 @@ impl Reference {
                 Shape::History {
                     samples: raw.iter().map(|v| v * k).collect(),
                     dt: ELCENTRO_DT_S,
+                }
+            }
+            ReferenceKind::Rrs { .. } => {
+                let h = history.ok_or("controller.reference: the RRS motion was not made")?;
+                Shape::History {
+                    samples: h.samples.iter().map(|v| v * h.unit_m_s2).collect(),
+                    dt: h
+                        .dt_s
+                        .unwrap_or(dsp::spectral_matching::MatchSettings::default().dt_s),
                 }
             }
             ReferenceKind::File { dt_s, scale, .. } => {

@@ -1,5 +1,6 @@
 //! The signal processing the controller and the detector share, and nothing else: no I/O,
-//! no allocation, no IPC.
+//! no IPC; the loop's parts (biquad, design, fit) allocate nothing, the response spectra
+//! and their matching run when a run is configured or analysed.
 //!
 //! - [`biquad`]: one biquad section in direct form I (state apart from coefficients), its
 //!   frequency response and DC group delay;
@@ -7,7 +8,9 @@
 //!   the band-pass the detector measures its tones through;
 //! - [`fit`]: the least-squares phasor of a sine at known phases (judging a sweep);
 //! - [`response_spectrum`]: the pseudo-acceleration response spectrum of a motion
-//!   (single-degree-of-freedom oscillators, exact over each linear step).
+//!   (single-degree-of-freedom oscillators, exact over each linear step);
+//! - [`spectral_matching`]: a motion whose response spectrum meets a required one (an
+//!   iterated sum of sines).
 //!
 //! The coefficient type itself, [`protocol::BiquadCoeffs`], is a protocol message field
 //! (the detector publishes it), so it lives in `protocol`.
@@ -16,3 +19,4 @@ pub mod biquad;
 pub mod design;
 pub mod fit;
 pub mod response_spectrum;
+pub mod spectral_matching;

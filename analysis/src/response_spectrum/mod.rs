@@ -5,6 +5,7 @@
 //! straight line between samples, each oscillator advanced exactly over each step).
 
 mod plot;
+pub mod rrs;
 
 use std::path::Path;
 
@@ -43,6 +44,8 @@ pub struct Motion {
     pub missing_samples: u64,
     /// A recording that ends early: where it was cut, and why.
     pub damage: Option<String>,
+    /// A recording's reference, when its configuration is known (an `rrs` one is judged).
+    pub reference_kind: Option<controller::reference::ReferenceKind>,
 }
 
 /// How to read a time-history record (a recording carries its own).
@@ -112,6 +115,7 @@ pub fn read_motion(path: &Path, format: RecordFormat) -> anyhow::Result<Motion> 
         reference_m_s2: None,
         missing_samples: 0,
         damage: None,
+        reference_kind: None,
     })
 }
 
@@ -120,10 +124,10 @@ pub fn read_motion(path: &Path, format: RecordFormat) -> anyhow::Result<Motion> 
 fn from_recording(bytes: &[u8], dt_flag: Option<f64>, path: &Path) -> anyhow::Result<Motion> {
     let rec =
         recorder::reader::read(bytes).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    let rate_hz = rec
+    let cfg = rec
         .meta("config")
-        .and_then(|t| shaketable_bench::config::RunConfig::parse(t).ok())
-        .map(|c| c.rate_hz);
+        .and_then(|t| shaketable_bench::config::RunConfig::parse(t).ok());
+    let rate_hz = cfg.as_ref().map(|c| c.rate_hz);
     let dt_s = match (rate_hz, dt_flag) {
         (Some(r), Some(flag)) => {
             anyhow::ensure!(
@@ -185,6 +189,7 @@ fn from_recording(bytes: &[u8], dt_flag: Option<f64>, path: &Path) -> anyhow::Re
         reference_m_s2: reference,
         missing_samples: missing,
         damage: rec.damage,
+        reference_kind: cfg.map(|c| c.controller.reference),
     })
 }
 
@@ -259,6 +264,9 @@ pub struct SpectrumReport {
     pub damage: Option<String>,
     /// How it was computed.
     pub algorithm: String,
+    /// A recording of an `rrs` reference: its TRS judged against the RRS.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rrs: Option<rrs::RrsJudgement>,
 }
 
 /// The algorithm, as the report states it.
@@ -290,6 +298,10 @@ pub fn compute(m: &Motion, frequency_hz: Vec<f64>, zeta: f64) -> anyhow::Result<
         missing_samples: m.missing_samples,
         damage: m.damage.clone(),
         algorithm: ALGORITHM.to_owned(),
+        rrs: m
+            .reference_kind
+            .as_ref()
+            .and_then(|k| rrs::judge(&m.samples_m_s2, m.dt_s, k)),
     })
 }
 
@@ -353,6 +365,9 @@ impl SpectrumReport {
                 let _ = write!(s, "  {:>15.4}", r[i]);
             }
             let _ = writeln!(s);
+        }
+        if let Some(j) = &self.rrs {
+            s.push_str(&j.render());
         }
         s
     }

@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::SpectrumReport;
@@ -11,6 +12,7 @@ use crate::plot::{err, register_font};
 const SIZE: (u32, u32) = (1400, 900);
 const MEASURED: RGBColor = RGBColor(30, 90, 200);
 const REFERENCE: RGBColor = RGBColor(90, 90, 90);
+const RRS: RGBColor = RGBColor(200, 40, 40);
 
 /// Draws `r` as a PNG at `path`.
 pub fn draw(r: &SpectrumReport, path: &Path) -> anyhow::Result<()> {
@@ -24,11 +26,18 @@ pub fn draw(r: &SpectrumReport, path: &Path) -> anyhow::Result<()> {
         .copied()
         .unwrap_or(2.0)
         .max(f_lo * 1.01);
+    let band_top = r.rrs.iter().flat_map(|j| {
+        j.points
+            .iter()
+            .map(|p| p.rrs_g * j.tolerance_high.max(p.ratio))
+    });
     let top = r
         .pseudo_acceleration_g
         .iter()
-        .chain(r.reference_pseudo_acceleration_g.iter().flatten())
-        .fold(r.pga_g, |m, v| m.max(*v));
+        .copied()
+        .chain(r.reference_pseudo_acceleration_g.iter().flatten().copied())
+        .chain(band_top)
+        .fold(r.pga_g, f64::max);
     let top = if top > 0.0 { top * 1.1 } else { 1.0 };
     let mut chart = ChartBuilder::on(&root)
         .caption(
@@ -67,6 +76,9 @@ pub fn draw(r: &SpectrumReport, path: &Path) -> anyhow::Result<()> {
             .zip(v.iter().copied())
             .collect()
     };
+    if let Some(j) = &r.rrs {
+        draw_rrs(&mut chart, j, (f_lo, f_hi))?;
+    }
     if let Some(reference) = &r.reference_pseudo_acceleration_g {
         chart
             .draw_series(LineSeries::new(curve(reference), REFERENCE.stroke_width(2)))
@@ -105,4 +117,47 @@ pub fn draw(r: &SpectrumReport, path: &Path) -> anyhow::Result<()> {
         .draw()
         .map_err(err)?;
     root.present().map_err(err)
+}
+
+/// The RRS (red), its band (dashed) and the judged TRS points (filled: in the band).
+fn draw_rrs<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<LogCoord<f64>, RangedCoordf64>>,
+    j: &super::rrs::RrsJudgement,
+    (f_lo, f_hi): (f64, f64),
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let visible = |p: &&super::rrs::RrsPoint| (f_lo..=f_hi).contains(&p.frequency_hz);
+    // Through the table's own corners and the judged points.
+    let mut through: Vec<(f64, f64)> = j
+        .rrs_points
+        .iter()
+        .map(|p| (p[0], p[1]))
+        .chain(j.points.iter().map(|p| (p.frequency_hz, p.rrs_g)))
+        .filter(|p| (f_lo..=f_hi).contains(&p.0))
+        .collect();
+    through.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let line = |k: f64| -> Vec<(f64, f64)> { through.iter().map(|(f, a)| (*f, k * a)).collect() };
+    chart
+        .draw_series(LineSeries::new(line(1.0), RRS.stroke_width(3)))
+        .map_err(err)?
+        .label(format!("RRS ({})", if j.pass { "met" } else { "not met" }))
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RRS.stroke_width(3)));
+    for k in [j.tolerance_low, j.tolerance_high] {
+        chart
+            .draw_series(DashedLineSeries::new(line(k), 8, 6, RRS.stroke_width(1)))
+            .map_err(err)?;
+    }
+    chart
+        .draw_series(j.points.iter().filter(visible).map(|p| {
+            let style = if p.pass {
+                MEASURED.filled()
+            } else {
+                RRS.filled()
+            };
+            Circle::new((p.frequency_hz, p.trs_g), 5, style)
+        }))
+        .map_err(err)?;
+    Ok(())
 }
