@@ -25,6 +25,8 @@ use serde::{Deserialize, Serialize};
 use shaketable_bench::config::RunConfig;
 use twr::{FrfEstimate, UpdateSettings, band_limited, correction, rms_and_peak};
 
+use crate::response_spectrum::rrs::{self, RrsJudgement};
+
 /// After the record, the run goes on this long (the table's settling is corrected too), s.
 pub const TAIL_S: f64 = 1.0;
 /// Command files are written at this rate when the loop rate is a multiple of it, Hz.
@@ -86,6 +88,9 @@ pub struct IterationResult {
     pub missing_cycles: u64,
     /// Cycles whose drive missed its deadline (real time; the plant held the last one).
     pub deadline_misses: u64,
+    /// An `rrs` reference: the TRS of this run's measured motion against the RRS.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trs: Option<RrsJudgement>,
 }
 
 /// `iterate.json`.
@@ -116,6 +121,9 @@ pub struct IterateReport {
     pub resolution_hz: f64,
     /// Every run, the uncorrected one first.
     pub iterations: Vec<IterationResult>,
+    /// An `rrs` reference: the last run's TRS against the RRS, drawn (`trs.png`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trs_figure: Option<String>,
 }
 
 impl IterateReport {
@@ -153,6 +161,14 @@ impl IterateReport {
                 .map_or(String::new(), |t| format!("  TRIP {}", t.signal));
             if r.deadline_misses > 0 {
                 note += &format!("  ({} deadline misses)", r.deadline_misses);
+            }
+            if let Some(t) = &r.trs {
+                note += &format!(
+                    "  TRS/RRS {:.0}-{:.0} % {}",
+                    100.0 * t.ratio_min,
+                    100.0 * t.ratio_max,
+                    if t.pass { "PASS" } else { "FAIL" }
+                );
             }
             s += &row(format!("{}", r.iteration), &r.error, note);
         }
@@ -197,7 +213,7 @@ impl Window {
     fn new(cfg: &RunConfig, reference: &Reference) -> anyhow::Result<Self> {
         let rate_hz = cfg.rate_hz;
         let record_s = reference.duration_s().context(
-            "controller.reference: iterate needs a time history (kind = \"elcentro\" or \"file\")",
+            "controller.reference: iterate needs a time history (kind = \"elcentro\", \"file\" or \"rrs\")",
         )?;
         let k0 = (reference.start_s() * rate_hz).round() as u64;
         let n = ((record_s + TAIL_S) * rate_hz).round() as usize;
@@ -276,7 +292,9 @@ pub fn iterate(
         settings: req.settings,
         resolution_hz: frf.df_hz(),
         iterations: Vec::new(),
+        trs_figure: None,
     };
+    let mut last_a = Vec::new();
     let runs = req.iterations + 1;
     for i in 0..runs {
         progress(i, runs);
@@ -300,6 +318,7 @@ pub fn iterate(
         let error = ErrorFigures::of(&e, w.rate_hz, band_hz);
         tracing::info!(iteration = i, ?error, "iterate: run done");
         let tripped = trip.is_some();
+        let trs = rrs::judge(&a, 1.0 / w.rate_hz, &cfg0.controller.reference);
         report.iterations.push(IterationResult {
             iteration: i,
             error,
@@ -308,11 +327,13 @@ pub fn iterate(
             trip,
             missing_cycles,
             deadline_misses,
+            trs,
         });
         if tripped {
             break;
         }
         frf.add(&played, &a);
+        last_a.clone_from(&a);
         if i + 1 < runs {
             let dc = correction(&e, &frf, w.rate_hz, &req.settings);
             for (j, c) in command.iter_mut().enumerate() {
@@ -320,9 +341,39 @@ pub fn iterate(
             }
         }
     }
+    if report.iterations.last().is_some_and(|r| r.trs.is_some()) {
+        let path = out.join("trs.png");
+        draw_trs(cfg0, &w, last_a, report.iterations.len() - 1, &path)?;
+        report.trs_figure = Some(path.display().to_string());
+    }
     let json = serde_json::to_string_pretty(&report)?;
     std::fs::write(out.join("iterate.json"), json)?;
     Ok(report)
+}
+
+/// The TRS of run `i`'s measured motion `a` against the RRS, beside the desired motion's.
+fn draw_trs(
+    cfg0: &RunConfig,
+    w: &Window,
+    a: Vec<f64>,
+    i: usize,
+    path: &Path,
+) -> anyhow::Result<()> {
+    let kind = &cfg0.controller.reference;
+    let (points, settings) = kind.rrs_settings().context("not an rrs reference")?;
+    let (lo, hi) = (points[0].0, points[points.len() - 1].0);
+    let motion = crate::response_spectrum::Motion {
+        source: format!("iteration {i}, the table's measured acceleration"),
+        samples_m_s2: a,
+        dt_s: 1.0 / w.rate_hz,
+        reference_m_s2: Some(w.desired.clone()),
+        missing_samples: 0,
+        damage: None,
+        reference_kind: Some(kind.clone()),
+    };
+    let freqs = crate::response_spectrum::frequencies_hz(lo, hi)?;
+    let spectrum = crate::response_spectrum::compute(&motion, freqs, settings.zeta)?;
+    crate::response_spectrum::draw(&spectrum, path)
 }
 
 /// The window's error with the reference off: what the loop does by itself.

@@ -22,6 +22,7 @@ mod new_mode;
 mod no_mode;
 mod pipeline;
 mod protocol_version;
+mod qualification;
 mod recording;
 mod remote;
 mod report;
