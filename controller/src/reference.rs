@@ -29,6 +29,16 @@ pub struct SineComponent {
     pub phase_rad: f64,
 }
 
+/// The command an `rrs` reference plays instead of its synthesis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RrsCommand {
+    /// One value per line, m/s².
+    pub path: String,
+    /// Its sample interval, s.
+    pub dt_s: f64,
+}
+
 /// The signal shape.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 /// `[controller.reference]`, with `kind = "..."` naming the shape.
@@ -121,6 +131,10 @@ pub enum ReferenceKind {
         /// … and at or below this one.
         #[serde(default = "default_tolerance_high")]
         tolerance_high: f64,
+        /// Play this command instead of the synthesis (an iterated drive `shaketable
+        /// iterate` wrote): the RRS still judges the run.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        command: Option<RrsCommand>,
     },
     /// A recorded time history: a PEER NGA `.AT2` record (its header gives the sample
     /// interval and the unit, g), or one value per line at `dt_s`. The file is read when the
@@ -303,6 +317,29 @@ impl ReferenceKind {
 /// is one (at start-up, never in the loop); the error names the key (and the file).
 pub fn load_history(kind: &ReferenceKind) -> Result<Option<crate::history::History>, String> {
     match kind {
+        ReferenceKind::Rrs {
+            command: Some(c), ..
+        } => {
+            let text = std::fs::read_to_string(&c.path).map_err(|e| {
+                format!(
+                    "controller.reference.command.path: cannot read {}: {e}",
+                    c.path
+                )
+            })?;
+            if !(c.dt_s.is_finite() && c.dt_s > 0.0) {
+                return Err(format!(
+                    "controller.reference.command.dt_s: {} must be > 0",
+                    c.dt_s
+                ));
+            }
+            let samples = crate::history::parse_column(&text)
+                .map_err(|e| format!("controller.reference.command.path: {}: {e}", c.path))?;
+            Ok(Some(crate::history::History {
+                samples,
+                dt_s: Some(c.dt_s),
+                unit_m_s2: 1.0,
+            }))
+        }
         ReferenceKind::Rrs { .. } => {
             let (points, settings) = kind.rrs_settings().unwrap_or_default();
             let m = dsp::spectral_matching::synthesize(&points, &settings)

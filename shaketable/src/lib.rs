@@ -4,5 +4,7 @@
 
 pub mod cli;
 
-pub use shaketable_analysis::{iterate, latency, margins, plot, report, reproduce, spectral};
+pub use shaketable_analysis::{
+    iterate, latency, margins, plot, report, reproduce, response_spectrum, spectral,
+};
 pub use shaketable_bench::{config, jitter, launcher, replay, sim, summary, supervise};

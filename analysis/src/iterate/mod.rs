@@ -411,10 +411,24 @@ fn run_config(cfg0: &RunConfig, w: &Window, command_file: &Path, i: usize) -> Ru
     cfg.duration_s = w.start_s() + w.n as f64 / w.rate_hz;
     cfg.plant.sensors.seed = cfg0.plant.sensors.seed.wrapping_add(i as u64);
     if i > 0 {
-        cfg.controller.reference = ReferenceKind::File {
-            path: command_file.display().to_string(),
-            dt_s: Some(w.command_dt_s()),
-            scale: 1.0,
+        let path = command_file.display().to_string();
+        cfg.controller.reference = match &cfg0.controller.reference {
+            // An RRS judges the command's run too.
+            ReferenceKind::Rrs { .. } => {
+                let mut kind = cfg0.controller.reference.clone();
+                if let ReferenceKind::Rrs { command, .. } = &mut kind {
+                    *command = Some(controller::reference::RrsCommand {
+                        path,
+                        dt_s: w.command_dt_s(),
+                    });
+                }
+                kind
+            }
+            _ => ReferenceKind::File {
+                path,
+                dt_s: Some(w.command_dt_s()),
+                scale: 1.0,
+            },
         };
         cfg.controller.reference_start_s = w.start_s();
         cfg.controller.reference_fade_s = 0.0;

@@ -108,13 +108,19 @@ fn an_rrs_is_met_on_hydraulic_after_iteration() {
     assert_ok(&o);
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert!(
-        v["rrs"].is_null(),
-        "the played command is a file reference: the recording carries no RRS"
-    );
+    // The played configuration is the RRS with the iterated command: judged again.
+    let again: shaketable::response_spectrum::rrs::RrsJudgement =
+        serde_json::from_value(v["rrs"].clone()).expect("the recording's RRS judgement");
+    assert!(again.pass, "{again:?}");
     let f: Vec<f64> = serde_json::from_value(v["frequency_hz"].clone()).unwrap();
     let psa: Vec<f64> = serde_json::from_value(v["pseudo_acceleration_g"].clone()).unwrap();
     // The recording's TRS (the whole run, identification included) is the iteration's.
+    for (a, b) in again.points.iter().zip(&last.points) {
+        assert!(
+            (a.trs_g / b.trs_g - 1.0).abs() < 0.03,
+            "{a:?} against {b:?}"
+        );
+    }
     for p in &judged {
         let Some(i) = f
             .iter()
