@@ -4,6 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 
+mod rrs;
+pub use rrs::RrsCommand;
+
 pub use crate::apc::ladder::{
     DEFAULT_LEVEL_RAMP_S, DEFAULT_LEVEL_TOLERANCE, DEFAULT_LEVELS_DB, LevelLadder,
 };
@@ -27,16 +30,6 @@ pub struct SineComponent {
     /// Phase, rad.
     #[serde(default)]
     pub phase_rad: f64,
-}
-
-/// The command an `rrs` reference plays instead of its synthesis.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RrsCommand {
-    /// One value per line, m/s².
-    pub path: String,
-    /// Its sample interval, s.
-    pub dt_s: f64,
 }
 
 /// The signal shape.
@@ -107,29 +100,29 @@ pub enum ReferenceKind {
         /// interpolated log–log between them.
         points: Vec<[f64; 2]>,
         /// Damping ratio of the RRS.
-        #[serde(default = "default_rrs_damping")]
+        #[serde(default = "rrs::default_rrs_damping")]
         damping: f64,
         /// Strong motion (the envelope at 1), s.
-        #[serde(default = "default_strong_motion_s")]
+        #[serde(default = "rrs::default_strong_motion_s")]
         strong_motion_s: f64,
         /// Rise of the envelope (quadratic), s.
-        #[serde(default = "default_rise_s")]
+        #[serde(default = "rrs::default_rise_s")]
         rise_s: f64,
         /// Decay of the envelope (half-cosine), s.
-        #[serde(default = "default_decay_s")]
+        #[serde(default = "rrs::default_decay_s")]
         decay_s: f64,
         /// Seed of the components' phases.
-        #[serde(default = "default_seed")]
+        #[serde(default = "rrs::default_seed")]
         seed: u64,
         /// The spectrum synthesised, as a share of the RRS (room for the table's own error
         /// within the band).
-        #[serde(default = "default_target_ratio")]
+        #[serde(default = "rrs::default_target_ratio")]
         target_ratio: f64,
         /// The TRS passes at a point at or above this share of the RRS.
-        #[serde(default = "default_tolerance_low")]
+        #[serde(default = "rrs::default_tolerance_low")]
         tolerance_low: f64,
         /// … and at or below this one.
-        #[serde(default = "default_tolerance_high")]
+        #[serde(default = "rrs::default_tolerance_high")]
         tolerance_high: f64,
         /// Play this command instead of the synthesis (an iterated drive `shaketable
         /// iterate` wrote): the RRS still judges the run.
@@ -155,38 +148,6 @@ pub enum ReferenceKind {
 
 fn one() -> f64 {
     1.0
-}
-
-fn default_rrs_damping() -> f64 {
-    dsp::spectral_matching::MatchSettings::default().zeta
-}
-
-fn default_strong_motion_s() -> f64 {
-    dsp::spectral_matching::MatchSettings::default().strong_motion_s
-}
-
-fn default_rise_s() -> f64 {
-    dsp::spectral_matching::MatchSettings::default().rise_s
-}
-
-fn default_decay_s() -> f64 {
-    dsp::spectral_matching::MatchSettings::default().decay_s
-}
-
-fn default_seed() -> u64 {
-    dsp::spectral_matching::MatchSettings::default().seed
-}
-
-fn default_target_ratio() -> f64 {
-    dsp::spectral_matching::MatchSettings::default().target_ratio
-}
-
-fn default_tolerance_low() -> f64 {
-    0.9
-}
-
-fn default_tolerance_high() -> f64 {
-    1.3
 }
 
 fn default_levels_db() -> Vec<f64> {
@@ -226,34 +187,6 @@ impl ReferenceKind {
             levels_db: default_levels_db(),
             level_tolerance: DEFAULT_LEVEL_TOLERANCE,
             level_ramp_s: DEFAULT_LEVEL_RAMP_S,
-        }
-    }
-
-    /// An `rrs` reference's table, (frequency Hz, g), and its synthesis settings.
-    pub fn rrs_settings(&self) -> Option<(Vec<(f64, f64)>, dsp::spectral_matching::MatchSettings)> {
-        match self {
-            Self::Rrs {
-                points,
-                damping,
-                strong_motion_s,
-                rise_s,
-                decay_s,
-                seed,
-                target_ratio,
-                ..
-            } => Some((
-                points.iter().map(|p| (p[0], p[1])).collect(),
-                dsp::spectral_matching::MatchSettings {
-                    zeta: *damping,
-                    rise_s: *rise_s,
-                    strong_motion_s: *strong_motion_s,
-                    decay_s: *decay_s,
-                    seed: *seed,
-                    target_ratio: *target_ratio,
-                    ..Default::default()
-                },
-            )),
-            _ => None,
         }
     }
 
@@ -317,39 +250,7 @@ impl ReferenceKind {
 /// is one (at start-up, never in the loop); the error names the key (and the file).
 pub fn load_history(kind: &ReferenceKind) -> Result<Option<crate::history::History>, String> {
     match kind {
-        ReferenceKind::Rrs {
-            command: Some(c), ..
-        } => {
-            let text = std::fs::read_to_string(&c.path).map_err(|e| {
-                format!(
-                    "controller.reference.command.path: cannot read {}: {e}",
-                    c.path
-                )
-            })?;
-            if !(c.dt_s.is_finite() && c.dt_s > 0.0) {
-                return Err(format!(
-                    "controller.reference.command.dt_s: {} must be > 0",
-                    c.dt_s
-                ));
-            }
-            let samples = crate::history::parse_column(&text)
-                .map_err(|e| format!("controller.reference.command.path: {}: {e}", c.path))?;
-            Ok(Some(crate::history::History {
-                samples,
-                dt_s: Some(c.dt_s),
-                unit_m_s2: 1.0,
-            }))
-        }
-        ReferenceKind::Rrs { .. } => {
-            let (points, settings) = kind.rrs_settings().unwrap_or_default();
-            let m = dsp::spectral_matching::synthesize(&points, &settings)
-                .map_err(|e| format!("controller.reference.{e}"))?;
-            Ok(Some(crate::history::History {
-                samples: m.samples,
-                dt_s: Some(m.dt_s),
-                unit_m_s2: G_M_S2,
-            }))
-        }
+        ReferenceKind::Rrs { .. } => rrs::load(kind).map(Some),
         ReferenceKind::File { path, .. } => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| format!("controller.reference.path: cannot read {path}: {e}"))?;

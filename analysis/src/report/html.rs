@@ -23,7 +23,12 @@ pub fn state(c: &Collected) -> String {
 }
 
 /// The page.
-pub fn page(c: &Collected, source: &Path, figures: &[PathBuf]) -> String {
+pub fn page(
+    c: &Collected,
+    source: &Path,
+    figures: &[PathBuf],
+    rrs: Option<&crate::response_spectrum::rrs::RrsJudgement>,
+) -> String {
     let meta = c.metadata.get("shaketable");
     let get = |k: &str| meta.and_then(|m| m.get(k)).map_or("—", |s| s.as_str());
     let mut rows: Vec<(String, String)> = vec![
@@ -148,11 +153,42 @@ pub fn page(c: &Collected, source: &Path, figures: &[PathBuf]) -> String {
             escape(&name)
         );
     }
+    if let Some(j) = rrs {
+        html += &rrs_table(j);
+    }
     if let Some(cfg) = meta.and_then(|m| m.get("config")) {
         let _ = writeln!(html, "<h2>Configuration</h2>\n<pre>{}</pre>", escape(cfg));
     }
     html += "</body>\n</html>\n";
     html
+}
+
+/// The TRS against the RRS, point by point: the qualification's pass/fail table.
+fn rrs_table(j: &crate::response_spectrum::rrs::RrsJudgement) -> String {
+    use std::fmt::Write;
+    let mut t = format!(
+        "<h2>Required response spectrum: {}</h2>\n<p>TRS of the measured motion over the RRS \
+         at {} % damping, band {:.0}–{:.0} %: {:.1}–{:.1} %.</p>\n<table>\n\
+         <tr><th>frequency, Hz</th><th>RRS, g</th><th>TRS, g</th><th>TRS/RRS</th><th></th></tr>\n",
+        if j.pass { "PASS" } else { "FAIL" },
+        j.damping * 100.0,
+        j.tolerance_low * 100.0,
+        j.tolerance_high * 100.0,
+        j.ratio_min * 100.0,
+        j.ratio_max * 100.0
+    );
+    for p in &j.points {
+        let _ = writeln!(
+            t,
+            "<tr><td>{:.3}</td><td>{:.4}</td><td>{:.4}</td><td>{:.1} %</td><td>{}</td></tr>",
+            p.frequency_hz,
+            p.rrs_g,
+            p.trs_g,
+            p.ratio * 100.0,
+            if p.pass { "pass" } else { "out of band" }
+        );
+    }
+    t + "</table>\n"
 }
 
 fn heading(file: &str) -> &'static str {
@@ -164,6 +200,7 @@ fn heading(file: &str) -> &'static str {
         "notches.png" => "Notch sets: centres, depths, and when each took effect",
         "drive.png" => "Valve drive and the excitation's share",
         "faults.png" => "Deadline misses and trips",
+        "trs.png" => "Test response spectrum of the measured motion against the RRS",
         _ => "Figure",
     }
 }

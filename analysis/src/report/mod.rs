@@ -428,11 +428,49 @@ pub struct Written {
 pub fn write(c: &Collected, source: &Path, out: &Path) -> anyhow::Result<Written> {
     std::fs::create_dir_all(out)
         .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", out.display()))?;
-    let figures = plot::all(c, out)?;
+    let mut figures = plot::all(c, out)?;
+    let trs = trs_figure(c, source, out)?;
+    if let Some((path, _)) = &trs {
+        figures.push(path.clone());
+    }
     let index = out.join("index.html");
-    std::fs::write(&index, html::page(c, source, &figures))
-        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", index.display()))?;
+    std::fs::write(
+        &index,
+        html::page(c, source, &figures, trs.as_ref().map(|t| &t.1)),
+    )
+    .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", index.display()))?;
     Ok(Written { figures, index })
+}
+
+/// A recording of an `rrs` reference: the TRS of its measured motion against the RRS,
+/// drawn (`trs.png`) and judged (the page's pass/fail table). Reads the file a second time,
+/// whole: the TRS needs every sample.
+fn trs_figure(
+    c: &Collected,
+    source: &Path,
+    out: &Path,
+) -> anyhow::Result<Option<(PathBuf, crate::response_spectrum::rrs::RrsJudgement)>> {
+    use crate::response_spectrum::{compute, draw, frequencies_hz, read_motion};
+    let kind = c
+        .metadata
+        .get("shaketable")
+        .and_then(|m| m.get("config"))
+        .and_then(|t| shaketable_bench::config::RunConfig::parse(t).ok())
+        .map(|cfg| cfg.controller.reference);
+    let Some((points, settings)) = kind.and_then(|k| k.rrs_settings()) else {
+        return Ok(None);
+    };
+    let (Some(lo), Some(hi)) = (points.first(), points.last()) else {
+        return Ok(None);
+    };
+    let motion = read_motion(source, Default::default())?;
+    let spectrum = compute(&motion, frequencies_hz(lo.0, hi.0)?, settings.zeta)?;
+    let Some(judged) = spectrum.rrs.clone() else {
+        return Ok(None);
+    };
+    let path = out.join("trs.png");
+    draw(&spectrum, &path)?;
+    Ok(Some((path, judged)))
 }
 
 /// `shaketable report FILE --out DIR`, with a progress bar on stderr.

@@ -51,6 +51,28 @@ fn unknown_keys_and_bad_values_are_rejected_by_name() {
 }
 
 #[test]
+fn an_rrs_reference_s_errors_name_its_keys() {
+    let rrs = |body: &str| {
+        format!("[controller.reference]\nkind = \"rrs\"\npoints = [[1.0, 0.3], [8.0, 0.5]]\n{body}")
+    };
+    let down = "[controller.reference]\nkind = \"rrs\"\npoints = [[2.0, 0.3], [1.0, 0.5]]\n";
+    assert!(
+        check(down).contains("controller.reference.points"),
+        "{}",
+        check(down)
+    );
+    let one = "[controller.reference]\nkind = \"rrs\"\npoints = [[2.0, 0.3]]\n";
+    assert!(check(one).contains("controller.reference.points"));
+    assert!(check(&rrs("tolerance_low = 1.2")).contains("controller.reference.tolerance_low"));
+    assert!(check(&rrs("tolerance_high = 0.8")).contains("controller.reference.tolerance_high"));
+    assert!(check(&rrs("damping = 0.0")).contains("controller.reference.damping"));
+    assert!(check(&rrs("rise_s = -1.0")).contains("controller.reference.rise_s"));
+    assert!(check(&rrs("dampingg = 0.05")).contains("dampingg"));
+    let missing = rrs("[controller.reference.command]\npath = \"/nonexistent\"\ndt_s = 0.001");
+    assert!(check(&missing).contains("controller.reference.command.path"));
+}
+
+#[test]
 fn the_printed_default_is_a_valid_config() {
     let out = shaketable(&["config", "--print-default"]);
     assert!(out.status.success());

@@ -114,6 +114,27 @@ fn an_rrs_is_met_on_hydraulic_after_iteration() {
     assert!(again.pass, "{again:?}");
     let f: Vec<f64> = serde_json::from_value(v["frequency_hz"].clone()).unwrap();
     let psa: Vec<f64> = serde_json::from_value(v["pseudo_acceleration_g"].clone()).unwrap();
+    // `report` draws it and carries the pass/fail table.
+    let page_dir = dir.join("report");
+    let o = shaketable(
+        &[
+            "report",
+            rec.to_str().unwrap(),
+            "--out",
+            page_dir.to_str().unwrap(),
+            "--quiet",
+        ],
+        300,
+    );
+    assert_ok(&o);
+    let page = std::fs::read_to_string(page_dir.join("index.html")).unwrap();
+    assert!(page.contains("trs.png") && page.contains("Required response spectrum: PASS"));
+    assert_eq!(page.matches("<td>pass</td>").count(), again.points.len());
+    assert!(
+        std::fs::read(page_dir.join("trs.png"))
+            .unwrap()
+            .starts_with(b"\x89PNG")
+    );
     // The recording's TRS (the whole run, identification included) is the iteration's.
     for (a, b) in again.points.iter().zip(&last.points) {
         assert!(
