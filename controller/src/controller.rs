@@ -11,6 +11,7 @@ use crate::apc::Apc;
 use crate::excitation::ExcitationSynth;
 use crate::input_filter::{InputFilter, InputFilterConfig, Reference3};
 use crate::notch_cascade::{NotchCascade, Rejection};
+use crate::random::RandomControl;
 use crate::reference::{LevelLadder, Reference, ReferenceKind};
 use crate::sine_control::SineControl;
 use crate::tone_canceller::ToneCanceller;
@@ -215,14 +216,19 @@ pub struct ControlOutput {
     pub safe_stop: bool,
     /// Sine control measured the sweep's amplitude outside its abort band (latched).
     pub sine_abort: bool,
+    /// The random test's abort is latched (the drive's `RANDOM_ABORT` flag).
+    pub random_abort: bool,
+    /// The random test is equalised at its test level (the drive's `RANDOM_JUDGED` flag).
+    pub random_judged: bool,
     /// The reference is on its way to its test level or at it: no level ladder, or the
-    /// ladder's last step taken (the drive's `TEST_LEVEL` flag).
+    /// ladder's last step taken, or a random test's identification over (the drive's
+    /// `TEST_LEVEL` flag).
     pub test_level: bool,
 }
 
 impl ControlOutput {
     /// The drive message's [`protocol::flags`] this output sets: `SAFE_STOP`, `SINE_ABORT`,
-    /// `TEST_LEVEL`.
+    /// `RANDOM_ABORT`, `RANDOM_JUDGED`, `TEST_LEVEL`.
     #[inline]
     pub fn flags(&self) -> u32 {
         let mut f = 0;
@@ -234,6 +240,12 @@ impl ControlOutput {
         }
         if self.sine_abort {
             f |= protocol::flags::SINE_ABORT;
+        }
+        if self.random_abort {
+            f |= protocol::flags::RANDOM_ABORT;
+        }
+        if self.random_judged {
+            f |= protocol::flags::RANDOM_JUDGED;
         }
         f
     }
@@ -253,6 +265,8 @@ pub struct Controller {
     apc: Option<(Apc, InputFilter)>,
     /// Sine control of a sweep, and the input filter its command goes through.
     sine: Option<(SineControl, InputFilter)>,
+    /// The closed-loop random test of a `random` reference (its drive is the reference).
+    random: Option<RandomControl>,
     velocity: VelocityBlend,
     displacement: DisplacementBlend,
     notches: NotchCascade,
@@ -305,11 +319,20 @@ impl Controller {
             )),
             _ => None,
         };
+        let random = match &cfg.reference {
+            ReferenceKind::Random(test) => Some(RandomControl::new(
+                test,
+                cfg.reference_start_s,
+                1.0 / period_s,
+            )?),
+            _ => None,
+        };
         Ok(Self {
             period_s,
             reference,
             apc,
             sine,
+            random,
             input_filter: InputFilter::new(&cfg.input_filter, period_s),
             velocity: VelocityBlend::new(cfg.tvc.velocity_crossover_hz, period_s),
             displacement: DisplacementBlend::new(cfg.tvc.displacement_crossover_hz, period_s),
@@ -331,6 +354,11 @@ impl Controller {
     /// Sine control of a sweep, when on.
     pub fn sine_control(&self) -> Option<&SineControl> {
         self.sine.as_ref().map(|(s, _)| s)
+    }
+
+    /// The closed-loop random test, for a `random` reference.
+    pub fn random(&self) -> Option<&RandomControl> {
+        self.random.as_ref()
     }
 
     /// The reference generator (for its duration and sweep frequency).
@@ -376,11 +404,17 @@ impl Controller {
         let t_s = cycle as f64 * self.period_s;
         // A periodic reference under APC starts on its level ladder.
         let level = self.apc.as_ref().map_or(1.0, |(apc, _)| apc.level(cycle));
-        let test_level = self
-            .apc
-            .as_ref()
-            .is_none_or(|(apc, _)| apc.full_level_cycle().is_some());
-        let r = self.reference.value(t_s) * level;
+        let r = match &mut self.random {
+            Some(random) => random.next(cycle, fb.acceleration_m_s2),
+            None => self.reference.value(t_s) * level,
+        };
+        let test_level = match (&self.apc, &self.random) {
+            (Some((apc, _)), _) => apc.full_level_cycle().is_some(),
+            (None, Some(random)) => random.at_test_level(),
+            (None, None) => true,
+        };
+        let random_abort = self.random.as_ref().is_some_and(RandomControl::aborted);
+        let random_judged = self.random.as_ref().is_some_and(RandomControl::judged);
         let reference = self.input_filter.step(r);
         // What the TVC's feedforward follows: the reference, or APC's corrected command.
         let command = match (&mut self.apc, &mut self.sine) {
@@ -417,6 +451,8 @@ impl Controller {
                 tracking_error_m_s2,
                 safe_stop: true,
                 sine_abort,
+                random_abort,
+                random_judged,
                 test_level,
                 ..ControlOutput::default()
             };
@@ -470,6 +506,8 @@ impl Controller {
             tvc,
             safe_stop: false,
             sine_abort,
+            random_abort,
+            random_judged,
             test_level,
         }
     }

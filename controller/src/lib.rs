@@ -5,6 +5,7 @@
 //! | [`reference`] | reference accelerations (sine, sweep, multi-sine, El Centro, file) |
 //! | [`apc`] | amplitude-phase control of periodic references |
 //! | [`sine_control`] | closed-loop sine control of a sweep (a tracking filter) |
+//! | [`random`] | closed-loop random vibration to a target PSD |
 //! | [`prony`] | the steady state under decaying rings, for APC |
 //! | [`input_filter`] | eq 1 |
 //! | [`tvc`] | eqs 2–3, velocity blend |
@@ -27,6 +28,7 @@ pub mod injection;
 pub mod input_filter;
 pub mod notch_cascade;
 pub mod prony;
+pub mod random;
 pub mod reference;
 pub mod sine_control;
 pub mod staged;

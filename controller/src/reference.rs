@@ -129,6 +129,9 @@ pub enum ReferenceKind {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         command: Option<RrsCommand>,
     },
+    /// Closed-loop random vibration to a target PSD ([`crate::random`]): the drive is
+    /// shaped online, frame by frame, from the measured PSD.
+    Random(crate::random::RandomTest),
     /// A recorded time history: a PEER NGA `.AT2` record (its header gives the sample
     /// interval and the unit, g), or one value per line at `dt_s`. The file is read when the
     /// run is configured, never in the loop.
@@ -238,6 +241,7 @@ impl ReferenceKind {
                 let peak = h.samples.iter().fold(0.0f64, |m, v| m.max(v.abs()));
                 peak * h.unit_m_s2 * scale.abs()
             }
+            Self::Random(test) => test.sigma_clip * test.checked_profile().ok()?.rms_m_s2(),
             Self::Rrs { .. } => {
                 let h = history?;
                 h.samples.iter().fold(0.0f64, |m, v| m.max(v.abs())) * h.unit_m_s2
@@ -337,7 +341,8 @@ impl Reference {
         history: Option<crate::history::History>,
     ) -> Result<Self, String> {
         let shape = match kind {
-            ReferenceKind::None => Shape::None,
+            // The random test's drive is made by the controller's `RandomControl`.
+            ReferenceKind::None | ReferenceKind::Random(_) => Shape::None,
             ReferenceKind::Sine {
                 amplitude_m_s2,
                 f_hz,

@@ -175,8 +175,9 @@ fn check(points: &[(f64, f64)], s: &MatchSettings) -> Result<(), MatchError> {
     )
 }
 
-/// splitmix64: the phases' generator (no dependency; the same in every process).
-fn splitmix(state: &mut u64) -> u64 {
+/// splitmix64: the phases' generator (no dependency; the same in every process; also the
+/// random test's, `controller::random`).
+pub fn splitmix(state: &mut u64) -> u64 {
     *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
     let mut z = *state;
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);

@@ -305,7 +305,8 @@ impl Interlocks {
 
     /// Drive(k) as commanded, with the reference it answers and the acceleration measured
     /// at kT, and the drive's [`protocol::flags`]: `controller_fault` when the controller
-    /// reports its safe stop, `sine_abort` when its sine control left the abort band.
+    /// reports its safe stop, `sine_abort` when its sine control left the abort band,
+    /// `random_abort` when its random test did.
     #[inline]
     pub fn check_drive(
         &mut self,
@@ -327,6 +328,9 @@ impl Interlocks {
         }
         if controller_flags & protocol::flags::SINE_ABORT != 0 {
             return trip("sine_abort", drive, 0.0);
+        }
+        if controller_flags & protocol::flags::RANDOM_ABORT != 0 {
+            return trip("random_abort", drive, 0.0);
         }
         if !drive.is_finite() || over(drive, c.drive_limit) {
             return trip("drive", drive, c.drive_limit);
@@ -448,6 +452,12 @@ mod tests {
                 .unwrap()
                 .signal,
             "sine_abort"
+        );
+        assert_eq!(
+            i.check_drive(3, 0.1, 0.0, 0.0, protocol::flags::RANDOM_ABORT)
+                .unwrap()
+                .signal,
+            "random_abort"
         );
     }
 

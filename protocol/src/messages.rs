@@ -25,6 +25,12 @@ pub mod flags {
     /// Drive: the reference is on its way to its test level or at it (no level ladder, or
     /// the ladder's last step taken). The detector's sounding under a sine waits for it.
     pub const TEST_LEVEL: u32 = 64;
+    /// Drive: the random test's control estimate left its abort band, or the loop did not
+    /// equalise (latched; the valve's interlocks trip `random_abort`).
+    pub const RANDOM_ABORT: u32 = 128;
+    /// Drive: the random test is equalised at its test level: the cycles its control PSD
+    /// is judged over.
+    pub const RANDOM_JUDGED: u32 = 1 << 12;
     /// DetectorStatus: the tracker of notch section 0 found no resonance in its search band
     /// (no notch is published for it); section s is this bit shifted left by s.
     pub const NO_RESONANCE_0: u32 = 1 << 8;

@@ -5,6 +5,6 @@
 pub mod cli;
 
 pub use shaketable_analysis::{
-    iterate, latency, margins, plot, report, reproduce, response_spectrum, spectral,
+    iterate, latency, margins, plot, random_psd, report, reproduce, response_spectrum, spectral,
 };
 pub use shaketable_bench::{config, jitter, launcher, replay, sim, summary, supervise};

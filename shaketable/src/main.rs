@@ -61,6 +61,10 @@ enum Command {
     /// The pseudo-acceleration response spectrum (SDOF oscillators at a damping, 1/6-octave
     /// points) of a recording's table motion or of a record; a table, --json, --png.
     Spectrum(cli::spectrum::Args),
+    /// A closed-loop random test judged from its recording: the control PSD of the table's
+    /// measured acceleration while equalised, line by line against the target profile
+    /// (tolerance, abort band, rms, degrees of freedom, equalisation time), --json, --png.
+    Psd(cli::psd::Args),
     /// Record a target's run from this host over Zenoh (`run --zenoh-listen` on the
     /// target): the same MCAP file a local recorder writes; waits for the run, ends with it.
     Record(shaketable::cli::remote::RecordArgs),
@@ -92,6 +96,7 @@ fn dispatch(command: Command) -> anyhow::Result<u8> {
         Command::Plant(a) => done(cli::plant::main(&a)),
         Command::Margins(a) => done(cli::margins::main(&a)),
         Command::Spectrum(a) => done(cli::spectrum::main(&a)),
+        Command::Psd(a) => done(cli::psd::main(&a)),
         Command::Record(a) => done(shaketable::cli::remote::record(&a).map(|_| ())),
         Command::Monitor(a) => done(shaketable::cli::remote::monitor(&a)),
         Command::Stop(a) => done(shaketable::cli::remote::stop(&a)),

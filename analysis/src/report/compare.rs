@@ -12,25 +12,10 @@ use super::plot::{
     Area, COLOURS, SIZE, draw_envelope, envelope_range, legend, legend_room, span_s, time_chart,
 };
 use super::{Collected, Options};
-use crate::plot::{err, register_font};
-
-/// The legend, upper right, on any chart (the log-axis charts have no common type with
-/// `plot::legend`'s).
-macro_rules! upper_right_legend {
-    ($chart:expr) => {
-        $chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 16))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(err)
-    };
-}
+use crate::plot::{err, register_font, upper_right_legend};
 
 /// Run `i`'s curve through `points`, in its colour, with its legend entry (any chart, as
-/// [`upper_right_legend`]).
+/// [`crate::plot::upper_right_legend`]).
 macro_rules! run_curve {
     ($chart:expr, $i:expr, $label:expr, $points:expr) => {{
         let colour = COLOURS[$i];

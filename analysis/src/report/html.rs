@@ -22,13 +22,17 @@ pub fn state(c: &Collected) -> String {
     }
 }
 
+/// A qualification's judgements the page carries as pass/fail tables.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Judged<'a> {
+    /// An `rrs` reference's TRS against its RRS.
+    pub rrs: Option<&'a crate::response_spectrum::rrs::RrsJudgement>,
+    /// A `random` reference's control PSD against its target.
+    pub random: Option<&'a crate::random_psd::PsdReport>,
+}
+
 /// The page.
-pub fn page(
-    c: &Collected,
-    source: &Path,
-    figures: &[PathBuf],
-    rrs: Option<&crate::response_spectrum::rrs::RrsJudgement>,
-) -> String {
+pub fn page(c: &Collected, source: &Path, figures: &[PathBuf], judged: Judged<'_>) -> String {
     let meta = c.metadata.get("shaketable");
     let get = |k: &str| meta.and_then(|m| m.get(k)).map_or("—", |s| s.as_str());
     let mut rows: Vec<(String, String)> = vec![
@@ -153,8 +157,11 @@ pub fn page(
             escape(&name)
         );
     }
-    if let Some(j) = rrs {
+    if let Some(j) = judged.rrs {
         html += &rrs_table(j);
+    }
+    if let Some(r) = judged.random {
+        html += &random_table(r);
     }
     if let Some(cfg) = meta.and_then(|m| m.get("config")) {
         let _ = writeln!(html, "<h2>Configuration</h2>\n<pre>{}</pre>", escape(cfg));
@@ -191,9 +198,58 @@ fn rrs_table(j: &crate::response_spectrum::rrs::RrsJudgement) -> String {
     t + "</table>\n"
 }
 
+/// The control PSD against the target, line by line: the random test's pass/fail table.
+fn random_table(r: &crate::random_psd::PsdReport) -> String {
+    use std::fmt::Write;
+    let mut t = format!(
+        "<h2>Random vibration: {}</h2>\n<table>\n\
+         <tr><td>lines within ±{} dB</td><td>{} of {} ({:.1} %; {:.0} % to pass)</td></tr>\n\
+         <tr><td>lines outside the abort band ±{} dB</td><td>{}</td></tr>\n\
+         <tr><td>rms</td><td>{:.4} m/s² against {:.4} m/s² ({:+.1} %; ±{:.0} % to pass)</td></tr>\n\
+         <tr><td>degrees of freedom</td><td>{:.0} ({:.0} asked), lines {:.3} Hz</td></tr>\n\
+         <tr><td>equalised</td><td>{}</td></tr>\n\
+         <tr><td>trip</td><td>{}</td></tr>\n</table>\n<table>\n\
+         <tr><th>frequency, Hz</th><th>target, (m/s²)²/Hz</th><th>control, (m/s²)²/Hz</th>\
+         <th>dB</th><th></th></tr>\n",
+        if r.pass { "PASS" } else { "FAIL" },
+        r.tolerance_db,
+        r.lines_within,
+        r.lines.len(),
+        100.0 * r.share_within,
+        100.0 * r.pass_share,
+        r.abort_db,
+        r.lines_outside_abort,
+        r.rms_m_s2,
+        r.target_rms_m_s2,
+        100.0 * r.rms_error,
+        100.0 * r.rms_tolerance,
+        r.dof,
+        r.dof_required,
+        r.resolution_hz,
+        r.equalisation_s.map_or_else(
+            || "never".to_owned(),
+            |e| format!("{e:.2} s after the test level began")
+        ),
+        escape(r.trip.as_deref().unwrap_or("none"))
+    );
+    for l in &r.lines {
+        let _ = writeln!(
+            t,
+            "<tr><td>{:.2}</td><td>{:.4e}</td><td>{:.4e}</td><td>{:+.2}</td><td>{}</td></tr>",
+            l.frequency_hz,
+            l.target_m2_s4_hz,
+            l.psd_m2_s4_hz,
+            l.db,
+            if l.pass { "within" } else { "out of tolerance" }
+        );
+    }
+    t + "</table>\n"
+}
+
 fn heading(file: &str) -> &'static str {
     match file {
         "estimates.png" => "Resonance estimates and truth (paper Figs. 7, 11)",
+        "psd.png" => "Random vibration: the control PSD against the target and its bands",
         "tracking.png" => "Reference, measured acceleration and tracking error (Figs. 10, 14, 15)",
         "tracking_zoom.png" => "The window around the largest tracking error",
         "spectra.png" => "Power spectra of the response and of the error (Fig. 13)",

@@ -433,12 +433,17 @@ pub fn write(c: &Collected, source: &Path, out: &Path) -> anyhow::Result<Written
     if let Some((path, _)) = &trs {
         figures.push(path.clone());
     }
+    let random = psd_figure(c, source, out)?;
+    if let Some((path, _)) = &random {
+        figures.push(path.clone());
+    }
     let index = out.join("index.html");
-    std::fs::write(
-        &index,
-        html::page(c, source, &figures, trs.as_ref().map(|t| &t.1)),
-    )
-    .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", index.display()))?;
+    let judged = html::Judged {
+        rrs: trs.as_ref().map(|t| &t.1),
+        random: random.as_ref().map(|r| &r.1),
+    };
+    std::fs::write(&index, html::page(c, source, &figures, judged))
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", index.display()))?;
     Ok(Written { figures, index })
 }
 
@@ -470,6 +475,33 @@ fn trs_figure(
     };
     let path = out.join("trs.png");
     draw(&spectrum, &path)?;
+    Ok(Some((path, judged)))
+}
+
+/// A recording of a `random` reference: its control PSD against the target, drawn
+/// (`psd.png`) and judged (the page's pass/fail table). Reads the file a second time, whole.
+fn psd_figure(
+    c: &Collected,
+    source: &Path,
+    out: &Path,
+) -> anyhow::Result<Option<(PathBuf, crate::random_psd::PsdReport)>> {
+    let random = c
+        .metadata
+        .get("shaketable")
+        .and_then(|m| m.get("config"))
+        .and_then(|t| shaketable_bench::config::RunConfig::parse(t).ok())
+        .is_some_and(|cfg| {
+            matches!(
+                cfg.controller.reference,
+                controller::reference::ReferenceKind::Random(_)
+            )
+        });
+    if !random {
+        return Ok(None);
+    }
+    let judged = crate::random_psd::judge(&crate::random_psd::read(source)?)?;
+    let path = out.join("psd.png");
+    crate::random_psd::draw(&judged, &path)?;
     Ok(Some((path, judged)))
 }
 

@@ -195,7 +195,7 @@ fn from_recording(bytes: &[u8], dt_flag: Option<f64>, path: &Path) -> anyhow::Re
 
 /// `(cycle, value)` pairs as a series from the first cycle to the last, a cycle absent
 /// holding the last value (a repeated cycle keeps its first); and how many were absent.
-fn by_cycle(samples: &[(u64, f64)]) -> (Vec<f64>, u64) {
+pub(crate) fn by_cycle(samples: &[(u64, f64)]) -> (Vec<f64>, u64) {
     let mut sorted = samples.to_vec();
     sorted.sort_by_key(|s| s.0);
     sorted.dedup_by_key(|s| s.0);

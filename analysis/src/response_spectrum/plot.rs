@@ -7,7 +7,7 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::SpectrumReport;
-use crate::plot::{err, register_font};
+use crate::plot::{err, register_font, upper_right_legend};
 
 const SIZE: (u32, u32) = (1400, 900);
 const MEASURED: RGBColor = RGBColor(30, 90, 200);
@@ -108,14 +108,7 @@ pub fn draw(r: &SpectrumReport, path: &Path) -> anyhow::Result<()> {
         .map_err(err)?
         .label(format!("PGA {:.3} g", r.pga_g))
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(1)));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)?;
+    upper_right_legend!(chart)?;
     root.present().map_err(err)
 }
 

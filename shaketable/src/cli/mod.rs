@@ -9,6 +9,7 @@ pub mod iterate;
 pub mod latency;
 pub mod margins;
 pub mod plant;
+pub mod psd;
 pub mod remote;
 pub mod replay;
 pub mod report;

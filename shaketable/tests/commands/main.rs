@@ -6,4 +6,5 @@ mod cli;
 mod layers;
 mod margins_closed_form;
 mod process_cli;
+mod psd;
 mod spectrum;

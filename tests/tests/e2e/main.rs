@@ -23,6 +23,7 @@ mod no_mode;
 mod pipeline;
 mod protocol_version;
 mod qualification;
+mod random_vibration;
 mod recording;
 mod remote;
 mod report;
