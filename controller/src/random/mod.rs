@@ -25,13 +25,16 @@
 //! **Control.** The pre-test identification plays S_d = the target at `identify_db` and
 //! averages `identify_frames` frames: the loop's response |H_k|² = P̄_k / S_d,k. The first
 //! drive at the test level is the target over it. From then on every update averages
-//! `loop_frames` frames measured after two of the new drive (a frame is only the new
-//! drive's two hops after it started) and moves each line by γ = `gain` of its log error,
+//! `loop_frames` frames and moves each line by γ = `gain` of its log error,
 //! S_d,k ← S_d,k (T_k / (|H̃_k|² S_d,k))^γ: the FRF update, |H_k|² = P̄_k / S_d,k measured
 //! again each time and smoothed over three lines; the whole scaled so that the control rms
 //! moves by γ of its own error (the power of many lines is unbiased, one line's inverse is
 //! not); each line's step ≤ 3 dB after the identification's, its drive within
-//! ± `max_boost_db` of its target.
+//! ± `max_boost_db` of its target. **The work is spread** over the cycles of the hop after
+//! the measurement (`CHUNK` lines a cycle: the update's three passes, then the next frame's
+//! amplitudes and phases), so no cycle does it whole (at 191 lines the frame's end cost
+//! 60 µs, now 10); the new drive starts with the frame after next, and the three frames
+//! measured before a frame holds it alone are skipped.
 //!
 //! **Equalised** at the first update, the second or later at the test level, whose average
 //! has the rms within ± `rms_tolerance`, and, each line smoothed over three, 90 % of its
@@ -71,8 +74,16 @@ pub fn welch_dof(frames: f64) -> f64 {
     2.0 * frames / (1.0 + 2.0 * rho2 * (1.0 - 1.0 / frames))
 }
 
-/// Frames skipped after the drive changes (a frame holds the new drive alone two hops on).
-const SETTLE_FRAMES: u32 = 2;
+/// Frames skipped after an update: its drive starts a hop after the update (the work is
+/// spread over the cycles of that hop), and a frame holds only the new drive two hops on.
+const SETTLE_FRAMES: u32 = 3;
+
+/// Frames skipped at the start (the first measured frame saw no frame before the first).
+const START_FRAMES: u32 = 2;
+
+/// Lines of the deferred work (the update, the next frame's amplitudes and phases) done per
+/// cycle: no cycle does more than this many lines' transcendental functions.
+const CHUNK: usize = 16;
 
 /// A line's largest step per update, power ratio (3 dB).
 const MAX_STEP: f64 = 1.995_262_314_968_879_5;
@@ -82,6 +93,30 @@ const SMOOTH: [f64; 2] = [1.0 / 6.0, 2.0 / 3.0];
 
 /// The least dof of the abort estimate before lines are checked.
 const LINE_ABORT_MIN_DOF: f64 = 60.0;
+
+/// An update of the drive in progress: pass 0 the loop's gain per line, pass 1 each line's
+/// step and the power it predicts, pass 2 the steps scaled and applied.
+#[derive(Debug, Clone, Copy)]
+struct Update {
+    identify: bool,
+    drive_level: f64,
+    gamma: f64,
+    measured: f64,
+    predicted: f64,
+    pass: u8,
+    cursor: usize,
+}
+
+/// The work spread over the cycles of a hop.
+#[derive(Debug, Clone, Copy)]
+enum Job {
+    /// An update of the drive.
+    Update(Update),
+    /// The next frame's amplitudes and phases, from line `cursor` on.
+    Coeffs { cursor: usize, var: f64 },
+    /// The next frame is made.
+    Ready,
+}
 
 /// Where the test is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -138,6 +173,16 @@ pub struct RandomControl {
     c_old: Vec<C>,
     var_new: f64,
     var_old: f64,
+    /// The next frame's amplitudes, made over the cycles before it starts.
+    c_next: Vec<C>,
+    var_next: f64,
+    next_at_test_level: bool,
+    /// The average an update works on, the loop's gain per line and each line's step.
+    avg: Vec<f64>,
+    h2: Vec<f64>,
+    q: Vec<f64>,
+    /// The deferred work in progress.
+    job: Job,
     z: Vec<C>,
     rot: Vec<C>,
     x_new: Vec<C>,
@@ -203,7 +248,7 @@ impl RandomControl {
             .collect();
         let zero = vec![C::new(0.0, 0.0); lines];
         let k_abort = test.dof * (1.0 + 2.0 * HANN_HALF_OVERLAP_RHO.powi(2)) / 2.0;
-        Ok(Self {
+        let mut rc = Self {
             start_cycle: (start_s.max(0.0) * rate_hz).round() as u64,
             frame,
             hop: frame / 2,
@@ -218,13 +263,23 @@ impl RandomControl {
             c_old: zero.clone(),
             var_new: 0.0,
             var_old: 0.0,
+            c_next: zero.clone(),
+            var_next: 0.0,
+            next_at_test_level: false,
+            avg: vec![0.0; lines],
+            h2: vec![0.0; lines],
+            q: vec![0.0; lines],
+            job: Job::Coeffs {
+                cursor: 0,
+                var: 0.0,
+            },
             z: vec![C::new(1.0, 0.0); lines],
             rot,
             x_new: zero.clone(),
             x_old: zero,
             sum: vec![0.0; lines],
             summed: 0,
-            skip: SETTLE_FRAMES,
+            skip: START_FRAMES,
             abort_psd: vec![0.0; lines],
             abort_frames: 0,
             abort_alpha: 2.0 / (k_abort + 1.0),
@@ -241,7 +296,10 @@ impl RandomControl {
             ending_cycle: None,
             abort: None,
             test: test.clone(),
-        })
+        };
+        // The first frame's amplitudes, before any cycle.
+        rc.finish_work();
+        Ok(rc)
     }
 
     /// The resolution Δf, Hz, and the frame N, cycles.
@@ -351,6 +409,8 @@ impl RandomControl {
         self.next_n = n + 1;
         if m + 1 == self.hop {
             self.frame_measured(cycle);
+        } else {
+            self.work(CHUNK);
         }
         let r = w_new * y_new + w_old * y_old;
         let sd = (w_new * w_new * self.var_new + w_old * w_old * self.var_old).sqrt();
@@ -382,23 +442,147 @@ impl RandomControl {
         std::mem::swap(&mut self.c_old, &mut self.c_new);
         self.var_old = self.var_new;
         self.frames_started = f + 1;
-        let live = self.abort.is_none() && self.phase != RandomPhase::Ending;
-        if live && self.phase != RandomPhase::Identify && self.test_level_cycle.is_none() {
+        // Made over the hop before (a hop too short for it finishes it here); an update
+        // that has just begun is for the frame after this one.
+        self.finish_coeffs();
+        std::mem::swap(&mut self.c_new, &mut self.c_next);
+        self.var_new = self.var_next;
+        if self.next_at_test_level && self.test_level_cycle.is_none() {
             self.test_level_cycle = Some(cycle);
         }
-        let mut var = 0.0;
-        for i in 0..self.c_new.len() {
-            let u = (dsp::spectral_matching::splitmix(&mut self.phase_state) >> 11) as f64
-                / (1u64 << 53) as f64;
-            let a = if live {
-                (2.0 * self.drive_psd[i] * self.level * self.df_hz).sqrt()
-            } else {
-                0.0
+        if matches!(self.job, Job::Ready) {
+            self.job = Job::Coeffs {
+                cursor: 0,
+                var: 0.0,
             };
-            var += 0.5 * a * a;
-            self.c_new[i] = C::from_polar(a, core::f64::consts::TAU * u);
         }
-        self.var_new = var;
+    }
+
+    /// Does the deferred work to its end (at construction).
+    fn finish_work(&mut self) {
+        while !matches!(self.job, Job::Ready) {
+            self.work(usize::MAX);
+        }
+    }
+
+    /// Finishes the next frame's amplitudes if they are being made (a hop too short for
+    /// them), not an update.
+    fn finish_coeffs(&mut self) {
+        if matches!(self.job, Job::Coeffs { .. }) {
+            self.finish_work();
+        }
+    }
+
+    /// Advances the deferred work by `lines` lines: the update first (three passes), then
+    /// the next frame's amplitudes and phases.
+    fn work(&mut self, lines: usize) {
+        let n = self.target.len();
+        match self.job {
+            Job::Ready => {}
+            Job::Update(mut u) => {
+                let end = u.cursor.saturating_add(lines).min(n);
+                match u.pass {
+                    0 => {
+                        for i in u.cursor..end {
+                            self.h2[i] = self.avg[i] / (u.drive_level * self.drive_psd[i]);
+                        }
+                    }
+                    1 => {
+                        for i in u.cursor..end {
+                            let h2 = SMOOTH[0] * self.h2[i.saturating_sub(1)]
+                                + SMOOTH[1] * self.h2[i]
+                                + SMOOTH[0] * self.h2[(i + 1).min(n - 1)];
+                            let control = h2 * self.drive_psd[i];
+                            let q = if control > 0.0 {
+                                (self.target[i] / control).powf(u.gamma)
+                            } else {
+                                MAX_STEP
+                            };
+                            // The identification takes the whole step; an update at most
+                            // 3 dB per line.
+                            let q = if u.identify {
+                                q
+                            } else {
+                                q.clamp(1.0 / MAX_STEP, MAX_STEP)
+                            };
+                            u.predicted += q * if u.identify {
+                                control
+                            } else {
+                                self.target[i] * u.measured / self.target_power
+                            };
+                            self.q[i] = q;
+                        }
+                    }
+                    _ => {
+                        let aim = self.target_power.powf(u.gamma) * u.measured.powf(1.0 - u.gamma);
+                        let norm = if u.predicted > 0.0 {
+                            aim / u.predicted
+                        } else {
+                            1.0
+                        };
+                        let boost = 10f64.powf(self.test.max_boost_db / 10.0);
+                        for i in u.cursor..end {
+                            let q = self.q[i] * norm;
+                            let q = if u.identify {
+                                q
+                            } else {
+                                q.clamp(1.0 / MAX_STEP, MAX_STEP)
+                            };
+                            let t = self.target[i];
+                            self.drive_psd[i] = (self.drive_psd[i] * q).clamp(t / boost, t * boost);
+                        }
+                    }
+                }
+                u.cursor = end;
+                if end < n {
+                    self.job = Job::Update(u);
+                } else if u.pass < 2 {
+                    u.pass += 1;
+                    u.cursor = 0;
+                    self.job = Job::Update(u);
+                } else {
+                    if u.identify {
+                        self.level = 1.0;
+                        self.phase = RandomPhase::Equalise;
+                    }
+                    self.job = Job::Coeffs {
+                        cursor: 0,
+                        var: 0.0,
+                    };
+                }
+            }
+            Job::Coeffs { cursor, mut var } => {
+                let end = cursor.saturating_add(lines).min(n);
+                let live = self.abort.is_none() && self.phase != RandomPhase::Ending;
+                for i in cursor..end {
+                    let u = (dsp::spectral_matching::splitmix(&mut self.phase_state) >> 11) as f64
+                        / (1u64 << 53) as f64;
+                    let a = if live {
+                        (2.0 * self.drive_psd[i] * self.level * self.df_hz).sqrt()
+                    } else {
+                        0.0
+                    };
+                    var += 0.5 * a * a;
+                    self.c_next[i] = C::from_polar(a, core::f64::consts::TAU * u);
+                }
+                if end < n {
+                    self.job = Job::Coeffs { cursor: end, var };
+                } else {
+                    self.var_next = var;
+                    self.next_at_test_level = live && self.phase != RandomPhase::Identify;
+                    self.job = Job::Ready;
+                }
+            }
+        }
+    }
+
+    /// The test stops or ends: the next frame is silent, so the drive fades out within a
+    /// hop (the work in progress is dropped).
+    fn silence_next(&mut self) {
+        self.c_next.iter_mut().for_each(|c| *c = C::new(0.0, 0.0));
+        self.var_next = 0.0;
+        self.next_at_test_level = false;
+        self.job = Job::Ready;
     }
 
     /// The older measurement frame is complete at the end of cycle `cycle`.
@@ -412,6 +596,9 @@ impl RandomControl {
         self.x_new.iter_mut().for_each(|x| *x = C::new(0.0, 0.0));
         if self.phase == RandomPhase::Test {
             self.judge(cycle);
+            if self.phase == RandomPhase::Ending || self.abort.is_some() {
+                self.silence_next();
+            }
         }
         if self.phase == RandomPhase::Ending || self.abort.is_some() {
             return;
@@ -432,19 +619,35 @@ impl RandomControl {
             return;
         }
         let k = f64::from(self.summed);
-        self.sum.iter_mut().for_each(|s| *s /= k);
-        let measured_power: f64 = self.sum.iter().sum();
+        for (a, s) in self.avg.iter_mut().zip(&self.sum) {
+            *a = s / k;
+        }
+        let measured_power: f64 = self.avg.iter().sum();
+        // The update is done over the next cycles; its drive starts with the next frame
+        // but one (the next is made already).
+        self.finish_coeffs();
+        let mut update = Update {
+            identify: false,
+            drive_level: 1.0,
+            gamma: self.test.gain,
+            measured: measured_power,
+            predicted: 0.0,
+            pass: 0,
+            cursor: 0,
+        };
         match self.phase {
             RandomPhase::Identify => {
                 // |H|² = P̄ / (L S_d): the first drive at the test level is T / |H|².
-                self.update(self.level, 1.0);
-                self.level = 1.0;
-                self.phase = RandomPhase::Equalise;
+                update.identify = true;
+                update.drive_level = self.level;
+                update.gamma = 1.0;
+                update.measured = measured_power / self.level;
+                self.job = Job::Update(update);
             }
             _ => {
                 let lines_equalised = self.lines_equalised();
                 let rms_ratio = (measured_power / self.target_power).sqrt();
-                self.update(1.0, self.test.gain);
+                self.job = Job::Update(update);
                 self.updates += 1;
                 if self.phase == RandomPhase::Equalise {
                     if self.updates >= 2
@@ -457,6 +660,7 @@ impl RandomControl {
                         self.abort = Some(RandomAbort::NotEqualised {
                             updates: self.updates,
                         });
+                        self.silence_next();
                     }
                 }
             }
@@ -466,67 +670,7 @@ impl RandomControl {
         self.skip = SETTLE_FRAMES;
     }
 
-    /// S_d,k ← S_d,k (T_k / (|H̃_k|² S_d,k))^γ, |H_k|² = P̄_k / (`drive_level` S_d,k)
-    /// smoothed over three lines into |H̃_k|²; rescaled so that the control power moves by
-    /// γ of its log error; steps and boosts limited. The identification (`drive_level` < 1)
-    /// predicts the new power from |H̃|²; later updates weigh the lines' steps by the target
-    /// (the loop near equalised has P ≈ T there), so that a line's estimate low by chance,
-    /// whose step is larger, does not raise the rms the update aims at.
-    fn update(&mut self, drive_level: f64, gamma: f64) {
-        let n = self.target.len();
-        for i in 0..n {
-            self.scratch[i] = self.sum[i] / (drive_level * self.drive_psd[i]);
-        }
-        let mut prev = self.scratch[0];
-        for i in 0..n {
-            let here = self.scratch[i];
-            let next = self.scratch[(i + 1).min(n - 1)];
-            self.scratch[i] = SMOOTH[0] * prev + SMOOTH[1] * here + SMOOTH[0] * next;
-            prev = here;
-        }
-        let measured: f64 = self.sum.iter().sum::<f64>() / drive_level;
-        let identify = drive_level < 1.0;
-        let mut predicted = 0.0;
-        for i in 0..n {
-            let control = self.scratch[i] * self.drive_psd[i];
-            let q = if control > 0.0 {
-                (self.target[i] / control).powf(gamma)
-            } else {
-                MAX_STEP
-            };
-            // The identification takes the whole step; an update at most 3 dB per line.
-            let q = if identify {
-                q
-            } else {
-                q.clamp(1.0 / MAX_STEP, MAX_STEP)
-            };
-            predicted += q * if identify {
-                control
-            } else {
-                self.target[i] * measured / self.target_power
-            };
-            self.scratch[i] = q;
-        }
-        let aim = self.target_power.powf(gamma) * measured.powf(1.0 - gamma);
-        let norm = if predicted > 0.0 {
-            aim / predicted
-        } else {
-            1.0
-        };
-        let boost = 10f64.powf(self.test.max_boost_db / 10.0);
-        for i in 0..n {
-            let q = self.scratch[i] * norm;
-            let q = if identify {
-                q
-            } else {
-                q.clamp(1.0 / MAX_STEP, MAX_STEP)
-            };
-            let t = self.target[i];
-            self.drive_psd[i] = (self.drive_psd[i] * q).clamp(t / boost, t * boost);
-        }
-    }
-
-    /// Whether the average in `sum` (each line smoothed over three) is equalised: ≥ 90 % of
+    /// Whether the average in `avg` (each line smoothed over three) is equalised: ≥ 90 % of
     /// lines within ± `tolerance_db`, none outside ± `abort_db`.
     fn lines_equalised(&self) -> bool {
         let n = self.target.len();
@@ -536,7 +680,7 @@ impl RandomControl {
         );
         let mut within = 0;
         for i in 0..n {
-            let ratio = |j: usize| self.sum[j] / self.target[j];
+            let ratio = |j: usize| self.avg[j] / self.target[j];
             let r = 0.25 * ratio(i.saturating_sub(1))
                 + 0.5 * ratio(i)
                 + 0.25 * ratio((i + 1).min(n - 1));
@@ -569,19 +713,17 @@ impl RandomControl {
         let k_ema = (2.0 - self.abort_alpha) / self.abort_alpha;
         let dof = welch_dof(frames.min(k_ema));
         if self.abort.is_none() && dof >= LINE_ABORT_MIN_DOF.min(self.test.dof) {
-            let worst = self
+            // Ratios against the band, no logarithm per line.
+            let band = 10f64.powf(self.test.abort_db / 10.0);
+            let out = self
                 .abort_psd
                 .iter()
                 .zip(&self.target)
-                .enumerate()
-                .map(|(i, (p, t))| (i, 10.0 * (p / t).log10()))
-                .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
-            if let Some((i, db)) = worst
-                && db.abs() > self.test.abort_db
-            {
+                .position(|(p, t)| *p > t * band || p * band < *t);
+            if let Some(i) = out {
                 self.abort = Some(RandomAbort::Line {
                     frequency_hz: self.line_hz(i),
-                    db,
+                    db: 10.0 * (self.abort_psd[i] / self.target[i]).log10(),
                 });
             }
         }

@@ -165,10 +165,22 @@ fn into_a_unit_plant_the_drive_has_the_target_psd_and_rms() {
     // Every 7th Hz from 13 to 293 Hz, on segments 1.37 of the control's frame.
     let f: Vec<f64> = (0..41).map(|i| 13.0 + 7.0 * i as f64).collect();
     let p = psd_at(&x, (1.37 * rc.frame as f64) as usize, &f);
-    for (fi, pi) in f.iter().zip(&p) {
-        let db = 10.0 * (pi / target.level(*fi)).log10();
-        assert!(db.abs() < 1.5, "{fi} Hz: {db:.2} dB");
+    // About 120 dof per point (σ ≈ 0.56 dB): each within 2.5 dB (4.5σ); their mean, the
+    // level's bias, within 0.5 dB (it is −0.36: the rms settles 2.4 % low, module docs).
+    let db: Vec<f64> = f
+        .iter()
+        .zip(&p)
+        .map(|(fi, pi)| 10.0 * (pi / target.level(*fi)).log10())
+        .collect();
+    for (fi, d) in f.iter().zip(&db) {
+        assert!(d.abs() < 2.5, "{fi} Hz: {d:.2} dB");
     }
+    let mean = db.iter().sum::<f64>() / db.len() as f64;
+    eprintln!(
+        "RESULT unit plant: independent estimate mean {mean:+.2} dB over {} points",
+        db.len()
+    );
+    assert!(mean.abs() < 0.5, "{mean} dB");
     // 200 lines to 300 Hz: Δf 1.5 Hz, N = 1333.3 made even, lines 7·Δf to 200·Δf.
     let (df, n) = rc.resolution();
     assert_eq!((n, rc.lines()), (1334, 194));
